@@ -1,0 +1,1 @@
+# libpiv: adaptive-correlation PIV (issue 3).

@@ -1,0 +1,1 @@
+# libsim: event-driven simulation (issue 4).

@@ -1,0 +1,153 @@
+#include "shakelab/vision/frame_sink.hpp"
+
+#include <cstdio>
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/videoio.hpp>
+
+#include "shakelab/vision/error.hpp"
+#include "shakelab/vision/output_file.hpp"
+
+namespace fs = std::filesystem;
+
+namespace shakelab::vision {
+namespace {
+
+std::string lower_ext(const std::string& path) {
+  std::string e = fs::path(path).extension().string();
+  for (auto& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return e;
+}
+
+class VideoSink : public FrameSink {
+ public:
+  VideoSink(const std::string& path, int w, int h, double fps) : out_(path), w_(w), h_(h) {
+    const int fourcc = cv::VideoWriter::fourcc('F', 'F', 'V', '1');
+    const double rate = fps > 0 ? fps : 25.0;
+    writer_.open(out_.temp_path().string(), cv::CAP_FFMPEG, fourcc, rate, cv::Size(w, h), false);
+    if (!writer_.isOpened())
+      throw Error("cannot create video '" + path + "' (FFV1 in " + lower_ext(path) +
+                  " via FFmpeg)");
+  }
+  void write(ImageView<std::uint8_t> f) override {
+    SHAKELAB_ASSERT(f.width() == w_ && f.height() == h_);
+    cv::Mat m(h_, w_, CV_8U, const_cast<std::uint8_t*>(f.data()), static_cast<std::size_t>(f.stride()));
+    writer_.write(m);
+    ++n_;
+  }
+  std::int64_t written() const override { return n_; }
+  void commit() override {
+    writer_.release();
+    out_.commit();
+  }
+  void keep_partial() override {
+    writer_.release();
+    out_.keep_partial();
+  }
+
+ private:
+  OutputFile out_;
+  cv::VideoWriter writer_;
+  int w_, h_;
+  std::int64_t n_ = 0;
+};
+
+class Hdf5Sink : public FrameSink {
+ public:
+  Hdf5Sink(const std::string& path, int w, int h, double fps, const Provenance& prov)
+      : out_(path), writer_(out_.temp_path().string()) {
+    writer_.write_provenance(prov);
+    appender_ = std::make_unique<H5Appender<std::uint8_t>>(
+        writer_, "/frames", std::vector<hsize_t>{static_cast<hsize_t>(h), static_cast<hsize_t>(w)},
+        Attrs{{"units", std::string("grey level")},
+              {"axes", std::string("frame, row (down), column (right)")},
+              {"fps", fps},
+              {"bit_depth", std::int64_t{8}}},
+        1);
+  }
+  void write(ImageView<std::uint8_t> f) override {
+    if (f.stride() == f.width()) {
+      appender_->append(f.data());
+    } else {
+      const auto img = copy_image(f);
+      appender_->append(img.data());
+    }
+  }
+  std::int64_t written() const override { return static_cast<std::int64_t>(appender_->size()); }
+  void commit() override {
+    appender_.reset();
+    writer_.close();
+    out_.commit();
+  }
+  void keep_partial() override {
+    appender_.reset();
+    writer_.close();
+    out_.keep_partial();
+  }
+
+ private:
+  OutputFile out_;
+  H5Writer writer_;
+  std::unique_ptr<H5Appender<std::uint8_t>> appender_;
+};
+
+// PNG sequence: files go into a temporary directory that is renamed at the end.
+// pattern "dir/frame_%05d.png" -> directory "dir" must not exist beforehand? No:
+// frames are written to "<dir>/.partial/<name>" and moved into "<dir>" on commit.
+class PngSink : public FrameSink {
+ public:
+  explicit PngSink(const std::string& pattern) {
+    fs::path p(pattern);
+    if (pattern.back() == '/') p = p / "frame_%06d.png";
+    dir_ = p.has_parent_path() ? p.parent_path() : fs::path(".");
+    name_ = p.filename().string();
+    if (name_.find('%') == std::string::npos)
+      throw Error("output '" + pattern + "': a PNG sequence needs a printf pattern such as "
+                  "frames/frame_%05d.png, or a directory name ending in '/'");
+    fs::create_directories(dir_);
+    tmp_ = dir_ / ".shakelab.partial";
+    fs::remove_all(tmp_);
+    fs::create_directories(tmp_);
+  }
+  ~PngSink() override {
+    if (!done_) {
+      std::error_code ec;
+      fs::remove_all(tmp_, ec);
+    }
+  }
+  void write(ImageView<std::uint8_t> f) override {
+    char buf[1024];
+    std::snprintf(buf, sizeof buf, name_.c_str(), static_cast<int>(n_));
+    cv::Mat m(f.height(), f.width(), CV_8U, const_cast<std::uint8_t*>(f.data()), static_cast<std::size_t>(f.stride()));
+    if (!cv::imwrite((tmp_ / buf).string(), m))
+      throw Error("cannot write PNG '" + (dir_ / buf).string() + "'");
+    ++n_;
+  }
+  std::int64_t written() const override { return n_; }
+  void commit() override {
+    for (const auto& e : fs::directory_iterator(tmp_)) fs::rename(e.path(), dir_ / e.path().filename());
+    fs::remove_all(tmp_);
+    done_ = true;
+  }
+  void keep_partial() override { done_ = true; }
+
+ private:
+  fs::path dir_, tmp_;
+  std::string name_;
+  std::int64_t n_ = 0;
+  bool done_ = false;
+};
+
+}  // namespace
+
+std::unique_ptr<FrameSink> open_frame_sink(const std::string& path, int width, int height,
+                                           double fps, const Provenance& provenance) {
+  const std::string ext = lower_ext(path);
+  if (ext == ".mkv" || ext == ".avi") return std::make_unique<VideoSink>(path, width, height, fps);
+  if (ext == ".h5" || ext == ".hdf5") return std::make_unique<Hdf5Sink>(path, width, height, fps, provenance);
+  if (ext == ".png" || (!path.empty() && path.back() == '/')) return std::make_unique<PngSink>(path);
+  throw Error("output '" + path + "': unknown format; expected .mkv or .avi (FFV1 video), "
+              ".h5 (HDF5 stack) or a PNG pattern like frames/f_%05d.png");
+}
+
+}  // namespace shakelab::vision

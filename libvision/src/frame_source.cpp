@@ -1,0 +1,536 @@
+#include "shakelab/vision/frame_source.hpp"
+
+#include <H5Cpp.h>
+
+#include <algorithm>
+#include <condition_variable>
+#include <cstdio>
+#include <deque>
+#include <exception>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+#include <thread>
+
+namespace fs = std::filesystem;
+
+namespace shakelab::vision {
+
+void SourceOptions::validate(const MovieInfo& info) const {
+  if (fps < 0) throw Error("--fps " + std::to_string(fps) + ": the recording rate must be > 0");
+  if (roi && !roi->inside(info.width, info.height))
+    throw Error("--roi " + std::to_string(roi->x) + "," + std::to_string(roi->y) + "," +
+                std::to_string(roi->width) + "," + std::to_string(roi->height) +
+                ": outside the " + std::to_string(info.width) + "x" + std::to_string(info.height) +
+                " frames of '" + info.path + "'");
+  if (range.first >= info.frame_count)
+    throw Error("--frames: first frame " + std::to_string(range.first) + " is past the end of '" +
+                info.path + "' (" + std::to_string(info.frame_count) + " frames)");
+}
+
+bool is_hdf5_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  char sig[8] = {};
+  if (!in.read(sig, 8)) return false;
+  static const char kSig[8] = {'\x89', 'H', 'D', 'F', '\r', '\n', '\x1a', '\n'};
+  return std::equal(sig, sig + 8, kSig);
+}
+
+namespace {
+
+// Convert a decoded OpenCV image (any channel count, 8 or 16 bit) to a gray frame.
+void mat_to_frame(const cv::Mat& mat, const std::optional<Rect>& roi, Frame& out) {
+  cv::Mat gray;
+  if (mat.channels() == 3)
+    cv::cvtColor(mat, gray, cv::COLOR_BGR2GRAY);
+  else if (mat.channels() == 4)
+    cv::cvtColor(mat, gray, cv::COLOR_BGRA2GRAY);
+  else
+    gray = mat;
+  if (roi) gray = gray(cv::Rect(roi->x, roi->y, roi->width, roi->height));
+  out.pixels.resize(gray.cols, gray.rows);
+  if (gray.depth() == CV_8U) {
+    for (int y = 0; y < gray.rows; ++y) {
+      const auto* src = gray.ptr<std::uint8_t>(y);
+      std::copy(src, src + gray.cols, out.pixels.row(y));
+    }
+  } else if (gray.depth() == CV_16U) {
+    for (int y = 0; y < gray.rows; ++y) {
+      const auto* src = gray.ptr<std::uint16_t>(y);
+      std::copy(src, src + gray.cols, out.pixels.row(y));
+    }
+  } else {
+    throw Error("unsupported pixel type (expected 8- or 16-bit unsigned)");
+  }
+}
+
+int depth_bits(int cv_depth) { return cv_depth == CV_16U ? 16 : 8; }
+
+// Shared bookkeeping of range selection for random-access sources.
+class IndexedSource : public FrameSource {
+ public:
+  IndexedSource(MovieInfo info, const SourceOptions& opt) : info_(std::move(info)), opt_(opt) {
+    opt_.validate(info_);
+    const std::int64_t stop =
+        opt_.range.last < 0 ? info_.frame_count : std::min(opt_.range.last, info_.frame_count);
+    next_ = opt_.range.first;
+    stop_ = stop;
+    selected_ = stop > next_ ? (stop - next_ + opt_.range.step - 1) / opt_.range.step : 0;
+    fps_ = opt_.fps > 0 ? opt_.fps : info_.stored_fps;
+  }
+  const MovieInfo& info() const override { return info_; }
+  std::int64_t selected_count() const override { return selected_; }
+  double fps() const override { return fps_; }
+  int width() const override { return opt_.roi ? opt_.roi->width : info_.width; }
+  int height() const override { return opt_.roi ? opt_.roi->height : info_.height; }
+  bool next(Frame& out) override {
+    if (next_ >= stop_) return false;
+    read_frame(next_, out);
+    out.index = next_;
+    out.time_s = fps_ > 0 ? static_cast<double>(next_) / fps_ : 0.0;
+    out.bit_depth = info_.bit_depth;
+    next_ += opt_.range.step;
+    return true;
+  }
+
+ protected:
+  virtual void read_frame(std::int64_t index, Frame& out) = 0;
+  MovieInfo info_;
+  SourceOptions opt_;
+
+ private:
+  std::int64_t next_ = 0, stop_ = 0, selected_ = 0;
+  double fps_ = 0;
+};
+
+// ---------------------------------------------------------------- video files
+class VideoSource : public FrameSource {
+ public:
+  VideoSource(const std::string& path, const SourceOptions& opt) : opt_(opt) {
+    if (!cap_.open(path, cv::CAP_FFMPEG))
+      throw Error("cannot open '" + path +
+                  "' as a video (expected a readable AVI/MP4/MKV/MOV file)");
+    info_.path = path;
+    info_.kind = "video";
+    const int fourcc = static_cast<int>(cap_.get(cv::CAP_PROP_FOURCC));
+    for (int i = 0; i < 4; ++i) {
+      const char c = static_cast<char>((fourcc >> (8 * i)) & 0xff);
+      if (c >= 32 && c < 127) info_.codec.push_back(c);
+    }
+    info_.width = static_cast<int>(cap_.get(cv::CAP_PROP_FRAME_WIDTH));
+    info_.height = static_cast<int>(cap_.get(cv::CAP_PROP_FRAME_HEIGHT));
+    info_.stored_fps = cap_.get(cv::CAP_PROP_FPS);
+    info_.frame_count = static_cast<std::int64_t>(cap_.get(cv::CAP_PROP_FRAME_COUNT));
+    info_.bit_depth = 8;  // OpenCV's FFmpeg backend delivers 8-bit frames
+    if (info_.width <= 0 || info_.height <= 0 || info_.frame_count <= 0) {
+      // Some containers carry no count: read once to learn it.
+      std::int64_t n = 0;
+      cv::Mat m;
+      while (cap_.read(m)) {
+        if (n == 0) {
+          info_.width = m.cols;
+          info_.height = m.rows;
+        }
+        ++n;
+      }
+      info_.frame_count = n;
+      cap_.release();
+      cap_.open(path, cv::CAP_FFMPEG);
+    }
+    if (info_.frame_count <= 0) throw Error("'" + path + "' contains no readable frames");
+    opt_.validate(info_);
+    stop_ = opt_.range.last < 0 ? info_.frame_count : std::min(opt_.range.last, info_.frame_count);
+    selected_ = stop_ > opt_.range.first
+                    ? (stop_ - opt_.range.first + opt_.range.step - 1) / opt_.range.step
+                    : 0;
+    fps_ = opt_.fps > 0 ? opt_.fps : info_.stored_fps;
+  }
+  const MovieInfo& info() const override { return info_; }
+  std::int64_t selected_count() const override { return selected_; }
+  std::int64_t frames_lost() const override { return lost_; }
+  double fps() const override { return fps_; }
+  int width() const override { return opt_.roi ? opt_.roi->width : info_.width; }
+  int height() const override { return opt_.roi ? opt_.roi->height : info_.height; }
+
+  bool next(Frame& out) override {
+    if (ended_) return false;
+    const std::int64_t want =
+        delivered_ == 0 ? opt_.range.first : last_index_ + opt_.range.step;
+    if (want >= stop_) {
+      ended_ = true;
+      return false;
+    }
+    // Skip by grabbing: exact for every codec, unlike seeking.
+    while (position_ < want) {
+      if (!cap_.grab()) return truncated(want);
+      ++position_;
+    }
+    if (!cap_.read(mat_)) return truncated(want);
+    ++position_;
+    if (mat_.cols != info_.width || mat_.rows != info_.height)
+      throw Error("'" + info_.path + "': frame " + std::to_string(want) + " is " +
+                  std::to_string(mat_.cols) + "x" + std::to_string(mat_.rows) + ", expected " +
+                  std::to_string(info_.width) + "x" + std::to_string(info_.height));
+    mat_to_frame(mat_, opt_.roi, out);
+    out.index = want;
+    out.time_s = fps_ > 0 ? static_cast<double>(want) / fps_ : 0.0;
+    out.bit_depth = 8;
+    last_index_ = want;
+    ++delivered_;
+    return true;
+  }
+
+ private:
+  bool truncated(std::int64_t want) {
+    ended_ = true;
+    lost_ = selected_ - delivered_;
+    // Containers whose count is estimated from the duration may promise one frame
+    // too many; that is not truncation.
+    if (want >= info_.frame_count - 1 && lost_ <= 1) {
+      lost_ = 0;
+      selected_ = delivered_;
+      return false;
+    }
+    const std::string msg = "'" + info_.path + "' is truncated: frame " + std::to_string(want) +
+                            " of " + std::to_string(info_.frame_count) +
+                            " could not be decoded (" + std::to_string(lost_) +
+                            " selected frames lost)";
+    if (!opt_.allow_truncated) throw Error(msg + "; use --allow-truncated to keep the frames read");
+    std::fprintf(stderr, "shakelab: warning: %s\n", msg.c_str());
+    return false;
+  }
+  cv::VideoCapture cap_;
+  cv::Mat mat_;
+  MovieInfo info_;
+  SourceOptions opt_;
+  std::int64_t stop_ = 0, selected_ = 0, delivered_ = 0, last_index_ = -1, position_ = 0,
+               lost_ = 0;
+  double fps_ = 0;
+  bool ended_ = false;
+};
+
+// ------------------------------------------------------------ image sequences
+bool has_image_extension(const fs::path& p) {
+  std::string ext = p.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  return ext == ".tif" || ext == ".tiff" || ext == ".png" || ext == ".bmp" || ext == ".pgm" ||
+         ext == ".jpg" || ext == ".jpeg";
+}
+
+// Sort names so that img2 comes before img10 (numbers compared by value).
+bool natural_less(const std::string& a, const std::string& b) {
+  std::size_t i = 0, j = 0;
+  while (i < a.size() && j < b.size()) {
+    if (std::isdigit(static_cast<unsigned char>(a[i])) && std::isdigit(static_cast<unsigned char>(b[j]))) {
+      std::size_t i2 = i, j2 = j;
+      while (i2 < a.size() && std::isdigit(static_cast<unsigned char>(a[i2]))) ++i2;
+      while (j2 < b.size() && std::isdigit(static_cast<unsigned char>(b[j2]))) ++j2;
+      const auto na = std::stoull(a.substr(i, i2 - i)), nb = std::stoull(b.substr(j, j2 - j));
+      if (na != nb) return na < nb;
+      i = i2;
+      j = j2;
+    } else {
+      if (a[i] != b[j]) return a[i] < b[j];
+      ++i;
+      ++j;
+    }
+  }
+  return a.size() - i < b.size() - j;
+}
+
+std::vector<std::string> list_sequence(const std::string& path) {
+  std::vector<std::string> files;
+  if (fs::is_directory(path)) {
+    for (const auto& e : fs::directory_iterator(path))
+      if (e.is_regular_file() && has_image_extension(e.path())) files.push_back(e.path().string());
+    std::sort(files.begin(), files.end(), natural_less);
+    if (files.empty())
+      throw Error("directory '" + path + "' holds no TIFF/PNG/BMP/PGM/JPEG images");
+    return files;
+  }
+  // printf-style pattern: find the first index that exists (0..9999), then run on.
+  char buf[4096];
+  int start = -1;
+  for (int i = 0; i < 10000 && start < 0; ++i) {
+    std::snprintf(buf, sizeof buf, path.c_str(), i);
+    if (fs::exists(buf)) start = i;
+  }
+  if (start < 0) throw Error("no file matches the image pattern '" + path + "'");
+  for (int i = start;; ++i) {
+    std::snprintf(buf, sizeof buf, path.c_str(), i);
+    if (!fs::exists(buf)) break;
+    files.emplace_back(buf);
+  }
+  return files;
+}
+
+cv::Mat read_image(const std::string& file) {
+  if (!fs::exists(file)) throw Error("image '" + file + "' does not exist");
+  cv::Mat m = cv::imread(file, cv::IMREAD_UNCHANGED);
+  if (m.empty()) throw Error("cannot read image '" + file + "' (unreadable or not an image)");
+  if (m.depth() != CV_8U && m.depth() != CV_16U)
+    throw Error("image '" + file + "' is not 8- or 16-bit unsigned");
+  return m;
+}
+
+class SequenceSource : public IndexedSource {
+ public:
+  SequenceSource(MovieInfo info, std::vector<std::string> files, int depth,
+                 const SourceOptions& opt)
+      : IndexedSource(std::move(info), opt), files_(std::move(files)), depth_(depth) {}
+
+  static std::unique_ptr<FrameSource> open(const std::string& path, const SourceOptions& opt) {
+    auto files = list_sequence(path);
+    const cv::Mat first = read_image(files.front());
+    MovieInfo info;
+    info.path = path;
+    info.kind = "image-sequence";
+    info.codec = fs::path(files.front()).extension().string().substr(1);
+    info.frame_count = static_cast<std::int64_t>(files.size());
+    info.width = first.cols;
+    info.height = first.rows;
+    info.bit_depth = depth_bits(first.depth());
+    return std::make_unique<SequenceSource>(info, std::move(files), first.depth(), opt);
+  }
+
+ protected:
+  void read_frame(std::int64_t index, Frame& out) override {
+    const auto& file = files_[static_cast<std::size_t>(index)];
+    const cv::Mat m = read_image(file);
+    if (m.cols != info_.width || m.rows != info_.height)
+      throw Error("image '" + file + "' is " + std::to_string(m.cols) + "x" +
+                  std::to_string(m.rows) + ", but the sequence started with " +
+                  std::to_string(info_.width) + "x" + std::to_string(info_.height) + " ('" +
+                  files_.front() + "')");
+    if (m.depth() != depth_)
+      throw Error("image '" + file + "' is " + std::to_string(depth_bits(m.depth())) +
+                  "-bit, but the sequence started with " + std::to_string(depth_bits(depth_)) +
+                  "-bit images ('" + files_.front() + "')");
+    mat_to_frame(m, opt_.roi, out);
+  }
+
+ private:
+  std::vector<std::string> files_;
+  int depth_;
+};
+
+// ---------------------------------------------------------------- HDF5 stacks
+std::string find_stack(H5::H5File& file, const std::string& path) {
+  for (const char* name : {"/frames", "/movie", "/images"})
+    if (file.nameExists(name)) return name;
+  // Otherwise the first 3-D dataset at the root.
+  H5::Group root = file.openGroup("/");
+  for (hsize_t i = 0; i < root.getNumObjs(); ++i) {
+    const std::string name = root.getObjnameByIdx(i);
+    if (root.getObjTypeByIdx(i) != H5G_DATASET) continue;
+    H5::DataSet ds = root.openDataSet(name);
+    if (ds.getSpace().getSimpleExtentNdims() == 3) return "/" + name;
+  }
+  throw Error("HDF5 file '" + path + "' holds no frame stack (expected a 3-D dataset "
+              "[frames, height, width] named /frames, or name it as FILE.h5:/DATASET)");
+}
+
+class Hdf5Source : public IndexedSource {
+ public:
+  Hdf5Source(MovieInfo info, H5::H5File file, H5::DataSet ds, const SourceOptions& opt)
+      : IndexedSource(std::move(info), opt), file_(std::move(file)), ds_(std::move(ds)) {}
+
+  static std::unique_ptr<FrameSource> open(const std::string& path, const std::string& dataset,
+                                           const SourceOptions& opt) {
+    H5::Exception::dontPrint();
+    try {
+      H5::H5File file(path, H5F_ACC_RDONLY);
+      const std::string name = dataset.empty() ? find_stack(file, path) : dataset;
+      if (!file.nameExists(name))
+        throw Error("HDF5 file '" + path + "' has no dataset '" + name + "'");
+      H5::DataSet ds = file.openDataSet(name);
+      H5::DataSpace space = ds.getSpace();
+      if (space.getSimpleExtentNdims() != 3)
+        throw Error("dataset '" + name + "' in '" + path +
+                    "' is not 3-D (expected [frames, height, width])");
+      hsize_t dims[3];
+      space.getSimpleExtentDims(dims);
+      const H5::DataType type = ds.getDataType();
+      int bits = 0;
+      if (type.getClass() == H5T_INTEGER) {
+        const H5::IntType it = ds.getIntType();
+        if (it.getSign() == H5T_SGN_NONE && it.getSize() == 1) bits = 8;
+        if (it.getSign() == H5T_SGN_NONE && it.getSize() == 2) bits = 16;
+      }
+      if (bits == 0)
+        throw Error("dataset '" + name + "' in '" + path + "' is not uint8 or uint16");
+      MovieInfo info;
+      info.path = path;
+      info.kind = "hdf5";
+      info.codec = bits == 8 ? "uint8" : "uint16";
+      info.frame_count = static_cast<std::int64_t>(dims[0]);
+      info.height = static_cast<int>(dims[1]);
+      info.width = static_cast<int>(dims[2]);
+      info.bit_depth = bits;
+      for (const char* attr : {"bit_depth"})
+        if (ds.attrExists(attr)) {
+          int b = 0;
+          ds.openAttribute(attr).read(H5::PredType::NATIVE_INT, &b);
+          if (b > 0 && b <= bits) info.bit_depth = b;
+        }
+      for (H5::H5Object* obj : {static_cast<H5::H5Object*>(&ds), static_cast<H5::H5Object*>(&file)})
+        if (info.stored_fps == 0 && obj->attrExists("fps"))
+          obj->openAttribute("fps").read(H5::PredType::NATIVE_DOUBLE, &info.stored_fps);
+      if (info.frame_count == 0) throw Error("HDF5 stack '" + path + "' contains no frames");
+      return std::make_unique<Hdf5Source>(info, std::move(file), std::move(ds), opt);
+    } catch (const H5::Exception& e) {
+      throw Error("cannot read HDF5 file '" + path + "': " + e.getDetailMsg());
+    }
+  }
+
+ protected:
+  void read_frame(std::int64_t index, Frame& out) override {
+    const hsize_t h = static_cast<hsize_t>(info_.height), w = static_cast<hsize_t>(info_.width);
+    const hsize_t offset[3] = {static_cast<hsize_t>(index), 0, 0};
+    const hsize_t count[3] = {1, h, w};
+    try {
+      H5::DataSpace fspace = ds_.getSpace();
+      fspace.selectHyperslab(H5S_SELECT_SET, count, offset);
+      H5::DataSpace mspace(3, count);
+      full_.resize(info_.width, info_.height);
+      ds_.read(full_.data(), H5::PredType::NATIVE_UINT16, mspace, fspace);
+    } catch (const H5::Exception& e) {
+      throw Error("cannot read frame " + std::to_string(index) + " of '" + info_.path +
+                  "': " + e.getDetailMsg());
+    }
+    if (!opt_.roi) {
+      std::swap(out.pixels, full_);
+      return;
+    }
+    const Rect& r = *opt_.roi;
+    out.pixels.resize(r.width, r.height);
+    for (int y = 0; y < r.height; ++y)
+      std::copy(full_.row(r.y + y) + r.x, full_.row(r.y + y) + r.x + r.width, out.pixels.row(y));
+  }
+
+ private:
+  H5::H5File file_;
+  H5::DataSet ds_;
+  Image<std::uint16_t> full_;
+};
+
+// ------------------------------------------------------------------ prefetch
+class PrefetchSource : public FrameSource {
+ public:
+  PrefetchSource(std::unique_ptr<FrameSource> inner, int depth)
+      : inner_(std::move(inner)), depth_(std::max(depth, 1)) {
+    worker_ = std::thread([this] { run(); });
+  }
+  ~PrefetchSource() override {
+    {
+      std::lock_guard lock(mutex_);
+      stop_ = true;
+    }
+    cv_.notify_all();
+    worker_.join();
+  }
+  const MovieInfo& info() const override { return inner_->info(); }
+  std::int64_t selected_count() const override { return inner_->selected_count(); }
+  std::int64_t frames_lost() const override {
+    std::lock_guard lock(mutex_);
+    return lost_;
+  }
+  double fps() const override { return inner_->fps(); }
+  int width() const override { return inner_->width(); }
+  int height() const override { return inner_->height(); }
+  bool next(Frame& out) override {
+    std::unique_lock lock(mutex_);
+    cv_.wait(lock, [this] { return !queue_.empty() || done_; });
+    if (!queue_.empty()) {
+      out = std::move(queue_.front());
+      queue_.pop_front();
+      cv_.notify_all();
+      return true;
+    }
+    if (error_) std::rethrow_exception(error_);
+    return false;
+  }
+
+ private:
+  void run() {
+    try {
+      for (;;) {
+        Frame f;
+        if (!inner_->next(f)) break;
+        std::unique_lock lock(mutex_);
+        cv_.wait(lock, [this] { return static_cast<int>(queue_.size()) < depth_ || stop_; });
+        if (stop_) return;
+        queue_.push_back(std::move(f));
+        cv_.notify_all();
+      }
+    } catch (...) {
+      std::lock_guard lock(mutex_);
+      error_ = std::current_exception();
+    }
+    std::lock_guard lock(mutex_);
+    lost_ = inner_->frames_lost();
+    done_ = true;
+    cv_.notify_all();
+  }
+  std::unique_ptr<FrameSource> inner_;
+  int depth_;
+  mutable std::mutex mutex_;
+  std::condition_variable cv_;
+  std::deque<Frame> queue_;
+  std::exception_ptr error_;
+  std::int64_t lost_ = 0;
+  bool done_ = false, stop_ = false;
+  std::thread worker_;
+};
+
+void split_hdf5_path(const std::string& path, std::string& file, std::string& dataset) {
+  // "file.h5:/dataset" (the colon must be followed by '/').
+  const auto pos = path.rfind(":/");
+  if (pos != std::string::npos && pos > 0 && !fs::exists(path)) {
+    file = path.substr(0, pos);
+    dataset = path.substr(pos + 1);
+  } else {
+    file = path;
+    dataset.clear();
+  }
+}
+
+}  // namespace
+
+std::unique_ptr<FrameSource> open_movie(const std::string& path, const SourceOptions& options) {
+  if (path.find('%') != std::string::npos && !fs::exists(path))
+    return SequenceSource::open(path, options);
+  std::string file, dataset;
+  split_hdf5_path(path, file, dataset);
+  if (!fs::exists(file)) throw Error("input '" + file + "' does not exist");
+  if (fs::is_directory(file)) return SequenceSource::open(file, options);
+  if (is_hdf5_file(file)) return Hdf5Source::open(file, dataset, options);
+  if (fs::file_size(file) == 0) throw Error("input '" + file + "' is empty (0 bytes)");
+  if (has_image_extension(file) && !fs::path(file).extension().string().empty()) {
+    // A single image is a one-frame sequence.
+    MovieInfo info;
+    const cv::Mat first = read_image(file);
+    info.path = file;
+    info.kind = "image-sequence";
+    info.codec = fs::path(file).extension().string().substr(1);
+    info.frame_count = 1;
+    info.width = first.cols;
+    info.height = first.rows;
+    info.bit_depth = depth_bits(first.depth());
+    return std::make_unique<SequenceSource>(info, std::vector<std::string>{file}, first.depth(),
+                                            options);
+  }
+  return std::make_unique<VideoSource>(file, options);
+}
+
+MovieInfo probe_movie(const std::string& path) { return open_movie(path, {})->info(); }
+
+std::unique_ptr<FrameSource> prefetch(std::unique_ptr<FrameSource> source, int depth) {
+  return std::make_unique<PrefetchSource>(std::move(source), depth);
+}
+
+}  // namespace shakelab::vision

@@ -1,0 +1,374 @@
+#include "shakelab/vision/hdf5_io.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cstring>
+#include <ctime>
+
+#include "shakelab/vision/error.hpp"
+
+#ifndef SHAKELAB_VERSION
+#define SHAKELAB_VERSION "unknown"
+#endif
+
+namespace shakelab::vision {
+namespace {
+
+template <class T>
+const H5::PredType& h5_type();
+template <>
+const H5::PredType& h5_type<float>() { return H5::PredType::NATIVE_FLOAT; }
+template <>
+const H5::PredType& h5_type<double>() { return H5::PredType::NATIVE_DOUBLE; }
+template <>
+const H5::PredType& h5_type<std::uint8_t>() { return H5::PredType::NATIVE_UINT8; }
+template <>
+const H5::PredType& h5_type<std::uint16_t>() { return H5::PredType::NATIVE_UINT16; }
+template <>
+const H5::PredType& h5_type<std::int8_t>() { return H5::PredType::NATIVE_INT8; }
+template <>
+const H5::PredType& h5_type<std::int32_t>() { return H5::PredType::NATIVE_INT32; }
+template <>
+const H5::PredType& h5_type<std::int64_t>() { return H5::PredType::NATIVE_INT64; }
+template <>
+const H5::PredType& h5_type<std::uint32_t>() { return H5::PredType::NATIVE_UINT32; }
+template <>
+const H5::PredType& h5_type<std::uint64_t>() { return H5::PredType::NATIVE_UINT64; }
+
+H5::LinkCreatPropList make_parents() {
+  H5::LinkCreatPropList l;
+  H5Pset_create_intermediate_group(l.getId(), 1);
+  return l;
+}
+
+void write_attr(H5::H5Object& obj, const Attr& a) {
+  if (obj.attrExists(a.name)) obj.removeAttr(a.name);
+  std::visit(
+      [&](const auto& v) {
+        using V = std::decay_t<decltype(v)>;
+        if constexpr (std::is_same_v<V, std::string>) {
+          H5::StrType st(H5::PredType::C_S1, std::max<std::size_t>(v.size(), 1));
+          H5::Attribute at = obj.createAttribute(a.name, st, H5::DataSpace(H5S_SCALAR));
+          at.write(st, v.c_str());
+        } else if constexpr (std::is_same_v<V, double>) {
+          H5::Attribute at = obj.createAttribute(a.name, H5::PredType::NATIVE_DOUBLE,
+                                                 H5::DataSpace(H5S_SCALAR));
+          at.write(H5::PredType::NATIVE_DOUBLE, &v);
+        } else if constexpr (std::is_same_v<V, std::int64_t>) {
+          H5::Attribute at = obj.createAttribute(a.name, H5::PredType::NATIVE_INT64,
+                                                 H5::DataSpace(H5S_SCALAR));
+          at.write(H5::PredType::NATIVE_INT64, &v);
+        } else {
+          const hsize_t n = v.size();
+          H5::DataSpace sp(1, &n);
+          H5::Attribute at = obj.createAttribute(a.name, H5::PredType::NATIVE_DOUBLE, sp);
+          if (n) at.write(H5::PredType::NATIVE_DOUBLE, v.data());
+        }
+      },
+      a.value);
+}
+
+// Chunk shape: whole trailing dimensions, and enough leading records for ~64 KiB+.
+std::vector<hsize_t> chunk_for(const std::vector<hsize_t>& dims, std::size_t elem) {
+  std::vector<hsize_t> c = dims;
+  for (auto& d : c) d = std::max<hsize_t>(d, 1);
+  hsize_t rest = elem;
+  for (std::size_t i = 1; i < c.size(); ++i) rest *= c[i];
+  const hsize_t want = std::max<hsize_t>(1, (1u << 18) / std::max<hsize_t>(rest, 1));
+  c[0] = std::min(c[0], want);
+  return c;
+}
+
+std::string utc_now() {
+  const std::time_t t = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
+  return buf;
+}
+
+}  // namespace
+
+const char* shakelab_version() { return SHAKELAB_VERSION; }
+
+std::string join_command_line(int argc, const char* const* argv) {
+  std::string out;
+  for (int i = 0; i < argc; ++i) {
+    std::string a = argv[i];
+    const bool quote = a.empty() || a.find_first_of(" \t'\"$`\\*?;&|<>()") != std::string::npos;
+    if (i) out += ' ';
+    if (quote) {
+      std::string q = "'";
+      for (char c : a) q += (c == '\'') ? std::string("'\\''") : std::string(1, c);
+      out += q + "'";
+    } else {
+      out += a;
+    }
+  }
+  return out;
+}
+
+H5Writer::H5Writer(const std::string& path) : path_(path) {
+  H5::Exception::dontPrint();
+  try {
+    file_ = H5::H5File(path, H5F_ACC_TRUNC);
+  } catch (const H5::Exception& e) {
+    throw Error("cannot create HDF5 file '" + path + "': " + e.getDetailMsg());
+  }
+}
+
+void H5Writer::write_provenance(const Provenance& p) {
+  Attrs a{{"shakelab_version", std::string(shakelab_version())},
+          {"command_line", p.command_line},
+          {"created_utc", utc_now()}};
+  if (!p.source_file.empty()) a.push_back({"source_file", p.source_file});
+  if (p.source_fps > 0) a.push_back({"source_fps", p.source_fps});
+  set_attrs("/", a);
+}
+
+void H5Writer::set_attrs(const std::string& object_path, const Attrs& attrs) {
+  try {
+    if (object_path == "/") {
+      H5::Group g = file_.openGroup("/");
+      for (const auto& a : attrs) write_attr(g, a);
+      return;
+    }
+    const H5O_type_t t = file_.childObjType(object_path);
+    if (t == H5O_TYPE_GROUP) {
+      H5::Group g = file_.openGroup(object_path);
+      for (const auto& a : attrs) write_attr(g, a);
+    } else {
+      H5::DataSet d = file_.openDataSet(object_path);
+      for (const auto& a : attrs) write_attr(d, a);
+    }
+  } catch (const H5::Exception& e) {
+    throw Error("cannot write attributes of '" + object_path + "' in '" + path_ +
+                "': " + e.getDetailMsg());
+  }
+}
+
+template <class T>
+void H5Writer::write(const std::string& name, const T* data, const std::vector<hsize_t>& dims,
+                     const Attrs& attrs) {
+  try {
+    H5::DataSpace space(static_cast<int>(dims.size()), dims.data());
+    H5::DSetCreatPropList plist;
+    hsize_t total = 1;
+    for (auto d : dims) total *= d;
+    if (total > 0) {
+      const auto chunk = chunk_for(dims, sizeof(T));
+      plist.setChunk(static_cast<int>(chunk.size()), chunk.data());
+      plist.setShuffle();
+      plist.setDeflate(4);
+    }
+    if (file_.nameExists(name)) file_.unlink(name);
+    H5::DataSet ds = file_.createDataSet(name, h5_type<T>(), space, plist, H5::DSetAccPropList(),
+                                         make_parents());
+    if (total > 0) ds.write(data, h5_type<T>());
+    for (const auto& a : attrs) write_attr(ds, a);
+  } catch (const H5::Exception& e) {
+    throw Error("cannot write dataset '" + name + "' to '" + path_ + "': " + e.getDetailMsg());
+  }
+}
+
+void H5Writer::write_string(const std::string& name, const std::string& text, const Attrs& attrs) {
+  try {
+    H5::StrType st(H5::PredType::C_S1, std::max<std::size_t>(text.size(), 1));
+    if (file_.nameExists(name)) file_.unlink(name);
+    H5::DataSet ds = file_.createDataSet(name, st, H5::DataSpace(H5S_SCALAR),
+                                         H5::DSetCreatPropList(), H5::DSetAccPropList(),
+                                         make_parents());
+    ds.write(text.c_str(), st);
+    for (const auto& a : attrs) write_attr(ds, a);
+  } catch (const H5::Exception& e) {
+    throw Error("cannot write '" + name + "' to '" + path_ + "': " + e.getDetailMsg());
+  }
+}
+
+void H5Writer::close() {
+  try {
+    file_.close();
+  } catch (const H5::Exception& e) {
+    throw Error("cannot close HDF5 file '" + path_ + "': " + e.getDetailMsg());
+  }
+}
+
+#define SHAKELAB_INSTANTIATE(T)                                                     \
+  template void H5Writer::write<T>(const std::string&, const T*, const std::vector<hsize_t>&, \
+                                   const Attrs&);
+SHAKELAB_INSTANTIATE(float)
+SHAKELAB_INSTANTIATE(double)
+SHAKELAB_INSTANTIATE(std::uint8_t)
+SHAKELAB_INSTANTIATE(std::uint16_t)
+SHAKELAB_INSTANTIATE(std::int8_t)
+SHAKELAB_INSTANTIATE(std::int32_t)
+SHAKELAB_INSTANTIATE(std::int64_t)
+SHAKELAB_INSTANTIATE(std::uint32_t)
+SHAKELAB_INSTANTIATE(std::uint64_t)
+#undef SHAKELAB_INSTANTIATE
+
+// ------------------------------------------------------------------ appender
+template <class T>
+H5Appender<T>::H5Appender(H5Writer& w, const std::string& name, std::vector<hsize_t> record_dims,
+                          const Attrs& attrs, int records_per_chunk)
+    : record_dims_(std::move(record_dims)), where_("'" + name + "' in '" + w.path() + "'") {
+  try {
+    std::vector<hsize_t> dims{0}, maxdims{H5S_UNLIMITED}, chunk{static_cast<hsize_t>(records_per_chunk)};
+    for (auto d : record_dims_) {
+      dims.push_back(d);
+      maxdims.push_back(d);
+      chunk.push_back(std::max<hsize_t>(d, 1));
+    }
+    H5::DataSpace space(static_cast<int>(dims.size()), dims.data(), maxdims.data());
+    H5::DSetCreatPropList plist;
+    plist.setChunk(static_cast<int>(chunk.size()), chunk.data());
+    plist.setShuffle();
+    plist.setDeflate(4);
+    ds_ = w.file().createDataSet(name, h5_type<T>(), space, plist, H5::DSetAccPropList(),
+                                 make_parents());
+    for (const auto& a : attrs) write_attr(ds_, a);
+  } catch (const H5::Exception& e) {
+    throw Error("cannot create dataset " + where_ + ": " + e.getDetailMsg());
+  }
+}
+
+template <class T>
+void H5Appender<T>::append(const T* record) {
+  try {
+    std::vector<hsize_t> dims{count_ + 1}, offset{count_}, count{1};
+    for (auto d : record_dims_) {
+      dims.push_back(d);
+      offset.push_back(0);
+      count.push_back(d);
+    }
+    ds_.extend(dims.data());
+    H5::DataSpace fspace = ds_.getSpace();
+    fspace.selectHyperslab(H5S_SELECT_SET, count.data(), offset.data());
+    H5::DataSpace mspace(static_cast<int>(count.size()), count.data());
+    ds_.write(record, h5_type<T>(), mspace, fspace);
+    ++count_;
+  } catch (const H5::Exception& e) {
+    throw Error("cannot append to dataset " + where_ + ": " + e.getDetailMsg());
+  }
+}
+
+template class H5Appender<float>;
+template class H5Appender<double>;
+template class H5Appender<std::uint8_t>;
+template class H5Appender<std::uint16_t>;
+template class H5Appender<std::int8_t>;
+template class H5Appender<std::int32_t>;
+template class H5Appender<std::int64_t>;
+
+// -------------------------------------------------------------------- reader
+H5Reader::H5Reader(const std::string& path) : path_(path) {
+  H5::Exception::dontPrint();
+  try {
+    file_ = H5::H5File(path, H5F_ACC_RDONLY);
+  } catch (const H5::Exception& e) {
+    throw Error("cannot open HDF5 file '" + path + "' (missing, or not HDF5)");
+  }
+}
+
+bool H5Reader::exists(const std::string& name) const {
+  try {
+    // nameExists does not accept nested paths whose parents are missing.
+    std::string partial;
+    std::size_t pos = 1;
+    while (pos != std::string::npos) {
+      pos = name.find('/', pos);
+      partial = name.substr(0, pos);
+      if (!file_.nameExists(partial)) return false;
+      if (pos != std::string::npos) ++pos;
+    }
+    return true;
+  } catch (const H5::Exception&) {
+    return false;
+  }
+}
+
+std::vector<hsize_t> H5Reader::dims(const std::string& name) const {
+  if (!exists(name)) throw Error("'" + path_ + "' has no dataset '" + name + "'");
+  H5::DataSpace sp = file_.openDataSet(name).getSpace();
+  std::vector<hsize_t> d(static_cast<std::size_t>(sp.getSimpleExtentNdims()));
+  sp.getSimpleExtentDims(d.data());
+  return d;
+}
+
+template <class T>
+std::vector<T> H5Reader::read(const std::string& name, std::vector<hsize_t>* dims_out) const {
+  const auto d = dims(name);
+  std::size_t n = 1;
+  for (auto x : d) n *= static_cast<std::size_t>(x);
+  std::vector<T> out(n);
+  try {
+    if (n) file_.openDataSet(name).read(out.data(), h5_type<T>());
+  } catch (const H5::Exception& e) {
+    throw Error("cannot read dataset '" + name + "' of '" + path_ + "': " + e.getDetailMsg());
+  }
+  if (dims_out) *dims_out = d;
+  return out;
+}
+template std::vector<float> H5Reader::read<float>(const std::string&, std::vector<hsize_t>*) const;
+template std::vector<double> H5Reader::read<double>(const std::string&, std::vector<hsize_t>*) const;
+template std::vector<std::uint8_t> H5Reader::read<std::uint8_t>(const std::string&, std::vector<hsize_t>*) const;
+template std::vector<std::uint16_t> H5Reader::read<std::uint16_t>(const std::string&, std::vector<hsize_t>*) const;
+template std::vector<std::int8_t> H5Reader::read<std::int8_t>(const std::string&, std::vector<hsize_t>*) const;
+template std::vector<std::int32_t> H5Reader::read<std::int32_t>(const std::string&, std::vector<hsize_t>*) const;
+template std::vector<std::int64_t> H5Reader::read<std::int64_t>(const std::string&, std::vector<hsize_t>*) const;
+
+std::string H5Reader::read_string(const std::string& name) const {
+  if (!exists(name)) throw Error("'" + path_ + "' has no dataset '" + name + "'");
+  H5::DataSet ds = file_.openDataSet(name);
+  std::string s;
+  ds.read(s, ds.getStrType());
+  return s;
+}
+
+namespace {
+H5::Attribute open_attr(H5::H5File& f, const std::string& obj, const std::string& attr,
+                        const std::string& path) {
+  try {
+    if (obj == "/" ) return f.openGroup("/").openAttribute(attr);
+    if (f.childObjType(obj) == H5O_TYPE_GROUP) return f.openGroup(obj).openAttribute(attr);
+    return f.openDataSet(obj).openAttribute(attr);
+  } catch (const H5::Exception&) {
+    throw Error("'" + path + "': '" + obj + "' has no attribute '" + attr + "'");
+  }
+}
+}  // namespace
+
+bool H5Reader::has_attr(const std::string& obj, const std::string& attr) const {
+  try {
+    if (obj == "/") return file_.openGroup("/").attrExists(attr);
+    if (!exists(obj)) return false;
+    if (file_.childObjType(obj) == H5O_TYPE_GROUP) return file_.openGroup(obj).attrExists(attr);
+    return file_.openDataSet(obj).attrExists(attr);
+  } catch (const H5::Exception&) {
+    return false;
+  }
+}
+double H5Reader::attr_double(const std::string& obj, const std::string& attr) const {
+  double v = 0;
+  open_attr(file_, obj, attr, path_).read(H5::PredType::NATIVE_DOUBLE, &v);
+  return v;
+}
+std::int64_t H5Reader::attr_int(const std::string& obj, const std::string& attr) const {
+  std::int64_t v = 0;
+  open_attr(file_, obj, attr, path_).read(H5::PredType::NATIVE_INT64, &v);
+  return v;
+}
+std::string H5Reader::attr_string(const std::string& obj, const std::string& attr) const {
+  H5::Attribute a = open_attr(file_, obj, attr, path_);
+  std::string s;
+  a.read(a.getStrType(), s);
+  return s;
+}
+std::vector<double> H5Reader::attr_doubles(const std::string& obj, const std::string& attr) const {
+  H5::Attribute a = open_attr(file_, obj, attr, path_);
+  const auto n = a.getSpace().getSimpleExtentNpoints();
+  std::vector<double> v(static_cast<std::size_t>(n));
+  if (n) a.read(H5::PredType::NATIVE_DOUBLE, v.data());
+  return v;
+}
+
+}  // namespace shakelab::vision

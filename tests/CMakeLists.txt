@@ -1,0 +1,30 @@
+include(GoogleTest)
+
+# shakelab_add_test(NAME SOURCES a.cpp b.cpp LIBS shakelab::vision ...)
+# Every test binary gets, as compile definitions:
+#   SHAKELAB_SOURCE_DIR       the source tree (read-only fixtures)
+#   SHAKELAB_SHARED_DATA_DIR  ../shared/data (reference data; tests skip if absent)
+#   SHAKELAB_TEST_TMP_DIR     a scratch directory under the build tree
+#   SHAKELAB_CLI              path of the shakelab binary (end-to-end tests)
+set(SHAKELAB_TEST_TMP_DIR "${CMAKE_BINARY_DIR}/test_tmp")
+file(MAKE_DIRECTORY "${SHAKELAB_TEST_TMP_DIR}")
+
+add_library(shakelab_test_support STATIC support/test_support.cpp)
+target_include_directories(shakelab_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_link_libraries(shakelab_test_support PUBLIC GTest::gtest shakelab::vision)
+target_compile_definitions(shakelab_test_support PUBLIC
+  SHAKELAB_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+  SHAKELAB_SHARED_DATA_DIR="${SHAKELAB_SHARED_DATA_DIR}"
+  SHAKELAB_TEST_TMP_DIR="${SHAKELAB_TEST_TMP_DIR}"
+  SHAKELAB_CLI="$<TARGET_FILE:shakelab>")
+
+function(shakelab_add_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_compile_options(${name} PRIVATE ${SHAKELAB_WARNINGS})
+  target_link_libraries(${name} PRIVATE shakelab_test_support GTest::gtest_main ${T_LIBS})
+  add_dependencies(${name} shakelab)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+add_subdirectory(vision)

@@ -1,0 +1,71 @@
+#include "test_support.hpp"
+
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cstdio>
+#include <cstdlib>
+#include <iostream>
+#include <sys/wait.h>
+
+namespace fs = std::filesystem;
+
+namespace shakelab::test {
+
+fs::path scratch_dir() {
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  std::string name = info ? std::string(info->test_suite_name()) + "." + info->name() : "no_test";
+  for (auto& c : name)
+    if (c == '/') c = '_';
+  const fs::path dir = fs::path(SHAKELAB_TEST_TMP_DIR) / name;
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+std::uint64_t test_seed(std::uint64_t fallback) {
+  std::uint64_t seed = fallback;
+  if (const char* s = std::getenv("SHAKELAB_SEED")) seed = std::strtoull(s, nullptr, 10);
+  std::cout << "[ seed     ] " << seed << " (override with SHAKELAB_SEED)\n";
+  return seed;
+}
+
+double test_scale() {
+  if (const char* s = std::getenv("SHAKELAB_TEST_SCALE")) {
+    const double v = std::atof(s);
+    if (v > 0) return v;
+  }
+  return 1.0;
+}
+
+CommandResult run_cli(const std::vector<std::string>& args) {
+  std::string cmd = "'" + std::string(SHAKELAB_CLI) + "'";
+  for (const auto& a : args) {
+    std::string q = "'";
+    for (char c : a) q += (c == '\'') ? std::string("'\\''") : std::string(1, c);
+    cmd += " " + q + "'";
+  }
+  cmd += " 2>&1";
+  CommandResult r;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return r;
+  std::array<char, 4096> buf{};
+  while (fgets(buf.data(), static_cast<int>(buf.size()), p)) r.output += buf.data();
+  const int status = pclose(p);
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+fs::path shared_data(const std::string& relative) {
+  const fs::path p = fs::path(SHAKELAB_SHARED_DATA_DIR) / relative;
+  return fs::exists(p) ? p : fs::path();
+}
+
+std::vector<std::string> list_dir(const fs::path& dir) {
+  std::vector<std::string> out;
+  for (const auto& e : fs::directory_iterator(dir)) out.push_back(e.path().filename().string());
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+}  // namespace shakelab::test

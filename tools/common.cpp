@@ -1,0 +1,109 @@
+#include "common.hpp"
+
+#include <filesystem>
+
+#include "shakelab/vision/parse.hpp"
+
+namespace shakelab::tools {
+namespace {
+std::string g_command_line;
+}
+
+const std::string& command_line() { return g_command_line; }
+void set_command_line(int argc, const char* const* argv) {
+  g_command_line = vision::join_command_line(argc, argv);
+}
+
+vision::SourceOptions InputOptions::to_source_options() const {
+  vision::SourceOptions s;
+  if (!frames.empty()) s.range = vision::parse_frame_range(frames, "--frames");
+  if (!roi.empty()) s.roi = vision::parse_rect(roi, "--roi");
+  if (fps < 0) throw Error("--fps " + std::to_string(fps) + ": expected a rate > 0 in frames/s");
+  s.fps = fps;
+  s.allow_truncated = allow_truncated;
+  return s;
+}
+
+void add_input_options(CLI::App* cmd, InputOptions& opt, bool positional_optional) {
+  auto* p = cmd->add_option("MOVIE", opt.path,
+                            "Input: video (AVI/MP4/MKV), image directory or printf pattern "
+                            "(frames/img_%05d.tif), or HDF5 stack (file.h5[:/dataset])");
+  if (!positional_optional) p->required();
+  cmd->add_option("--frames", opt.frames, "Frame range START:STOP[:STEP] (STOP exclusive), e.g. 100:2000:2");
+  cmd->add_option("--roi", opt.roi, "Region of interest x,y,w,h in pixels of the full frame");
+  cmd->add_option("--fps", opt.fps,
+                  "Recording frame rate in frames/s (high-speed files often store a playback rate)");
+  cmd->add_option("--bit-depth", opt.bit_depth,
+                  "Significant bits per pixel (e.g. 12 for 12-bit data in 16-bit TIFF); default: from the file")
+      ->check(CLI::Range(1, 16));
+  cmd->add_flag("--allow-truncated", opt.allow_truncated,
+                "Process the readable frames of a truncated video instead of failing");
+  cmd->add_flag("-q,--quiet", opt.quiet, "No progress bar");
+}
+
+void add_binarize_options(CLI::App* cmd, vision::BinarizeOptions& opt, std::string& method) {
+  cmd->add_option("--threshold", method, "Threshold method: otsu (per frame), fixed, adaptive")
+      ->capture_default_str();
+  cmd->add_option("--level", opt.level, "Fixed threshold as a fraction of full scale (0..1)")
+      ->capture_default_str();
+  cmd->add_option("--block", opt.block_px, "Adaptive: neighbourhood size in px (odd)")
+      ->capture_default_str();
+  cmd->add_option("--offset", opt.offset,
+                  "Adaptive: margin above the local mean, fraction of full scale")
+      ->capture_default_str();
+  cmd->add_flag("--invert", opt.invert, "Particles are dark on a bright background");
+  cmd->add_option("--open", opt.open_radius_px, "Morphological opening radius in px (removes specks)")
+      ->capture_default_str();
+  cmd->add_option("--close", opt.close_radius_px, "Morphological closing radius in px (fills holes)")
+      ->capture_default_str();
+}
+
+namespace {
+// Applies a --bit-depth override on top of any source.
+class BitDepthOverride : public vision::FrameSource {
+ public:
+  BitDepthOverride(std::unique_ptr<vision::FrameSource> inner, int bits)
+      : inner_(std::move(inner)), info_(inner_->info()), bits_(bits) {
+    info_.bit_depth = bits;
+  }
+  const vision::MovieInfo& info() const override { return info_; }
+  bool next(vision::Frame& f) override {
+    if (!inner_->next(f)) return false;
+    f.bit_depth = bits_;
+    return true;
+  }
+  std::int64_t selected_count() const override { return inner_->selected_count(); }
+  std::int64_t frames_lost() const override { return inner_->frames_lost(); }
+  double fps() const override { return inner_->fps(); }
+  int width() const override { return inner_->width(); }
+  int height() const override { return inner_->height(); }
+
+ private:
+  std::unique_ptr<vision::FrameSource> inner_;
+  vision::MovieInfo info_;
+  int bits_;
+};
+}  // namespace
+
+std::unique_ptr<vision::FrameSource> open_input(const InputOptions& opt) {
+  if (opt.path.empty()) throw Error("no input movie given (MOVIE)");
+  auto src = vision::open_movie(opt.path, opt.to_source_options());
+  if (opt.bit_depth > 0 && opt.bit_depth != src->info().bit_depth) {
+    if (opt.bit_depth > src->info().bit_depth)
+      throw Error("--bit-depth " + std::to_string(opt.bit_depth) + ": '" + opt.path +
+                  "' stores only " + std::to_string(src->info().bit_depth) + "-bit pixels");
+    src = std::make_unique<BitDepthOverride>(std::move(src), opt.bit_depth);
+  }
+  return src;
+}
+
+vision::Provenance provenance_for(const vision::FrameSource& src) {
+  return {command_line(), src.info().path, src.fps()};
+}
+
+std::string sibling(const std::string& path, const std::string& suffix) {
+  std::filesystem::path p(path);
+  return (p.parent_path() / (p.stem().string() + suffix)).string();
+}
+
+}  // namespace shakelab::tools

@@ -1,0 +1,52 @@
+#pragma once
+// Pieces every shakelab subcommand shares: the input options (movie, frame range,
+// ROI, rate), opening the input, and provenance for output files.
+#include <CLI/CLI.hpp>
+#include <memory>
+#include <string>
+
+#include "shakelab/vision/binarize.hpp"
+#include "shakelab/vision/frame_source.hpp"
+#include "shakelab/vision/hdf5_io.hpp"
+
+namespace shakelab::tools {
+
+// The process's command line, for provenance (set once in main).
+const std::string& command_line();
+void set_command_line(int argc, const char* const* argv);
+
+struct InputOptions {
+  std::string path;
+  std::string frames;  // "START:STOP[:STEP]"
+  std::string roi;     // "x,y,w,h"
+  double fps = 0;
+  int bit_depth = 0;   // override of the stored depth (e.g. 12 for 12-bit in 16-bit TIFF)
+  bool allow_truncated = false;
+  bool quiet = false;
+  vision::SourceOptions to_source_options() const;
+};
+
+// Registers MOVIE (positional, required unless `positional_optional`) and the
+// shared options on a subcommand.
+void add_input_options(CLI::App* cmd, InputOptions& opt, bool positional_optional = false);
+void add_binarize_options(CLI::App* cmd, vision::BinarizeOptions& opt, std::string& method);
+
+// Opens the input. Movies, image sequences and HDF5 stacks are read directly;
+// the analysis code downstream sees only a FrameSource.
+std::unique_ptr<vision::FrameSource> open_input(const InputOptions& opt);
+
+vision::Provenance provenance_for(const vision::FrameSource& src);
+
+// Replaces the extension of `path` with `suffix` (e.g. "_mean.csv").
+std::string sibling(const std::string& path, const std::string& suffix);
+
+// Median background over `frames` frames spread evenly over the selected range.
+vision::Image<std::uint16_t> median_background(const InputOptions& in, int frames, bool quiet);
+
+// Each subcommand registers itself here (one file per command).
+void add_info_command(CLI::App& app);
+void add_binarize_command(CLI::App& app);
+void add_profile_command(CLI::App& app);
+void add_synth_bed_command(CLI::App& app);
+
+}  // namespace shakelab::tools
