@@ -1,5 +1,7 @@
 #include "shakelab/vision/frame_source.hpp"
 
+#include "shakelab/vision/hdf5_io.hpp"
+
 #include <H5Cpp.h>
 
 #include <algorithm>
@@ -345,7 +347,7 @@ class Hdf5Source : public IndexedSource {
     try {
       H5::H5File file(path, H5F_ACC_RDONLY);
       const std::string name = dataset.empty() ? find_stack(file, path) : dataset;
-      if (!file.nameExists(name))
+      if (!hdf5_path_exists(file, name))
         throw Error("HDF5 file '" + path + "' has no dataset '" + name + "'");
       H5::DataSet ds = file.openDataSet(name);
       H5::DataSpace space = ds.getSpace();

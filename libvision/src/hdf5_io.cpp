@@ -35,6 +35,23 @@ const H5::PredType& h5_type<std::uint32_t>() { return H5::PredType::NATIVE_UINT3
 template <>
 const H5::PredType& h5_type<std::uint64_t>() { return H5::PredType::NATIVE_UINT64; }
 
+}  // namespace
+
+bool hdf5_path_exists(H5::H5File& f, const std::string& name) {
+  try {
+    std::size_t pos = 1;
+    while (pos != std::string::npos) {
+      pos = name.find('/', pos);
+      if (!f.nameExists(name.substr(0, pos))) return false;
+      if (pos != std::string::npos) ++pos;
+    }
+    return true;
+  } catch (const H5::Exception&) {
+    return false;
+  }
+}
+
+namespace {
 H5::LinkCreatPropList make_parents() {
   H5::LinkCreatPropList l;
   H5Pset_create_intermediate_group(l.getId(), 1);
@@ -160,7 +177,7 @@ void H5Writer::write(const std::string& name, const T* data, const std::vector<h
       plist.setShuffle();
       plist.setDeflate(4);
     }
-    if (file_.nameExists(name)) file_.unlink(name);
+    if (hdf5_path_exists(file_, name)) file_.unlink(name);
     H5::DataSet ds = file_.createDataSet(name, h5_type<T>(), space, plist, H5::DSetAccPropList(),
                                          make_parents());
     if (total > 0) ds.write(data, h5_type<T>());
@@ -173,7 +190,7 @@ void H5Writer::write(const std::string& name, const T* data, const std::vector<h
 void H5Writer::write_string(const std::string& name, const std::string& text, const Attrs& attrs) {
   try {
     H5::StrType st(H5::PredType::C_S1, std::max<std::size_t>(text.size(), 1));
-    if (file_.nameExists(name)) file_.unlink(name);
+    if (hdf5_path_exists(file_, name)) file_.unlink(name);
     H5::DataSet ds = file_.createDataSet(name, st, H5::DataSpace(H5S_SCALAR),
                                          H5::DSetCreatPropList(), H5::DSetAccPropList(),
                                          make_parents());
@@ -269,22 +286,7 @@ H5Reader::H5Reader(const std::string& path) : path_(path) {
   }
 }
 
-bool H5Reader::exists(const std::string& name) const {
-  try {
-    // nameExists does not accept nested paths whose parents are missing.
-    std::string partial;
-    std::size_t pos = 1;
-    while (pos != std::string::npos) {
-      pos = name.find('/', pos);
-      partial = name.substr(0, pos);
-      if (!file_.nameExists(partial)) return false;
-      if (pos != std::string::npos) ++pos;
-    }
-    return true;
-  } catch (const H5::Exception&) {
-    return false;
-  }
-}
+bool H5Reader::exists(const std::string& name) const { return hdf5_path_exists(file_, name); }
 
 std::vector<hsize_t> H5Reader::dims(const std::string& name) const {
   if (!exists(name)) throw Error("'" + path_ + "' has no dataset '" + name + "'");

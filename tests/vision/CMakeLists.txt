@@ -1,3 +1,3 @@
 shakelab_add_test(vision_unit_tests
-  SOURCES binarize_test.cpp profile_test.cpp
+  SOURCES binarize_test.cpp frame_source_test.cpp profile_test.cpp
   LIBS shakelab::vision)

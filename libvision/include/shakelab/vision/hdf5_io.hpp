@@ -32,6 +32,10 @@ const char* shakelab_version();
 // argv joined with shell-style quoting where needed.
 std::string join_command_line(int argc, const char* const* argv);
 
+// Whether a (possibly nested) link exists; unlike H5Lexists it does not fail
+// when a parent group is missing.
+bool hdf5_path_exists(H5::H5File& file, const std::string& name);
+
 // Writing. All functions throw shakelab::Error naming the file and dataset.
 class H5Writer {
  public:
