@@ -5,6 +5,9 @@
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
+#include <csignal>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include "shakelab/vision/frame_source.hpp"
 #include "shakelab/vision/hdf5_io.hpp"
@@ -210,4 +213,43 @@ TEST(CliErrors, ZeroFramesMismatchedSequenceAndTruncation) {
   EXPECT_GT(n, 5);
   EXPECT_LT(n, 60);
   EXPECT_EQ(h.attr_int("/profile", "frames_lost"), 60 - n);
+}
+
+TEST(Cli, CtrlCKeepsAPartialFileThatSaysSo) {
+  // A long input (30000 small frames in an HDF5 stack) so that the run is still
+  // going when the signal arrives; SIGINT once, as a user's Ctrl-C.
+  const auto dir = scratch_dir();
+  const int frames = 30000;
+  {
+    sv::H5Writer w((dir / "long.h5").string());
+    std::vector<std::uint8_t> px(static_cast<std::size_t>(frames) * 16 * 16);
+    for (std::size_t i = 0; i < px.size(); ++i) px[i] = static_cast<std::uint8_t>(i * 7);
+    w.write("/frames", px.data(), {static_cast<hsize_t>(frames), 16, 16});
+  }
+  const auto out = dir / "p.h5";
+  const auto partial = dir / "p.partial.h5";
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    const std::string in = (dir / "long.h5").string(), o = out.string();
+    execl(SHAKELAB_CLI, SHAKELAB_CLI, "profile", in.c_str(), "--strip-y", "4:8", "-o", o.c_str(), "-q",
+          static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  // Wait until the run has started writing, then interrupt it.
+  for (int i = 0; i < 2000 && !fs::exists(partial); ++i) usleep(5000);
+  usleep(100000);
+  kill(pid, SIGINT);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 130);
+  EXPECT_FALSE(fs::exists(out));  // nothing that looks complete
+  ASSERT_TRUE(fs::exists(partial));
+  sv::H5Reader h(partial.string());
+  EXPECT_EQ(h.attr_int("/profile", "complete"), 0);
+  const auto n = h.attr_int("/profile", "frames");
+  EXPECT_GT(n, 0);
+  EXPECT_LT(n, frames);
+  EXPECT_EQ(h.dims("/profile/intensity")[0], static_cast<hsize_t>(n));  // what was done is kept
 }
