@@ -9,6 +9,7 @@ add_library(shakelab_vision
   src/plot.cpp
   src/profile.cpp
   src/progress.cpp
+  src/symmetry.cpp
   src/synthetic.cpp
 )
 add_library(shakelab::vision ALIAS shakelab_vision)

@@ -1,3 +1,6 @@
 shakelab_add_test(vision_unit_tests
   SOURCES binarize_test.cpp profile_test.cpp
   LIBS shakelab::vision)
+shakelab_add_test(vision_symmetry_tests
+  SOURCES symmetry_test.cpp
+  LIBS shakelab::vision)

@@ -1,0 +1,168 @@
+#pragma once
+// Temporal symmetry along the cell: where the bed moves with the period of the
+// drive (period 1), with twice that period (period 2, subharmonic f/2), not in step
+// at all (asynchronous), or not at all (static). See docs/symmetry.md.
+//
+// Geometry: the frame is cut into vertical columns of column_px pixels (x right,
+// column 0 at the left edge; the last column may be narrower). Inside a column the
+// pixels are averaged in blocks of column_px x row_bin_px; a column's "pixels" below
+// are those blocks. Heights are in px measured upward (z up) from the bottom row of
+// the analysed region; image rows grow downward.
+//
+// Streaming: frames are added one at a time; memory is O(columns x frames) scalars
+// for the time signals plus a ring buffer of the last floor(2 tau) + 2 frames' blocks
+// (tau = fps / shake_hz frames); frames themselves are never kept.
+//
+// Measures per column (tau = 1/f, not an integer number of frames: the frame tau
+// earlier is interpolated linearly between the two frames around it):
+//   S(L) = 1 - <|p(t) - p(t - L)|^2>_t / (2 sum_b var_t p_b)
+// the stroboscopic similarity of the column's block vector p at lag L (the
+// correlation coefficient of p(t) and p(t - L) about the time mean: 1 for a motion
+// that repeats after L, ~0 for one that has decorrelated), for L = tau and 2 tau;
+// motion_rms, the rms coherent (lag-1-frame) intensity change, which separates
+// motion from sensor noise; and the Hann-windowed, detrended power spectrum of the
+// column's surface height, centre-of-mass height and strip intensity (each
+// normalised to unit power, then averaged), with the fractions of power in lines at
+// f/2, f, 2f and the broadband remainder outside all lines k f/2 (k = 1..8).
+//
+// Thread-safety: an analyser is used by one thread at a time; distinct analysers
+// are independent.
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "shakelab/vision/binarize.hpp"
+#include "shakelab/vision/image.hpp"
+#include "shakelab/vision/profile.hpp"
+
+namespace shakelab::vision {
+
+enum class TemporalClass : std::int8_t {
+  kUndetermined = 0,  // the method cannot tell (see warnings)
+  kStatic = 1,        // no motion above sensor noise
+  kPeriod1 = 2,       // repeats after one drive period
+  kPeriod2 = 3,       // repeats after two periods, not one, with an f/2 line
+  kAsynchronous = 4,  // repeats after neither
+};
+const char* to_string(TemporalClass c);  // "undetermined", "static", "period-1", ...
+// Name in a summary line: "period-2 wave", "asynchronous gas", "period-1 bed", ...
+const char* describe(TemporalClass c);
+
+struct SymmetryOptions {
+  double fps = 0;        // recording rate, frames/s (required, > 0)
+  double shake_hz = 0;   // drive frequency f, Hz; 0 = unknown: only the time signals
+                         // are gathered (estimate f with estimate_drive_frequency and
+                         // run again with it)
+  int column_px = 8;     // column width, px (>= 1)
+  int row_bin_px = 0;    // block height for the similarity, px; 0 = column_px
+  Strip region{};        // rows analysed [begin, end); empty = all rows
+  Strip strip{};         // rows of the strip-intensity signal; empty = region
+  BinarizeOptions binarize{};  // for surface and centre-of-mass heights
+  // Surface: the row above which this fraction of the column's solid pixels lies
+  // (a quantile, so a few gas particles above the bed do not move it much).
+  double surface_quantile = 0.05;
+  // Decision rules (docs/symmetry.md explains each number).
+  double min_periods = 10;           // fewer drive periods recorded: undetermined
+  double min_frames_per_period = 4;  // fps below this x f: undetermined
+  double static_motion = 0.005;      // motion_rms below this (fraction of full scale): static
+  double similar = 0.6;              // S above this: "similar"
+  double period2_gap = 0.2;          // period 2 needs S(2 tau) - S(tau) at least this
+  double half_line = 0.1;            // ... and at least this fraction of power at f/2
+  double drift_fraction = 0.02;      // spectral lines are +-(2 bins + this x frequency) wide
+  int min_segment_columns = 3;       // shorter runs between two equal runs are absorbed
+  double min_line_strength = 20;     // drive estimate: peak power / median power per line width
+  // Throws shakelab::Error naming the field (CLI spelling where there is one).
+  void validate() const;
+};
+
+// The time signals, frame-major: value [frame * columns + column].
+struct ColumnSignals {
+  int columns = 0;
+  std::int64_t frames = 0;
+  std::vector<float> surface_px;    // bed-surface height, px above the region bottom
+  std::vector<float> com_px;        // centre-of-mass height of the solid pixels, px
+  std::vector<float> intensity;     // mean strip intensity, fraction of full scale
+};
+
+struct ColumnMeasures {
+  int begin_px = 0, end_px = 0;  // pixel columns [begin, end)
+  TemporalClass cls = TemporalClass::kUndetermined;      // after segment clean-up
+  TemporalClass raw_cls = TemporalClass::kUndetermined;  // from this column alone
+  double confidence = 0;  // 0: on a decision boundary .. 1: far from every boundary
+  double similarity_1 = 0, similarity_2 = 0;  // S(tau), S(2 tau)
+  double motion_rms = 0;                      // fraction of full scale
+  double power_half = 0, power_1 = 0, power_2 = 0, broadband = 0;  // fractions of power
+};
+
+struct Segment {
+  TemporalClass cls = TemporalClass::kUndetermined;
+  int first_column = 0, last_column = 0;  // inclusive
+  int begin_px = 0, end_px = 0;           // [begin, end)
+};
+
+struct DriveEstimate {
+  bool found = false;
+  double shake_hz = 0;
+  double line_strength = 0;  // peak power / median power per line width
+  std::string note;          // why not found, or how it was found
+};
+
+struct SymmetryResult {
+  double fps = 0;
+  double shake_hz = 0;          // used (given or estimated); 0 if unknown
+  bool shake_hz_estimated = false;
+  DriveEstimate drive;          // the estimate (when f was not given)
+  std::int64_t frames = 0;
+  double periods = 0;           // drive periods recorded
+  double frames_per_period = 0;
+  bool determined = false;      // false: every column is undetermined (see warnings)
+  std::vector<std::string> warnings;
+  std::vector<ColumnMeasures> columns;
+  std::vector<Segment> segments;
+  // Spectrum map: combined normalised power per column, [column * bins + bin], for
+  // frequency_hz[bin] from 0 up to min(Nyquist, 2.5 f).
+  std::vector<double> frequency_hz;
+  std::vector<float> spectrum;
+};
+
+class SymmetryAnalyzer {
+ public:
+  // width, height: size of the frames that will be added. Throws shakelab::Error
+  // for invalid options or a region/strip outside the frame.
+  SymmetryAnalyzer(const SymmetryOptions& options, int width, int height);
+  ~SymmetryAnalyzer();
+  SymmetryAnalyzer(const SymmetryAnalyzer&) = delete;
+  SymmetryAnalyzer& operator=(const SymmetryAnalyzer&) = delete;
+
+  // One frame (same size every time), in time order at the constant rate fps.
+  void add(ImageView<std::uint16_t> frame, int bit_depth);
+  std::int64_t frames() const;
+  int columns() const;
+  const ColumnSignals& signals() const;
+  // Classification of the frames so far (may be called more than once).
+  SymmetryResult finish() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Drive frequency from the signals averaged over all columns (coherent across the
+// cell, so dominated by the base where the base is in view): the strongest spectral
+// line with at least min_periods periods in the record. Not found when the line is
+// weaker than min_line_strength. A movie whose only line is a subharmonic would be
+// read as f = that line: a stated limitation.
+DriveEstimate estimate_drive_frequency(const ColumnSignals& signals, double fps,
+                                       const SymmetryOptions& options);
+
+// Runs of equal class, after absorbing runs shorter than min_segment_columns that
+// lie between two runs of one class (a node of a standing wave, a stray column).
+// Updates cls in `columns` and returns the segments.
+std::vector<Segment> segment_columns(std::vector<ColumnMeasures>& columns, int min_segment_columns);
+
+// "period-2 wave for x in 52–100 d, asynchronous gas for x in 0–48 d" (in px when
+// diameter_px <= 0), largest segments first.
+std::string summarize(const SymmetryResult& result, double diameter_px);
+
+}  // namespace shakelab::vision

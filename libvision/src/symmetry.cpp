@@ -1,0 +1,598 @@
+#include "shakelab/vision/symmetry.hpp"
+
+#include <fftw3.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <numbers>
+
+#include "shakelab/vision/error.hpp"
+
+namespace shakelab::vision {
+namespace detail {
+
+// RAII single-precision real-to-complex FFTW plan of one size. Plans are made
+// once per finish(), outside the loops over columns; FFTW's planner is not
+// thread-safe, so one analyser's finish() must not run beside another plan's
+// creation on another thread.
+class RealFft {
+ public:
+  explicit RealFft(int n) : n_(n) {
+    in_ = fftwf_alloc_real(static_cast<std::size_t>(n));
+    out_ = fftwf_alloc_complex(static_cast<std::size_t>(n / 2 + 1));
+    plan_ = fftwf_plan_dft_r2c_1d(n, in_, out_, FFTW_ESTIMATE);
+    SHAKELAB_ASSERT(plan_ != nullptr);
+  }
+  ~RealFft() {
+    fftwf_destroy_plan(plan_);
+    fftwf_free(in_);
+    fftwf_free(out_);
+  }
+  RealFft(const RealFft&) = delete;
+  RealFft& operator=(const RealFft&) = delete;
+  int bins() const { return n_ / 2 + 1; }
+  // Power spectrum |X_k|^2, k = 0..n/2, of `x` after removing a least-squares line
+  // and applying a Hann window (leakage of the strong drive line into f/2 would
+  // otherwise fake a subharmonic). Normalised so that sum_{k>=1} = 1; all zeros when
+  // the detrended signal is constant. Returns false in that case.
+  bool power(const std::vector<double>& x, std::vector<double>& p) {
+    const int n = n_;
+    double st = 0, sx = 0, stt = 0, stx = 0;
+    for (int i = 0; i < n; ++i) {
+      st += i;
+      sx += x[i];
+      stt += static_cast<double>(i) * i;
+      stx += i * x[i];
+    }
+    const double den = n * stt - st * st;
+    const double slope = den > 0 ? (n * stx - st * sx) / den : 0.0;
+    const double icpt = (sx - slope * st) / n;
+    for (int i = 0; i < n; ++i) {
+      const double hann = 0.5 - 0.5 * std::cos(2 * std::numbers::pi * i / n);
+      in_[i] = static_cast<float>((x[i] - icpt - slope * i) * hann);
+    }
+    fftwf_execute(plan_);
+    p.assign(static_cast<std::size_t>(bins()), 0.0);
+    double total = 0;
+    for (int k = 0; k < bins(); ++k) {
+      p[k] = static_cast<double>(out_[k][0]) * out_[k][0] + static_cast<double>(out_[k][1]) * out_[k][1];
+      if (k >= 1) total += p[k];
+    }
+    if (!(total > 0)) {
+      std::fill(p.begin(), p.end(), 0.0);
+      return false;
+    }
+    for (auto& v : p) v /= total;
+    return true;
+  }
+
+ private:
+  int n_;
+  float* in_;
+  fftwf_complex* out_;
+  fftwf_plan plan_;
+};
+
+// Half-width of a spectral line at `hz`, in bins: the Hann main lobe (2 bins) plus
+// the spread of a drive that drifts by drift_fraction.
+double line_halfwidth_bins(double hz, double bin_hz, double drift_fraction) {
+  return 2.0 + drift_fraction * hz / bin_hz;
+}
+
+double band_power(const std::vector<double>& p, double hz, double bin_hz, double drift_fraction,
+                  std::vector<char>* used) {
+  const double c = hz / bin_hz, hw = line_halfwidth_bins(hz, bin_hz, drift_fraction);
+  const int k0 = std::max(1, static_cast<int>(std::ceil(c - hw)));
+  const int k1 = std::min(static_cast<int>(p.size()) - 1, static_cast<int>(std::floor(c + hw)));
+  double s = 0;
+  for (int k = k0; k <= k1; ++k) {
+    s += p[k];
+    if (used) (*used)[k] = 1;
+  }
+  return s;
+}
+
+}  // namespace detail
+
+const char* to_string(TemporalClass c) {
+  switch (c) {
+    case TemporalClass::kStatic: return "static";
+    case TemporalClass::kPeriod1: return "period-1";
+    case TemporalClass::kPeriod2: return "period-2";
+    case TemporalClass::kAsynchronous: return "asynchronous";
+    default: return "undetermined";
+  }
+}
+
+const char* describe(TemporalClass c) {
+  switch (c) {
+    case TemporalClass::kStatic: return "static bed";
+    case TemporalClass::kPeriod1: return "period-1 bed";
+    case TemporalClass::kPeriod2: return "period-2 wave";
+    case TemporalClass::kAsynchronous: return "asynchronous gas";
+    default: return "undetermined motion";
+  }
+}
+
+void SymmetryOptions::validate() const {
+  auto bad = [](const std::string& what, double v, const std::string& rule) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%g", v);
+    throw Error(what + " " + buf + ": expected " + rule);
+  };
+  if (!(fps > 0)) bad("--fps", fps, "the recording rate in frames/s (> 0)");
+  if (!(shake_hz >= 0) || !std::isfinite(shake_hz)) bad("--shake-hz", shake_hz, "a frequency in Hz (> 0)");
+  if (column_px < 1) bad("--column-px", column_px, "a width >= 1 px");
+  if (row_bin_px < 0) bad("row_bin_px", row_bin_px, ">= 0 px (0 = column width)");
+  if (!(surface_quantile > 0 && surface_quantile < 1)) bad("surface_quantile", surface_quantile, "a fraction in (0, 1)");
+  if (!(min_periods >= 2)) bad("--min-periods", min_periods, ">= 2 periods");
+  if (!(min_frames_per_period >= 2)) bad("min_frames_per_period", min_frames_per_period, ">= 2");
+  if (!(static_motion >= 0)) bad("--static-motion", static_motion, ">= 0 (fraction of full scale)");
+  if (!(similar > 0 && similar < 1)) bad("--similar", similar, "a similarity in (0, 1)");
+  if (!(period2_gap > 0 && period2_gap < 1)) bad("period2_gap", period2_gap, "a value in (0, 1)");
+  if (!(half_line > 0 && half_line < 1)) bad("half_line", half_line, "a power fraction in (0, 1)");
+  if (!(drift_fraction >= 0 && drift_fraction < 0.2)) bad("drift_fraction", drift_fraction, "a fraction in [0, 0.2)");
+  if (min_segment_columns < 1) bad("--min-segment-columns", min_segment_columns, ">= 1 column");
+  if (!(min_line_strength > 1)) bad("min_line_strength", min_line_strength, "> 1");
+  binarize.validate();
+}
+
+struct SymmetryAnalyzer::Impl {
+  SymmetryOptions opt;
+  int width = 0, height = 0;
+  Strip region, strip;
+  int ncol = 0, nrb = 0, row_bin = 0;
+  std::vector<int> col_begin;  // ncol + 1 entries
+  ColumnSignals sig;
+  // Lags in frames: 1, tau, 2 tau (the last two fractional).
+  double tau = 0;
+  int ring_size = 2;
+  std::vector<float> ring;  // ring_size x (ncol * nrb) block means, fraction of full scale
+  std::vector<double> mean, m2;  // Welford per block
+  std::vector<double> d1, dt, d2t;  // per column sums of squared differences
+  std::int64_t lag_frames = 0;      // frames that entered d1/dt/d2t
+  // scratch
+  Image<std::uint8_t> bin;
+  std::vector<float> profile;
+  std::vector<double> block;
+  std::vector<std::int32_t> counts;  // ncol x region rows
+
+  const float* slot(std::int64_t frame) const {
+    return ring.data() + static_cast<std::size_t>(frame % ring_size) * ncol * nrb;
+  }
+  float* slot(std::int64_t frame) {
+    return ring.data() + static_cast<std::size_t>(frame % ring_size) * ncol * nrb;
+  }
+};
+
+SymmetryAnalyzer::SymmetryAnalyzer(const SymmetryOptions& options, int width, int height)
+    : impl_(std::make_unique<Impl>()) {
+  options.validate();
+  auto& m = *impl_;
+  m.opt = options;
+  m.width = width;
+  m.height = height;
+  if (width < 1 || height < 1) throw Error("symmetry: empty frames");
+  m.region = options.region.rows() > 0 ? options.region : Strip{0, height};
+  check_strip(m.region, height, "--rows");
+  m.strip = options.strip.rows() > 0 ? options.strip : m.region;
+  check_strip(m.strip, height, "--strip-y");
+  if (options.column_px > width)
+    throw Error("--column-px " + std::to_string(options.column_px) + ": wider than the " + std::to_string(width) +
+                " px frame");
+  m.ncol = (width + options.column_px - 1) / options.column_px;
+  for (int c = 0; c <= m.ncol; ++c) m.col_begin.push_back(std::min(width, c * options.column_px));
+  m.row_bin = options.row_bin_px > 0 ? options.row_bin_px : options.column_px;
+  m.nrb = (m.region.rows() + m.row_bin - 1) / m.row_bin;
+  m.sig.columns = m.ncol;
+  if (options.shake_hz > 0) {
+    m.tau = options.fps / options.shake_hz;
+    m.ring_size = static_cast<int>(std::floor(2 * m.tau)) + 2;
+  }
+  const std::size_t nb = static_cast<std::size_t>(m.ncol) * m.nrb;
+  m.ring.assign(static_cast<std::size_t>(m.ring_size) * nb, 0.0f);
+  m.mean.assign(nb, 0.0);
+  m.m2.assign(nb, 0.0);
+  m.d1.assign(static_cast<std::size_t>(m.ncol), 0.0);
+  m.dt = m.d1;
+  m.d2t = m.d1;
+  m.profile.resize(static_cast<std::size_t>(width));
+  m.block.resize(nb);
+  m.counts.resize(static_cast<std::size_t>(m.ncol) * m.region.rows());
+}
+
+SymmetryAnalyzer::~SymmetryAnalyzer() = default;
+std::int64_t SymmetryAnalyzer::frames() const { return impl_->sig.frames; }
+int SymmetryAnalyzer::columns() const { return impl_->ncol; }
+const ColumnSignals& SymmetryAnalyzer::signals() const { return impl_->sig; }
+
+void SymmetryAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth) {
+  auto& m = *impl_;
+  if (frame.width() != m.width || frame.height() != m.height)
+    throw Error("symmetry: frame " + std::to_string(m.sig.frames) + " is " + std::to_string(frame.width()) + "x" +
+                std::to_string(frame.height()) + ", expected " + std::to_string(m.width) + "x" +
+                std::to_string(m.height));
+  const int rh = m.region.rows();
+  const float full = static_cast<float>((1u << bit_depth) - 1u);
+  const ImageView<std::uint16_t> reg = frame.sub({0, m.region.row_begin, m.width, rh});
+  binarize(reg, bit_depth, m.opt.binarize, m.bin);
+
+  // One pass over the region: raw block sums and solid-pixel counts per column and row.
+  std::fill(m.block.begin(), m.block.end(), 0.0);
+  for (int y = 0; y < rh; ++y) {
+    const auto* r = reg.row(y);
+    const auto* b = m.bin.row(y);
+    double* blk = m.block.data() + (y / m.row_bin);
+    for (int c = 0; c < m.ncol; ++c) {
+      std::uint32_t s = 0, n = 0;
+      for (int x = m.col_begin[c]; x < m.col_begin[c + 1]; ++x) {
+        s += r[x];
+        n += b[x] != 0;
+      }
+      blk[static_cast<std::size_t>(c) * m.nrb] += s;
+      m.counts[static_cast<std::size_t>(c) * rh + y] = static_cast<std::int32_t>(n);
+    }
+  }
+  strip_profile(frame, m.strip, 1.0f / full, m.profile.data());
+
+  // Time signals.
+  for (int c = 0; c < m.ncol; ++c) {
+    const std::int32_t* cnt = m.counts.data() + static_cast<std::size_t>(c) * rh;
+    double total = 0, moment = 0;
+    for (int y = 0; y < rh; ++y) {
+      total += cnt[y];
+      moment += cnt[y] * (rh - y - 0.5);
+    }
+    float surface = 0, com = 0;
+    if (total > 0) {
+      com = static_cast<float>(moment / total);
+      const double target = m.opt.surface_quantile * total;
+      double cum = 0;
+      for (int y = 0; y < rh; ++y) {
+        if (cnt[y] > 0 && cum + cnt[y] >= target) {
+          surface = static_cast<float>(rh - (y + (target - cum) / cnt[y]));
+          break;
+        }
+        cum += cnt[y];
+      }
+    }
+    double in = 0;
+    for (int x = m.col_begin[c]; x < m.col_begin[c + 1]; ++x) in += m.profile[x];
+    m.sig.surface_px.push_back(surface);
+    m.sig.com_px.push_back(com);
+    m.sig.intensity.push_back(static_cast<float>(in / (m.col_begin[c + 1] - m.col_begin[c])));
+  }
+
+  // Block means into the ring, per-block Welford statistics.
+  const std::int64_t n = m.sig.frames;
+  float* cur = m.slot(n);
+  const double nn = static_cast<double>(n + 1);
+  for (int c = 0; c < m.ncol; ++c) {
+    const int wc = m.col_begin[c + 1] - m.col_begin[c];
+    for (int yb = 0; yb < m.nrb; ++yb) {
+      const int rows = std::min(m.row_bin, rh - yb * m.row_bin);
+      const std::size_t i = static_cast<std::size_t>(c) * m.nrb + yb;
+      const double v = m.block[i] / (static_cast<double>(wc) * rows * full);
+      cur[i] = static_cast<float>(v);
+      const double delta = v - m.mean[i];
+      m.mean[i] += delta / nn;
+      m.m2[i] += delta * (v - m.mean[i]);
+    }
+  }
+  // Lagged differences, once the oldest lag is in the ring (the same frames enter
+  // every lag, so the three sums are comparable).
+  const int oldest = m.ring_size - 1;
+  if (n >= oldest) {
+    const int i1 = static_cast<int>(std::floor(m.tau)), i2 = static_cast<int>(std::floor(2 * m.tau));
+    const float w1 = static_cast<float>(m.tau - i1), w2 = static_cast<float>(2 * m.tau - i2);
+    const float* p1 = m.slot(n - 1);
+    const bool lags = m.tau > 0;
+    const float* a0 = lags ? m.slot(n - i1) : p1;
+    const float* a1 = lags ? m.slot(n - i1 - 1) : p1;
+    const float* b0 = lags ? m.slot(n - i2) : p1;
+    const float* b1 = lags ? m.slot(n - i2 - 1) : p1;
+    for (int c = 0; c < m.ncol; ++c) {
+      double s1 = 0, st = 0, s2 = 0;
+      const std::size_t o = static_cast<std::size_t>(c) * m.nrb;
+      for (int yb = 0; yb < m.nrb; ++yb) {
+        const std::size_t i = o + yb;
+        const float v = cur[i];
+        const float e1 = v - p1[i];
+        const float et = v - ((1 - w1) * a0[i] + w1 * a1[i]);
+        const float e2 = v - ((1 - w2) * b0[i] + w2 * b1[i]);
+        s1 += e1 * e1;
+        st += et * et;
+        s2 += e2 * e2;
+      }
+      m.d1[c] += s1;
+      m.dt[c] += st;
+      m.d2t[c] += s2;
+    }
+    ++m.lag_frames;
+  }
+  ++m.sig.frames;
+}
+
+namespace {
+
+std::vector<double> column_series(const std::vector<float>& v, int columns, std::int64_t frames, int c) {
+  std::vector<double> s(static_cast<std::size_t>(frames));
+  for (std::int64_t t = 0; t < frames; ++t) s[t] = v[static_cast<std::size_t>(t) * columns + c];
+  return s;
+}
+
+std::vector<double> mean_series(const std::vector<float>& v, int columns, std::int64_t frames) {
+  std::vector<double> s(static_cast<std::size_t>(frames), 0.0);
+  for (std::int64_t t = 0; t < frames; ++t) {
+    double a = 0;
+    for (int c = 0; c < columns; ++c) a += v[static_cast<std::size_t>(t) * columns + c];
+    s[t] = a / columns;
+  }
+  return s;
+}
+
+double clamp01(double v) { return std::clamp(v, 0.0, 1.0); }
+
+void classify(ColumnMeasures& m, const SymmetryOptions& o) {
+  using C = TemporalClass;
+  const double s1 = m.similarity_1, s2 = m.similarity_2;
+  if (m.motion_rms < o.static_motion) {
+    m.raw_cls = C::kStatic;
+    m.confidence = o.static_motion > 0 ? clamp01((o.static_motion - m.motion_rms) / o.static_motion) : 0.0;
+  } else if (s2 >= o.similar && s2 - s1 >= o.period2_gap && m.power_half >= o.half_line) {
+    m.raw_cls = C::kPeriod2;
+    m.confidence = clamp01(std::min({(s2 - o.similar) / (1 - o.similar), (s2 - s1 - o.period2_gap) / o.period2_gap,
+                                     (m.power_half - o.half_line) / o.half_line}));
+  } else if (s1 >= o.similar) {
+    m.raw_cls = C::kPeriod1;
+    m.confidence = clamp01((s1 - o.similar) / (1 - o.similar));
+  } else if (s2 < o.similar) {
+    m.raw_cls = C::kAsynchronous;
+    m.confidence = clamp01(std::min((o.similar - std::max(s1, s2)) / o.similar, m.broadband));
+  } else {
+    // Similar after two periods but without the gap or the f/2 line: cannot tell.
+    m.raw_cls = C::kUndetermined;
+    m.confidence = 0;
+  }
+  m.cls = m.raw_cls;
+}
+
+std::string format_extent(double a, double b, const char* unit) {
+  char buf[96];
+  auto num = [](double v) {
+    char s[32];
+    std::snprintf(s, sizeof s, "%.1f", v);
+    std::string t(s);
+    if (t.size() > 2 && t.compare(t.size() - 2, 2, ".0") == 0) t.resize(t.size() - 2);
+    return t;
+  };
+  std::snprintf(buf, sizeof buf, "%s\xE2\x80\x93%s %s", num(a).c_str(), num(b).c_str(), unit);
+  return buf;
+}
+
+}  // namespace
+
+DriveEstimate estimate_drive_frequency(const ColumnSignals& s, double fps, const SymmetryOptions& o) {
+  DriveEstimate d;
+  const std::int64_t n = s.frames;
+  if (n < 16 || s.columns < 1) {
+    d.note = "too few frames (" + std::to_string(n) + ") to find a spectral line";
+    return d;
+  }
+  detail::RealFft fft(static_cast<int>(n));
+  std::vector<double> sum(static_cast<std::size_t>(fft.bins()), 0.0), p;
+  int used = 0;
+  for (const auto* v : {&s.surface_px, &s.com_px, &s.intensity}) {
+    if (fft.power(mean_series(*v, s.columns, n), p)) {
+      for (std::size_t k = 0; k < p.size(); ++k) sum[k] += p[k];
+      ++used;
+    }
+  }
+  if (used == 0) {
+    d.note = "the cell-averaged signals do not change (nothing moves)";
+    return d;
+  }
+  // The line must complete at least min_periods periods in the record (k = periods).
+  const int k_lo = std::max(2, static_cast<int>(std::ceil(o.min_periods)));
+  const int k_hi = fft.bins() - 2;
+  if (k_hi <= k_lo) {
+    d.note = "the record is too short to hold " + std::to_string(k_lo) + " periods";
+    return d;
+  }
+  int kp = k_lo;
+  for (int k = k_lo; k <= k_hi; ++k)
+    if (sum[k] > sum[kp]) kp = k;
+  std::vector<double> rest(sum.begin() + k_lo, sum.begin() + k_hi + 1);
+  std::nth_element(rest.begin(), rest.begin() + rest.size() / 2, rest.end());
+  const double median = std::max(rest[rest.size() / 2], 1e-300);
+  const double bin_hz = fps / n;
+  const double hw = detail::line_halfwidth_bins(kp * bin_hz, bin_hz, o.drift_fraction);
+  const double line = detail::band_power(sum, kp * bin_hz, bin_hz, o.drift_fraction, nullptr);
+  d.line_strength = line / (median * (2 * hw + 1));
+  // Gaussian (log-parabolic) interpolation of the peak: unbiased for a Hann lobe to
+  // a few hundredths of a bin.
+  double delta = 0;
+  if (sum[kp - 1] > 0 && sum[kp] > 0 && sum[kp + 1] > 0) {
+    const double a = std::log(sum[kp - 1]), b = std::log(sum[kp]), c = std::log(sum[kp + 1]);
+    const double den = a - 2 * b + c;
+    if (den < 0) delta = std::clamp(0.5 * (a - c) / den, -0.5, 0.5);
+  }
+  d.shake_hz = (kp + delta) * bin_hz;
+  char buf[200];
+  if (d.line_strength < o.min_line_strength) {
+    std::snprintf(buf, sizeof buf,
+                  "no clear spectral line: the strongest, at %.4g Hz, is only %.3g x the background (need %.3g)",
+                  d.shake_hz, d.line_strength, o.min_line_strength);
+    d.note = buf;
+    return d;
+  }
+  d.found = true;
+  std::snprintf(buf, sizeof buf, "strongest line of the cell-averaged signals, %.3g x the background", d.line_strength);
+  d.note = buf;
+  return d;
+}
+
+std::vector<Segment> segment_columns(std::vector<ColumnMeasures>& cols, int min_len) {
+  auto runs = [&] {
+    std::vector<Segment> r;
+    for (int c = 0; c < static_cast<int>(cols.size()); ++c) {
+      if (r.empty() || r.back().cls != cols[c].cls)
+        r.push_back({cols[c].cls, c, c, cols[c].begin_px, cols[c].end_px});
+      else
+        r.back().last_column = c, r.back().end_px = cols[c].end_px;
+    }
+    return r;
+  };
+  for (bool changed = true; changed;) {
+    changed = false;
+    auto r = runs();
+    // Shortest first, so that a stray column inside a short run is resolved first.
+    std::vector<std::size_t> order(r.size());
+    for (std::size_t i = 0; i < r.size(); ++i) order[i] = i;
+    std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+      return r[a].last_column - r[a].first_column < r[b].last_column - r[b].first_column;
+    });
+    for (std::size_t i : order) {
+      if (i == 0 || i + 1 >= r.size()) continue;
+      const int len = r[i].last_column - r[i].first_column + 1;
+      if (len < min_len && r[i - 1].cls == r[i + 1].cls) {
+        for (int c = r[i].first_column; c <= r[i].last_column; ++c) cols[c].cls = r[i - 1].cls;
+        changed = true;
+        break;
+      }
+    }
+  }
+  return runs();
+}
+
+std::string summarize(const SymmetryResult& r, double diameter_px) {
+  if (!r.determined) {
+    std::string s = "undetermined";
+    if (!r.warnings.empty()) s += ": " + r.warnings.front();
+    return s;
+  }
+  std::vector<Segment> seg = r.segments;
+  std::stable_sort(seg.begin(), seg.end(),
+                   [](const Segment& a, const Segment& b) { return a.end_px - a.begin_px > b.end_px - b.begin_px; });
+  std::string out;
+  for (const auto& s : seg) {
+    if (!out.empty()) out += ", ";
+    out += describe(s.cls);
+    out += " for x in ";
+    out += diameter_px > 0 ? format_extent(s.begin_px / diameter_px, s.end_px / diameter_px, "d")
+                           : format_extent(s.begin_px, s.end_px, "px");
+  }
+  return out;
+}
+
+SymmetryResult SymmetryAnalyzer::finish() const {
+  const auto& m = *impl_;
+  const auto& o = m.opt;
+  SymmetryResult r;
+  r.fps = o.fps;
+  r.frames = m.sig.frames;
+  r.shake_hz = o.shake_hz;
+  char buf[256];
+  bool similarity_ok = o.shake_hz > 0;
+  if (!(o.shake_hz > 0)) {
+    r.drive = estimate_drive_frequency(m.sig, o.fps, o);
+    if (r.drive.found) {
+      r.shake_hz = r.drive.shake_hz;
+      r.shake_hz_estimated = true;
+      std::snprintf(buf, sizeof buf,
+                    "drive frequency estimated as %.5g Hz only after the pass; the stroboscopic similarity needs "
+                    "it: analyse again with shake_hz = %.5g",
+                    r.shake_hz, r.shake_hz);
+      r.warnings.push_back(buf);
+    } else {
+      r.warnings.push_back("drive frequency unknown and not detectable (" + r.drive.note + "); give --shake-hz");
+    }
+  }
+  bool ok = similarity_ok && r.frames > 0;
+  if (r.shake_hz > 0) {
+    r.frames_per_period = o.fps / r.shake_hz;
+    r.periods = r.frames / r.frames_per_period;
+    if (r.frames_per_period < o.min_frames_per_period) {
+      std::snprintf(buf, sizeof buf,
+                    "frame rate %.5g frames/s is below %.3g x the drive frequency %.5g Hz (%.3g frames per period): "
+                    "the motion within a period is not resolved",
+                    o.fps, o.min_frames_per_period, r.shake_hz, r.frames_per_period);
+      r.warnings.push_back(buf);
+      ok = false;
+    }
+    if (r.periods < o.min_periods) {
+      std::snprintf(buf, sizeof buf, "only %.3g drive periods recorded (%lld frames); need at least %.3g", r.periods,
+                    static_cast<long long>(r.frames), o.min_periods);
+      r.warnings.push_back(buf);
+      ok = false;
+    }
+  }
+  if (ok && m.lag_frames < 1) {
+    r.warnings.push_back("too few frames to compare frames two periods apart");
+    ok = false;
+  }
+  r.determined = ok;
+
+  // Per-column measures.
+  const std::int64_t n = r.frames;
+  const bool spectra = r.shake_hz > 0 && n >= 16;
+  std::unique_ptr<detail::RealFft> fft;
+  const double bin_hz = n > 0 ? o.fps / n : 0;
+  int map_bins = 0;
+  if (spectra) {
+    fft = std::make_unique<detail::RealFft>(static_cast<int>(n));
+    const double f_max = std::min(0.5 * o.fps, 2.5 * r.shake_hz);
+    map_bins = std::min(fft->bins(), static_cast<int>(std::floor(f_max / bin_hz)) + 1);
+    for (int k = 0; k < map_bins; ++k) r.frequency_hz.push_back(k * bin_hz);
+    r.spectrum.assign(static_cast<std::size_t>(m.ncol) * map_bins, 0.0f);
+  }
+  std::vector<double> comb, p;
+  std::vector<char> used;
+  for (int c = 0; c < m.ncol; ++c) {
+    ColumnMeasures cm;
+    cm.begin_px = m.col_begin[c];
+    cm.end_px = m.col_begin[c + 1];
+    double var = 0;
+    for (int yb = 0; yb < m.nrb; ++yb) var += m.m2[static_cast<std::size_t>(c) * m.nrb + yb];
+    var /= std::max<std::int64_t>(n, 1);
+    const double lf = static_cast<double>(std::max<std::int64_t>(m.lag_frames, 1));
+    // Lag-1 autocovariance summed over blocks: white sensor noise averages out of it.
+    const double cov1 = var - 0.5 * m.d1[c] / lf;
+    cm.motion_rms = std::sqrt(std::max(0.0, cov1) / m.nrb);
+    if (var > 0 && m.lag_frames > 0 && similarity_ok) {
+      cm.similarity_1 = 1 - m.dt[c] / lf / (2 * var);
+      cm.similarity_2 = 1 - m.d2t[c] / lf / (2 * var);
+    }
+    if (spectra) {
+      comb.assign(static_cast<std::size_t>(fft->bins()), 0.0);
+      int k = 0;
+      for (const auto* v : {&m.sig.surface_px, &m.sig.com_px, &m.sig.intensity})
+        if (fft->power(column_series(*v, m.ncol, n, c), p)) {
+          for (std::size_t i = 0; i < p.size(); ++i) comb[i] += p[i];
+          ++k;
+        }
+      if (k > 0) {
+        for (auto& v : comb) v /= k;
+        used.assign(comb.size(), 0);
+        const double f = r.shake_hz;
+        cm.power_half = detail::band_power(comb, 0.5 * f, bin_hz, o.drift_fraction, nullptr);
+        cm.power_1 = detail::band_power(comb, f, bin_hz, o.drift_fraction, nullptr);
+        cm.power_2 = detail::band_power(comb, 2 * f, bin_hz, o.drift_fraction, nullptr);
+        double lines = 0;
+        for (int h = 1; h <= 8 && 0.5 * h * f < 0.5 * o.fps; ++h)
+          detail::band_power(comb, 0.5 * h * f, bin_hz, o.drift_fraction, &used);
+        for (std::size_t i = 1; i < comb.size(); ++i)
+          if (used[i]) lines += comb[i];
+        cm.broadband = clamp01(1 - lines);
+        for (int b = 0; b < map_bins; ++b) r.spectrum[static_cast<std::size_t>(c) * map_bins + b] = static_cast<float>(comb[b]);
+      }
+    }
+    if (ok) classify(cm, o);
+    r.columns.push_back(cm);
+  }
+  r.segments = segment_columns(r.columns, o.min_segment_columns);
+  return r;
+}
+
+}  // namespace shakelab::vision

@@ -1,0 +1,307 @@
+// Tests for libvision/src/symmetry.cpp: synthetic movies with known temporal
+// symmetry, made here frame by frame (manufactured truth), through the analyser.
+#include "shakelab/vision/symmetry.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <numbers>
+#include <random>
+
+#include "shakelab/vision/error.hpp"
+#include "shakelab/vision/hdf5_io.hpp"
+#include "shakelab/vision/synthetic.hpp"
+#include "test_support.hpp"
+
+namespace sv = shakelab::vision;
+using sv::TemporalClass;
+using shakelab::test::test_seed;
+
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+// What moves in one part of the synthetic cell.
+enum class Part { kWave, kGas, kBounce, kStatic };
+
+// A 2-part cell, W x H px, with a static base plate below row base_row. The left
+// part spans x < split_px, the right part the rest.
+struct Scene {
+  int width = 256, height = 128;
+  int split_px = 128;
+  Part left = Part::kGas, right = Part::kWave;
+  double fps = 1000, shake_hz = 27.3;
+  double drift = 0;        // f grows linearly by this fraction over the movie
+  double periods = 30;     // length of the movie in nominal periods
+  double noise = 4;        // grey levels (8-bit), Gaussian
+  int gas_disks = 25;
+  std::uint64_t seed = 1;
+  std::int64_t frames() const { return static_cast<std::int64_t>(std::lround(periods * fps / shake_hz)); }
+};
+
+constexpr int kBaseRow = 120;      // base plate top (rows 120..127 are the plate)
+constexpr double kBedPx = 40;      // bed depth h0
+constexpr double kWavePx = 12;     // standing-wave amplitude a
+constexpr double kWaveLenPx = 64;  // wavelength 2 pi / k
+constexpr double kJumpPx = 20;     // lift of the bouncing bed
+
+class SceneMovie {
+ public:
+  explicit SceneMovie(const Scene& s) : s_(s), rng_(s.seed) {
+    std::uniform_real_distribution<double> u(0, 1);
+    for (int i = 0; i < s.gas_disks; ++i) {
+      const double a = 2 * kPi * u(rng_);
+      gas_.push_back({4 + u(rng_) * (s.split_px - 8), 4 + u(rng_) * (kBaseRow - 8), 2 * std::cos(a), 2 * std::sin(a)});
+    }
+  }
+  // Drive phase 2 pi int_0^t f dt with f = f0 (1 + drift (t/T - 1/2)).
+  double phase(std::int64_t frame) const {
+    const double t = frame / s_.fps, T = s_.frames() / s_.fps;
+    return 2 * kPi * s_.shake_hz * (t + s_.drift * (t * t / (2 * T) - t / 2));
+  }
+  void render(std::int64_t frame, sv::Image<std::uint16_t>& out) {
+    img_.resize(s_.width, s_.height);
+    img_.fill(20);
+    for (int y = kBaseRow; y < s_.height; ++y)
+      for (int x = 0; x < s_.width; ++x) img_(x, y) = 120;
+    const double ph = phase(frame);
+    for (int x = 0; x < s_.width; ++x) {
+      const Part p = x < s_.split_px ? s_.left : s_.right;
+      if (p == Part::kGas) continue;
+      double bottom = 0, top = kBedPx;
+      if (p == Part::kWave) {
+        top = kBedPx + kWavePx * std::cos(2 * kPi * (x + 0.5 - s_.split_px) / kWaveLenPx) * std::cos(0.5 * ph);
+      } else if (p == Part::kBounce) {
+        bottom = kJumpPx * std::pow(std::max(0.0, std::sin(ph)), 1.5);
+        top = bottom + kBedPx;
+      }
+      // Anti-aliased edges: a row's coverage by the bed [bottom, top] (heights up).
+      for (int y = 0; y < kBaseRow; ++y) {
+        const double z0 = kBaseRow - y - 1, z1 = kBaseRow - y;
+        const double cover = std::clamp(std::min(z1, top) - std::max(z0, bottom), 0.0, 1.0);
+        if (cover > 0) img_(x, y) = static_cast<std::uint8_t>(std::lround(20 + cover * 210));
+      }
+    }
+    if (s_.left == Part::kGas || s_.right == Part::kGas) {
+      for (; gas_frame_ < frame; ++gas_frame_)
+        for (auto& g : gas_) {
+          g.x += g.vx;
+          g.y += g.vy;
+          if (g.x < 4) g.x = 8 - g.x, g.vx = std::fabs(g.vx);
+          if (g.x > s_.split_px - 4) g.x = 2 * (s_.split_px - 4) - g.x, g.vx = -std::fabs(g.vx);
+          if (g.y < 4) g.y = 8 - g.y, g.vy = std::fabs(g.vy);
+          if (g.y > kBaseRow - 4) g.y = 2 * (kBaseRow - 4) - g.y, g.vy = -std::fabs(g.vy);
+        }
+      disks_.clear();
+      for (const auto& g : gas_) disks_.push_back({g.x, g.y, 4.0, 230});
+      sv::draw_disks(img_, disks_, 1.0);
+    }
+    out.resize(s_.width, s_.height);
+    std::normal_distribution<double> n(0, s_.noise);
+    for (std::size_t i = 0; i < img_.size(); ++i)
+      out.data()[i] = static_cast<std::uint16_t>(std::clamp(std::lround(img_.data()[i] + (s_.noise > 0 ? n(rng_) : 0)), 0L, 255L));
+  }
+
+ private:
+  struct Gas {
+    double x, y, vx, vy;
+  };
+  Scene s_;
+  std::mt19937_64 rng_;
+  std::vector<Gas> gas_;
+  std::int64_t gas_frame_ = 0;
+  std::vector<sv::Disk> disks_;
+  sv::Image<std::uint8_t> img_;
+};
+
+sv::SymmetryOptions options_for(const Scene& s, double shake_hz) {
+  sv::SymmetryOptions o;
+  o.fps = s.fps;
+  o.shake_hz = shake_hz;
+  o.column_px = 8;
+  return o;
+}
+
+sv::SymmetryResult analyse(const Scene& s, const sv::SymmetryOptions& o, sv::ColumnSignals* signals = nullptr) {
+  SceneMovie movie(s);
+  sv::SymmetryAnalyzer a(o, s.width, s.height);
+  sv::Image<std::uint16_t> f;
+  for (std::int64_t i = 0; i < s.frames(); ++i) {
+    movie.render(i, f);
+    a.add(f.view(), 8);
+  }
+  if (signals) *signals = a.signals();
+  return a.finish();
+}
+
+std::string dump(const sv::SymmetryResult& r) {
+  std::string s = "summary: " + sv::summarize(r, 0) + "\n";
+  for (const auto& w : r.warnings) s += "warning: " + w + "\n";
+  for (const auto& c : r.columns) {
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "x %3d-%3d %-12s raw %-12s S1 %.3f S2 %.3f mot %.4f half %.3f f %.3f bb %.3f\n",
+                  c.begin_px, c.end_px, sv::to_string(c.cls), sv::to_string(c.raw_cls), c.similarity_1,
+                  c.similarity_2, c.motion_rms, c.power_half, c.power_1, c.broadband);
+    s += buf;
+  }
+  return s;
+}
+
+// Every column on each side has the expected class, and the two-segment boundary
+// lies within two columns (16 px) of the truth, as the issue requires.
+void expect_two_parts(const sv::SymmetryResult& r, const Scene& s, TemporalClass left, TemporalClass right) {
+  if (std::getenv("SHAKELAB_VERBOSE")) std::printf("%s", dump(r).c_str());
+  ASSERT_TRUE(r.determined) << dump(r);
+  for (const auto& c : r.columns) {
+    const TemporalClass want = c.end_px <= s.split_px ? left : right;
+    EXPECT_EQ(c.cls, want) << "column x " << c.begin_px << "-" << c.end_px << "\n" << dump(r);
+  }
+  ASSERT_EQ(r.segments.size(), 2u) << dump(r);
+  EXPECT_EQ(r.segments[0].cls, left);
+  EXPECT_EQ(r.segments[1].cls, right);
+  EXPECT_LE(std::abs(r.segments[1].begin_px - s.split_px), 16) << dump(r);
+}
+
+}  // namespace
+
+TEST(Symmetry, StandingWaveBesideGasIsPeriod2BesideAsynchronous) {
+  Scene s;
+  s.seed = test_seed(1);
+  const auto r = analyse(s, options_for(s, s.shake_hz));
+  expect_two_parts(r, s, TemporalClass::kAsynchronous, TemporalClass::kPeriod2);
+  const std::string sum = sv::summarize(r, 8.0);
+  EXPECT_NE(sum.find("period-2 wave for x in 16\xE2\x80\x93" "32 d"), std::string::npos) << sum;
+  EXPECT_NE(sum.find("asynchronous gas for x in 0\xE2\x80\x93" "16 d"), std::string::npos) << sum;
+  // The wave's measures: similar after 2 tau, not after tau, a clear f/2 line.
+  const auto& wave = r.columns.back();
+  EXPECT_GT(wave.similarity_2, 0.9);
+  EXPECT_LT(wave.similarity_1, 0.3);
+  EXPECT_GT(wave.power_half, 0.5);
+  EXPECT_GT(r.columns.front().broadband, 0.5);
+  EXPECT_EQ(r.frequency_hz.size() * r.columns.size(), r.spectrum.size());
+}
+
+TEST(Symmetry, BouncingBedBesideStaticBedIsPeriod1BesideStatic) {
+  Scene s;
+  s.left = Part::kBounce;
+  s.right = Part::kStatic;
+  s.split_px = 136;  // not on a column edge: the boundary column is mixed
+  s.seed = test_seed(2);
+  const auto r = analyse(s, options_for(s, s.shake_hz));
+  ASSERT_TRUE(r.determined) << dump(r);
+  for (const auto& c : r.columns) {
+    if (c.end_px <= s.split_px) {
+      EXPECT_EQ(c.cls, TemporalClass::kPeriod1) << dump(r);
+    } else if (c.begin_px >= s.split_px) {
+      EXPECT_EQ(c.cls, TemporalClass::kStatic) << dump(r);
+    }
+  }
+  ASSERT_EQ(r.segments.size(), 2u) << dump(r);
+  EXPECT_LE(std::abs(r.segments[1].begin_px - s.split_px), 16) << dump(r);
+  EXPECT_GT(r.columns.front().similarity_1, 0.9);
+}
+
+TEST(Symmetry, DriftOfOnePercentAndNoiseStillRight) {
+  // 1000 fps at 27.3 Hz (36.63 frames per period, not an integer), f drifting by
+  // 1 % over the movie, noise sigma 12 grey levels (5 % of the bed contrast).
+  Scene s;
+  s.drift = 0.01;
+  s.noise = 12;
+  s.seed = test_seed(3);
+  const auto r = analyse(s, options_for(s, s.shake_hz));
+  expect_two_parts(r, s, TemporalClass::kAsynchronous, TemporalClass::kPeriod2);
+}
+
+TEST(Symmetry, DriveFrequencyIsEstimatedFromTheDominantLine) {
+  Scene s;
+  s.left = Part::kBounce;
+  s.right = Part::kBounce;
+  s.seed = test_seed(4);
+  sv::ColumnSignals sig;
+  const auto first = analyse(s, options_for(s, 0), &sig);
+  EXPECT_FALSE(first.determined);  // similarity needs f during the pass
+  ASSERT_TRUE(first.drive.found) << first.drive.note;
+  // 30 periods in the record: one FFT bin is f/30 (3.3 %); the log-parabolic peak
+  // interpolation is good to a few hundredths of a bin, so 0.5 % is a safe bound.
+  EXPECT_NEAR(first.drive.shake_hz, s.shake_hz, 0.005 * s.shake_hz);
+  const auto again = analyse(s, options_for(s, first.drive.shake_hz));
+  ASSERT_TRUE(again.determined) << dump(again);
+  for (const auto& c : again.columns) EXPECT_EQ(c.cls, TemporalClass::kPeriod1) << dump(again);
+}
+
+TEST(Symmetry, TooFewPeriodsIsUndeterminedWithAWarning) {
+  Scene s;
+  s.periods = 5;
+  const auto r = analyse(s, options_for(s, s.shake_hz));
+  EXPECT_FALSE(r.determined);
+  ASSERT_FALSE(r.warnings.empty());
+  EXPECT_NE(r.warnings.front().find("periods recorded"), std::string::npos) << r.warnings.front();
+  for (const auto& c : r.columns) EXPECT_EQ(c.cls, TemporalClass::kUndetermined);
+  EXPECT_NE(sv::summarize(r, 0).find("undetermined"), std::string::npos);
+}
+
+TEST(Symmetry, FrameRateBelowFourTimesTheDriveIsUndetermined) {
+  Scene s;
+  s.fps = 100;  // 3.66 frames per period at 27.3 Hz
+  const auto r = analyse(s, options_for(s, s.shake_hz));
+  EXPECT_FALSE(r.determined);
+  ASSERT_FALSE(r.warnings.empty());
+  EXPECT_NE(r.warnings.front().find("below 4 x the drive"), std::string::npos) << r.warnings.front();
+  for (const auto& c : r.columns) EXPECT_EQ(c.cls, TemporalClass::kUndetermined);
+}
+
+TEST(Symmetry, UnknownUndetectableDriveIsUndetermined) {
+  Scene s;
+  s.left = Part::kStatic;
+  s.right = Part::kStatic;
+  const auto r = analyse(s, options_for(s, 0));
+  EXPECT_FALSE(r.determined);
+  EXPECT_FALSE(r.drive.found);
+  ASSERT_FALSE(r.warnings.empty());
+  EXPECT_NE(r.warnings.front().find("not detectable"), std::string::npos) << r.warnings.front();
+  for (const auto& c : r.columns) EXPECT_EQ(c.cls, TemporalClass::kUndetermined);
+}
+
+TEST(Symmetry, ShortRunsBetweenEqualRunsAreAbsorbed) {
+  using C = TemporalClass;
+  std::vector<sv::ColumnMeasures> cols;
+  const C seq[] = {C::kPeriod2, C::kPeriod2, C::kPeriod2, C::kStatic, C::kPeriod2, C::kPeriod2,
+                   C::kAsynchronous, C::kAsynchronous, C::kAsynchronous, C::kPeriod1};
+  for (int i = 0; i < 10; ++i) {
+    sv::ColumnMeasures m;
+    m.begin_px = 4 * i;
+    m.end_px = 4 * i + 4;
+    m.cls = m.raw_cls = seq[i];
+    cols.push_back(m);
+  }
+  const auto seg = sv::segment_columns(cols, 3);
+  ASSERT_EQ(seg.size(), 3u);  // the node column joins its wave; the edge run stays
+  EXPECT_EQ(seg[0].cls, C::kPeriod2);
+  EXPECT_EQ(seg[0].end_px, 24);
+  EXPECT_EQ(cols[3].cls, C::kPeriod2);
+  EXPECT_EQ(cols[3].raw_cls, C::kStatic);
+  EXPECT_EQ(seg[2].cls, C::kPeriod1);
+}
+
+TEST(Symmetry, OptionsAreValidatedNamingTheField) {
+  sv::SymmetryOptions o;
+  try {
+    o.validate();
+    FAIL() << "fps 0 accepted";
+  } catch (const shakelab::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--fps"), std::string::npos) << e.what();
+  }
+  o.fps = 1000;
+  o.column_px = 0;
+  try {
+    o.validate();
+    FAIL() << "column 0 accepted";
+  } catch (const shakelab::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--column-px"), std::string::npos) << e.what();
+  }
+  o.column_px = 8;
+  o.region = {100, 200};
+  EXPECT_THROW(sv::SymmetryAnalyzer(o, 64, 150), shakelab::Error);
+}
