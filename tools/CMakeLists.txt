@@ -6,6 +6,7 @@ add_executable(shakelab
   cmd_binarize.cpp
   cmd_profile.cpp
   cmd_synth_bed.cpp
+  cmd_symmetry.cpp
 )
 target_compile_options(shakelab PRIVATE ${SHAKELAB_WARNINGS})
 target_link_libraries(shakelab PRIVATE shakelab::vision CLI11::CLI11 opencv_imgproc)

@@ -48,5 +48,6 @@ void add_info_command(CLI::App& app);
 void add_binarize_command(CLI::App& app);
 void add_profile_command(CLI::App& app);
 void add_synth_bed_command(CLI::App& app);
+void add_symmetry_command(CLI::App& app);
 
 }  // namespace shakelab::tools

@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   tools::add_binarize_command(app);
   tools::add_profile_command(app);
   tools::add_synth_bed_command(app);
+  tools::add_symmetry_command(app);
   vision::install_interrupt_handler();
   try {
     app.parse(argc, argv);

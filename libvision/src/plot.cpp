@@ -191,6 +191,14 @@ cv::Mat render(const LinePlot& plot) {
   return img;
 }
 
+cv::Rect heatmap_data_box(const Heatmap& map) {
+  const int pw = map.max_width_px - 200, ph = map.max_height_px - 110;
+  const double sx = static_cast<double>(pw) / map.cols, sy = static_cast<double>(ph) / map.rows;
+  const int w = std::max(1, static_cast<int>(map.cols * std::min(sx, 4.0)));
+  const int h = std::max(1, static_cast<int>(map.rows * std::min(sy, 4.0)));
+  return {80, 45, w, h};
+}
+
 cv::Mat render(const Heatmap& map) {
   SHAKELAB_ASSERT(static_cast<int>(map.values.size()) == map.rows * map.cols);
   double vmin = std::numeric_limits<double>::infinity(), vmax = -vmin;
@@ -209,14 +217,12 @@ cv::Mat render(const Heatmap& map) {
   cv::Mat colored;
   cv::applyColorMap(gray, colored, map.colormap < 0 ? cv::COLORMAP_VIRIDIS : map.colormap);
   // Fit the data into the allowed size (nearest-neighbour: pixels stay honest).
-  const int pw = map.max_width_px - 200, ph = map.max_height_px - 110;
-  const double sx = static_cast<double>(pw) / map.cols, sy = static_cast<double>(ph) / map.rows;
-  const int w = std::max(1, static_cast<int>(map.cols * std::min(sx, 4.0)));
-  const int h = std::max(1, static_cast<int>(map.rows * std::min(sy, 4.0)));
+  const cv::Rect box = heatmap_data_box(map);
+  const int w = box.width, h = box.height;
   cv::Mat scaled;
   cv::resize(colored, scaled, cv::Size(w, h), 0, 0, (w < map.cols || h < map.rows) ? cv::INTER_AREA : cv::INTER_NEAREST);
   cv::Mat img(h + 110, w + 200, CV_8UC3, kWhite);
-  Axes ax{cv::Rect(80, 45, w, h), map.x_min, map.x_max, map.y_down ? map.y_max : map.y_min,
+  Axes ax{box, map.x_min, map.x_max, map.y_down ? map.y_max : map.y_min,
           map.y_down ? map.y_min : map.y_max};
   scaled.copyTo(img(ax.box));
   // Axis ticks: for y_down the values grow downward.

@@ -181,8 +181,12 @@ SymmetryAnalyzer::SymmetryAnalyzer(const SymmetryOptions& options, int width, in
   if (options.column_px > width)
     throw Error("--column-px " + std::to_string(options.column_px) + ": wider than the " + std::to_string(width) +
                 " px frame");
-  m.ncol = (width + options.column_px - 1) / options.column_px;
-  for (int c = 0; c <= m.ncol; ++c) m.col_begin.push_back(std::min(width, c * options.column_px));
+  // A remainder narrower than half a column joins the last column (a sliver of a
+  // few px would be a column with too few pixels to measure).
+  m.ncol = std::max(1, width / options.column_px);
+  if (width - m.ncol * options.column_px >= (options.column_px + 1) / 2) ++m.ncol;
+  for (int c = 0; c < m.ncol; ++c) m.col_begin.push_back(c * options.column_px);
+  m.col_begin.push_back(width);
   m.row_bin = options.row_bin_px > 0 ? options.row_bin_px : options.column_px;
   m.nrb = (m.region.rows() + m.row_bin - 1) / m.row_bin;
   m.sig.columns = m.ncol;
@@ -476,13 +480,22 @@ std::string summarize(const SymmetryResult& r, double diameter_px) {
   std::stable_sort(seg.begin(), seg.end(),
                    [](const Segment& a, const Segment& b) { return a.end_px - a.begin_px > b.end_px - b.begin_px; });
   std::string out;
+  int short_runs = 0;
   for (const auto& s : seg) {
+    // Runs too short to be absorbed (e.g. one mixed column at a boundary) stay in
+    // the segment list but would clutter the line.
+    if (seg.size() > 1 && s.last_column - s.first_column + 1 < r.min_segment_columns) {
+      ++short_runs;
+      continue;
+    }
     if (!out.empty()) out += ", ";
     out += describe(s.cls);
     out += " for x in ";
     out += diameter_px > 0 ? format_extent(s.begin_px / diameter_px, s.end_px / diameter_px, "d")
                            : format_extent(s.begin_px, s.end_px, "px");
   }
+  if (short_runs > 0)
+    out += " (and " + std::to_string(short_runs) + " narrower segment" + (short_runs > 1 ? "s" : "") + ")";
   return out;
 }
 
@@ -591,6 +604,7 @@ SymmetryResult SymmetryAnalyzer::finish() const {
     if (ok) classify(cm, o);
     r.columns.push_back(cm);
   }
+  r.min_segment_columns = o.min_segment_columns;
   r.segments = segment_columns(r.columns, o.min_segment_columns);
   return r;
 }

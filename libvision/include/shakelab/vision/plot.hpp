@@ -42,6 +42,9 @@ struct Heatmap {
 
 cv::Mat render(const LinePlot& plot);
 cv::Mat render(const Heatmap& map);
+// Where render(map) puts the data (the axes box), in pixels of the rendered image:
+// for drawing aligned annotations (e.g. a per-column class bar) next to a heat map.
+cv::Rect heatmap_data_box(const Heatmap& map);
 
 // Palette colour i (BGR), distinguishable and colour-blind safe (Okabe-Ito).
 cv::Scalar palette(int i);

@@ -4,7 +4,8 @@
 // at all (asynchronous), or not at all (static). See docs/symmetry.md.
 //
 // Geometry: the frame is cut into vertical columns of column_px pixels (x right,
-// column 0 at the left edge; the last column may be narrower). Inside a column the
+// column 0 at the left edge; a remainder narrower than half a column joins the
+// last column, a wider one is a narrower last column). Inside a column the
 // pixels are averaged in blocks of column_px x row_bin_px; a column's "pixels" below
 // are those blocks. Heights are in px measured upward (z up) from the bottom row of
 // the analysed region; image rows grow downward.
@@ -120,6 +121,7 @@ struct SymmetryResult {
   std::vector<std::string> warnings;
   std::vector<ColumnMeasures> columns;
   std::vector<Segment> segments;
+  int min_segment_columns = 1;  // runs narrower than this are left out of summarize()
   // Spectrum map: combined normalised power per column, [column * bins + bin], for
   // frequency_hz[bin] from 0 up to min(Nyquist, 2.5 f).
   std::vector<double> frequency_hz;
@@ -162,7 +164,8 @@ DriveEstimate estimate_drive_frequency(const ColumnSignals& signals, double fps,
 std::vector<Segment> segment_columns(std::vector<ColumnMeasures>& columns, int min_segment_columns);
 
 // "period-2 wave for x in 52–100 d, asynchronous gas for x in 0–48 d" (in px when
-// diameter_px <= 0), largest segments first.
+// diameter_px <= 0), largest segments first; runs narrower than
+// min_segment_columns are counted, not listed ("(and 1 narrower segment)").
 std::string summarize(const SymmetryResult& result, double diameter_px);
 
 }  // namespace shakelab::vision
