@@ -4,3 +4,6 @@ shakelab_add_test(vision_unit_tests
 shakelab_add_test(vision_cli_tests
   SOURCES cli_test.cpp
   LIBS shakelab::vision)
+shakelab_add_test(vision_symmetry_tests
+  SOURCES symmetry_test.cpp
+  LIBS shakelab::vision)
