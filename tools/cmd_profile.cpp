@@ -94,10 +94,10 @@ void run_overlay(const ProfileOpts& o) {
   std::fprintf(stderr, "profile: overlay of %zu profiles -> %s\n", data.size(), o.output.c_str());
 }
 
-void run_profile(const ProfileOpts& o) {
+void run_profile(ProfileOpts o) {
   if (o.output.empty()) throw Error("-o/--output is required (an .h5 file)");
   if (o.binary) {
-    const_cast<ProfileOpts&>(o).bin.method = vision::parse_threshold_method(o.method);
+    o.bin.method = vision::parse_threshold_method(o.method);
     o.bin.validate();
   }
   auto src = vision::prefetch(open_input(o.in));
