@@ -1,0 +1,627 @@
+#include "shakelab/piv/analysis.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <thread>
+
+#include "shakelab/vision/error.hpp"
+
+namespace shakelab::piv {
+namespace detail {
+
+// Runs work(worker) on `threads` threads (the caller's thread is worker 0).
+template <class Work>
+void run_workers(int threads, const Work& work) {
+  if (threads <= 1) {
+    work(0);
+    return;
+  }
+  std::vector<std::thread> pool;
+  pool.reserve(static_cast<std::size_t>(threads - 1));
+  for (int t = 1; t < threads; ++t) pool.emplace_back([&work, t] { work(t); });
+  work(0);
+  for (auto& th : pool) th.join();
+}
+
+int resolve_threads(int threads) {
+  if (threads > 0) return threads;
+  return std::max(1u, std::thread::hardware_concurrency());
+}
+
+// Bilinear interpolation of a field's grid at (x, y), clamped; only usable
+// (valid/replaced) nodes carry weight. Returns false when none does.
+bool interpolate_usable(const VectorField& f, double x, double y, double& u, double& v) {
+  const auto coord = [](const std::vector<double>& c, double p, int& i0, double& t) {
+    const int n = static_cast<int>(c.size());
+    if (n == 1) {
+      i0 = 0;
+      t = 0;
+      return;
+    }
+    const double step = c[1] - c[0];
+    double g = std::clamp((p - c[0]) / step, 0.0, static_cast<double>(n - 1));
+    i0 = std::min(static_cast<int>(g), n - 2);
+    t = g - i0;
+  };
+  int ix, iy;
+  double tx, ty;
+  coord(f.x_px, x, ix, tx);
+  coord(f.y_px, y, iy, ty);
+  double su = 0, sv = 0, sw = 0;
+  for (int dy = 0; dy <= 1; ++dy)
+    for (int dx = 0; dx <= 1; ++dx) {
+      const int jx = std::min(ix + dx, f.nx - 1), jy = std::min(iy + dy, f.ny - 1);
+      const double w = (dx ? tx : 1 - tx) * (dy ? ty : 1 - ty);
+      const std::size_t j = f.at(jx, jy);
+      if (w <= 0 || (f.flag[j] != Flag::kValid && f.flag[j] != Flag::kReplaced)) continue;
+      su += w * f.u[j];
+      sv += w * f.v[j];
+      sw += w;
+    }
+  if (sw <= 1e-9) {
+    u = v = 0;
+    return false;
+  }
+  u = su / sw;
+  v = sv / sw;
+  return true;
+}
+
+// 3x3 [1 2 1] x [1 2 1] smoothing over usable nodes (a predictor, never output).
+VectorField smooth(const VectorField& f) {
+  VectorField s = f;
+  for (int iy = 0; iy < f.ny; ++iy)
+    for (int ix = 0; ix < f.nx; ++ix) {
+      const std::size_t i = f.at(ix, iy);
+      if (f.flag[i] != Flag::kValid && f.flag[i] != Flag::kReplaced) continue;
+      double su = 0, sv = 0, sw = 0;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int jx = ix + dx, jy = iy + dy;
+          if (jx < 0 || jy < 0 || jx >= f.nx || jy >= f.ny) continue;
+          const std::size_t j = f.at(jx, jy);
+          if (f.flag[j] != Flag::kValid && f.flag[j] != Flag::kReplaced) continue;
+          const double w = (dx ? 1 : 2) * (dy ? 1 : 2);
+          su += w * f.u[j];
+          sv += w * f.v[j];
+          sw += w;
+        }
+      s.u[i] = static_cast<float>(su / sw);
+      s.v[i] = static_cast<float>(sv / sw);
+    }
+  return s;
+}
+
+// Per-window mask: 1 when masked (static mask or no texture).
+std::vector<std::uint8_t> window_mask(const WindowGrid& g, const FloatImage& a, const MaskImage* mask,
+                                      double min_texture, double max_masked_fraction) {
+  std::vector<std::uint8_t> out(static_cast<std::size_t>(g.nx) * g.ny, 0);
+  for (int iy = 0; iy < g.ny; ++iy)
+    for (int ix = 0; ix < g.nx; ++ix) {
+      const int x0 = g.x0(ix), y0 = g.y0(iy);
+      bool masked = false;
+      if (mask) {
+        std::size_t count = 0;
+        for (int y = y0; y < y0 + g.n; ++y) {
+          const auto* r = mask->row(y);
+          for (int x = x0; x < x0 + g.n; ++x) count += r[x] != 0;
+        }
+        masked = static_cast<double>(count) > max_masked_fraction * g.n * g.n;
+      }
+      if (!masked && min_texture > 0) {
+        double s = 0, ss = 0;
+        for (int y = y0; y < y0 + g.n; ++y) {
+          const float* r = a.row(y);
+          for (int x = x0; x < x0 + g.n; ++x) {
+            s += r[x];
+            ss += static_cast<double>(r[x]) * r[x];
+          }
+        }
+        const double nn = static_cast<double>(g.n) * g.n;
+        const double var = std::max(0.0, ss / nn - (s / nn) * (s / nn));
+        masked = std::sqrt(var) < min_texture;
+      }
+      out[static_cast<std::size_t>(iy) * g.nx + ix] = masked ? 1 : 0;
+    }
+  return out;
+}
+
+// Copies an n x n window at (x0, y0), removes its mean; returns the energy sum w^2.
+double extract(const FloatImage& img, int x0, int y0, int n, float* w) {
+  double s = 0;
+  for (int y = 0; y < n; ++y) {
+    const float* r = img.row(y0 + y) + x0;
+    float* o = w + static_cast<std::ptrdiff_t>(y) * n;
+    for (int x = 0; x < n; ++x) {
+      o[x] = r[x];
+      s += r[x];
+    }
+  }
+  const float mean = static_cast<float>(s / (static_cast<double>(n) * n));
+  double e = 0;
+  for (int k = 0; k < n * n; ++k) {
+    w[k] -= mean;
+    e += static_cast<double>(w[k]) * w[k];
+  }
+  return e;
+}
+
+struct PassSetup {
+  WindowGrid g;
+  std::vector<std::uint8_t> masked;
+  std::vector<int> sx, sy;  // integer window offsets (b relative to a); empty = none
+};
+
+// Correlates every unmasked window of the pass. With `sum_planes`, adds each raw
+// plane into it and the window energies into `sum_energy` (2 per window: a, b), so
+// that the ensemble is normalised once, by sqrt(sum ea * sum eb) (windows with more
+// particles weigh more), and leaves `peaks` alone; otherwise finds the
+// peak of each. `eff_x/eff_y` receive the integer offsets actually used (after
+// clamping windows into the image).
+void correlate_windows(const FloatImage& a, const FloatImage& b, const PassSetup& ps,
+                       const std::shared_ptr<const FftPlans>& plans, SubpixelMethod method, int threads, std::vector<Peak>* peaks,
+                       std::vector<int>& eff_x, std::vector<int>& eff_y, float* sum_planes,
+                       double* sum_energy = nullptr) {
+  const WindowGrid& g = ps.g;
+  const int n = g.n, count = g.nx * g.ny;
+  const std::size_t nn = static_cast<std::size_t>(n) * n;
+  eff_x.assign(static_cast<std::size_t>(count), 0);
+  eff_y.assign(static_cast<std::size_t>(count), 0);
+  if (peaks) peaks->assign(static_cast<std::size_t>(count), Peak{});
+  std::atomic<int> next{0};
+  run_workers(threads, [&](int) {
+    FftCorrelator corr(plans);
+    std::vector<float> wa(nn), wb(nn), plane(nn);
+    for (int i; (i = next.fetch_add(1)) < count;) {
+      if (ps.masked[static_cast<std::size_t>(i)]) continue;
+      const int ix = i % g.nx, iy = i / g.nx;
+      int xa = g.x0(ix), ya = g.y0(iy), xb = xa, yb = ya;
+      if (!ps.sx.empty()) {
+        const int sx = ps.sx[static_cast<std::size_t>(i)], sy = ps.sy[static_cast<std::size_t>(i)];
+        // Symmetric offset: a moves back by half, b forward by the rest.
+        const int hx = static_cast<int>(std::floor(sx / 2.0)), hy = static_cast<int>(std::floor(sy / 2.0));
+        xa = std::clamp(xa - hx, 0, a.width() - n);
+        ya = std::clamp(ya - hy, 0, a.height() - n);
+        xb = std::clamp(g.x0(ix) + sx - hx, 0, b.width() - n);
+        yb = std::clamp(g.y0(iy) + sy - hy, 0, b.height() - n);
+      }
+      eff_x[static_cast<std::size_t>(i)] = xb - xa;
+      eff_y[static_cast<std::size_t>(i)] = yb - ya;
+      const double ea = extract(a, xa, ya, n, wa.data());
+      const double eb = extract(b, xb, yb, n, wb.data());
+      // Flat windows (blank, saturated) have no peak: leave Peak{} (found = false).
+      if (!(ea > 1e-10 * static_cast<double>(nn)) || !(eb > 1e-10 * static_cast<double>(nn))) continue;
+      corr.correlate(wa.data(), wb.data(), plane.data());
+      if (sum_planes) {
+        float* dst = sum_planes + static_cast<std::size_t>(i) * nn;
+        for (std::size_t k = 0; k < nn; ++k) dst[k] += plane[k];
+        sum_energy[2 * i] += ea;
+        sum_energy[2 * i + 1] += eb;
+      } else {
+        const float norm = static_cast<float>(1.0 / std::sqrt(ea * eb));
+        for (auto& q : plane) q *= norm;
+        (*peaks)[static_cast<std::size_t>(i)] = find_peak(plane.data(), n, method);
+      }
+    }
+  });
+}
+
+VectorField empty_field(const WindowGrid& g) {
+  VectorField f;
+  f.resize(g.nx, g.ny);
+  f.window_px = g.n;
+  f.step_px = g.step;
+  for (int ix = 0; ix < g.nx; ++ix) f.x_px.push_back(g.xc(ix));
+  for (int iy = 0; iy < g.ny; ++iy) f.y_px.push_back(g.yc(iy));
+  return f;
+}
+
+double rms_change(const VectorField& a, const VectorField& b) {
+  double s = 0;
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < a.size(); ++i)
+    if (a.flag[i] == Flag::kValid && b.flag[i] == Flag::kValid) {
+      s += (a.u[i] - b.u[i]) * (a.u[i] - b.u[i]) + (a.v[i] - b.v[i]) * (a.v[i] - b.v[i]);
+      ++n;
+    }
+  return n ? std::sqrt(s / n) : 0.0;
+}
+
+}  // namespace detail
+
+using namespace detail;
+
+void PivOptions::validate() const {
+  if (windows_px.empty()) throw Error("windows_px: expected at least one window size");
+  for (std::size_t i = 0; i < windows_px.size(); ++i) {
+    if (windows_px[i] < 4)
+      throw Error("windows_px: window " + std::to_string(windows_px[i]) + " px is too small (expected >= 4 px)");
+    if (i > 0 && windows_px[i] > windows_px[i - 1])
+      throw Error("windows_px: window sizes must not grow from pass to pass (" +
+                  std::to_string(windows_px[i - 1]) + " then " + std::to_string(windows_px[i]) + ")");
+  }
+  if (!(overlap >= 0 && overlap < 1))
+    throw Error("overlap " + std::to_string(overlap) + ": expected a fraction in [0, 1)");
+  if (final_iterations < 0) throw Error("final_iterations: expected >= 0");
+  if (!(iteration_tolerance_px >= 0)) throw Error("iteration_tolerance_px: expected >= 0");
+  if (!(min_texture >= 0)) throw Error("min_texture: expected >= 0");
+  if (!(max_masked_fraction >= 0 && max_masked_fraction <= 1))
+    throw Error("max_masked_fraction: expected in [0, 1]");
+  if (threads < 0) throw Error("threads: expected >= 0 (0 = all cores)");
+  validation.validate();
+}
+
+void PivOptions::validate_for(int width, int height) const {
+  validate();
+  if (width < windows_px[0] || height < windows_px[0])
+    throw Error("windows_px: the first window (" + std::to_string(windows_px[0]) + " px) is larger than the image (" +
+                std::to_string(width) + "x" + std::to_string(height) + " px)");
+}
+
+int PivOptions::step_px(int pass) const {
+  const int n = windows_px[static_cast<std::size_t>(pass)];
+  return std::max(1, static_cast<int>(std::lround(n * (1.0 - overlap))));
+}
+
+WindowGrid make_grid(int width, int height, int n, int step) {
+  WindowGrid g;
+  g.n = n;
+  g.step = step;
+  g.nx = (width - n) / step + 1;
+  g.ny = (height - n) / step + 1;
+  g.x_margin = (width - ((g.nx - 1) * step + n)) / 2;
+  g.y_margin = (height - ((g.ny - 1) * step + n)) / 2;
+  return g;
+}
+
+void to_float(vision::ImageView<std::uint16_t> in, int bit_depth, FloatImage& out) {
+  out.resize(in.width(), in.height());
+  const float s = 1.0f / static_cast<float>((1u << bit_depth) - 1u);
+  for (int y = 0; y < in.height(); ++y) {
+    const auto* r = in.row(y);
+    float* o = out.row(y);
+    for (int x = 0; x < in.width(); ++x) o[x] = r[x] * s;
+  }
+}
+
+const char* to_string(Interpolation i) { return i == Interpolation::kBSpline ? "bspline" : "bicubic"; }
+
+namespace {
+// One line of the recursive cubic B-spline prefilter (Unser, IEEE Signal Proc.
+// Mag. 16:22, 1999), mirror-symmetric boundaries; `c` strided by `stride`.
+void prefilter_line(float* c, int n, std::ptrdiff_t stride) {
+  if (n < 2) return;
+  const double z = std::sqrt(3.0) - 2.0, lambda = 6.0;
+  const auto at = [&](int k) -> float& { return c[k * stride]; };
+  for (int k = 0; k < n; ++k) at(k) = static_cast<float>(at(k) * lambda);
+  // causal initialisation: truncated sum (|z|^k < 1e-7 after 13 terms)
+  double sum = at(0), zk = z;
+  for (int k = 1; k < std::min(n, 13); ++k, zk *= z) sum += zk * at(k);
+  at(0) = static_cast<float>(sum);
+  for (int k = 1; k < n; ++k) at(k) = static_cast<float>(at(k) + z * at(k - 1));
+  at(n - 1) = static_cast<float>(z / (z * z - 1) * (at(n - 1) + z * at(n - 2)));
+  for (int k = n - 2; k >= 0; --k) at(k) = static_cast<float>(z * (at(k + 1) - at(k)));
+}
+}  // namespace
+
+void bspline_prefilter(const FloatImage& img, FloatImage& coeffs) {
+  coeffs = img;
+  const int w = coeffs.width(), h = coeffs.height();
+  for (int y = 0; y < h; ++y) prefilter_line(coeffs.row(y), w, 1);
+  for (int x = 0; x < w; ++x) prefilter_line(coeffs.data() + x, h, w);
+}
+
+void deform_image(const FloatImage& img, const VectorField& pred, double s, Interpolation method,
+                  FloatImage& out, int threads) {
+  const bool bspline = method == Interpolation::kBSpline;
+  const int w = img.width(), h = img.height();
+  out.resize(w, h);
+  // Column and row positions in grid units (clamped), precomputed.
+  const auto grid_pos = [](const std::vector<double>& c, double p, int& i0, float& t) {
+    const int n = static_cast<int>(c.size());
+    if (n == 1) {
+      i0 = 0;
+      t = 0;
+      return;
+    }
+    const double g = std::clamp((p - c[0]) / (c[1] - c[0]), 0.0, static_cast<double>(n - 1));
+    i0 = std::min(static_cast<int>(g), n - 2);
+    t = static_cast<float>(g - i0);
+  };
+  std::vector<int> cx(static_cast<std::size_t>(w));
+  std::vector<float> tx(static_cast<std::size_t>(w));
+  for (int x = 0; x < w; ++x) grid_pos(pred.x_px, x + 0.5, cx[x], tx[x]);
+  const int nxm = pred.nx - 1;
+  std::atomic<int> next{0};
+  run_workers(resolve_threads(threads), [&](int) {
+    std::vector<float> ur(static_cast<std::size_t>(pred.nx)), vr(static_cast<std::size_t>(pred.nx));
+    for (int y; (y = next.fetch_add(1)) < h;) {
+      int iy;
+      float ty;
+      grid_pos(pred.y_px, y + 0.5, iy, ty);
+      const int iy1 = std::min(iy + 1, pred.ny - 1);
+      for (int k = 0; k < pred.nx; ++k) {
+        ur[k] = (1 - ty) * pred.u[pred.at(k, iy)] + ty * pred.u[pred.at(k, iy1)];
+        vr[k] = (1 - ty) * pred.v[pred.at(k, iy)] + ty * pred.v[pred.at(k, iy1)];
+      }
+      float* o = out.row(y);
+      for (int x = 0; x < w; ++x) {
+        const int k0 = cx[x], k1 = std::min(k0 + 1, nxm);
+        const float t = tx[x];
+        const float u = (1 - t) * ur[k0] + t * ur[k1];
+        const float v = (1 - t) * vr[k0] + t * vr[k1];
+        const float sx = static_cast<float>(x - s * u), sy = static_cast<float>(y - s * v);
+        // Cubic B-spline or Keys cubic convolution (a = -0.5), borders replicated.
+        const float fx = std::floor(sx), fy = std::floor(sy);
+        const float ax = sx - fx, ay = sy - fy;
+        const auto weights = [bspline](float t, float* c) {
+          const float t2 = t * t, t3 = t2 * t;
+          if (bspline) {
+            const float m = 1 - t;
+            c[0] = m * m * m / 6;
+            c[1] = (3 * t3 - 6 * t2 + 4) / 6;
+            c[2] = (-3 * t3 + 3 * t2 + 3 * t + 1) / 6;
+            c[3] = t3 / 6;
+          } else {
+            c[0] = -0.5f * t3 + t2 - 0.5f * t;
+            c[1] = 1.5f * t3 - 2.5f * t2 + 1.0f;
+            c[2] = -1.5f * t3 + 2.0f * t2 + 0.5f * t;
+            c[3] = 0.5f * t3 - 0.5f * t2;
+          }
+        };
+        float wx[4], wy[4];
+        weights(ax, wx);
+        weights(ay, wy);
+        const int x0 = static_cast<int>(fx) - 1, y0 = static_cast<int>(fy) - 1;
+        float acc = 0;
+        if (x0 >= 0 && y0 >= 0 && x0 + 3 < w && y0 + 3 < h) {
+          for (int j = 0; j < 4; ++j) {
+            const float* r = img.row(y0 + j) + x0;
+            acc += wy[j] * (wx[0] * r[0] + wx[1] * r[1] + wx[2] * r[2] + wx[3] * r[3]);
+          }
+        } else {
+          for (int j = 0; j < 4; ++j) {
+            const float* r = img.row(std::clamp(y0 + j, 0, h - 1));
+            float rs = 0;
+            for (int i = 0; i < 4; ++i) rs += wx[i] * r[std::clamp(x0 + i, 0, w - 1)];
+            acc += wy[j] * rs;
+          }
+        }
+        o[x] = acc;
+      }
+    }
+  });
+}
+
+PivAnalyzer::PivAnalyzer(PivOptions options) : opt_(std::move(options)) {
+  opt_.validate();
+  for (int n : opt_.windows_px) {
+    bool have = false;
+    for (const auto& p : plans_) have = have || p->size() == n;
+    if (!have) plans_.push_back(std::make_shared<const FftPlans>(n));
+  }
+}
+
+const FftPlans& PivAnalyzer::plans(int n) const {
+  for (const auto& p : plans_)
+    if (p->size() == n) return *p;
+  throw Error("no FFT plans for " + std::to_string(n) + " px windows");
+}
+
+std::shared_ptr<const FftPlans> PivAnalyzer::plans_ptr(int n) const {
+  for (const auto& p : plans_)
+    if (p->size() == n) return p;
+  throw Error("no FFT plans for " + std::to_string(n) + " px windows");
+}
+
+namespace {
+
+void check_sizes(const PivOptions& opt, int w, int h, const MaskImage*& mask) {
+  opt.validate_for(w, h);
+  if (mask && !mask->empty() && (mask->width() != w || mask->height() != h))
+    throw Error("mask is " + std::to_string(mask->width()) + "x" + std::to_string(mask->height()) +
+                " px but the images are " + std::to_string(w) + "x" + std::to_string(h) + " px");
+  if (mask && mask->empty()) mask = nullptr;
+}
+
+// Predictor (smoothed previous result) interpolated onto this pass's grid.
+VectorField predictor_on(const WindowGrid& g, const VectorField* src) {
+  VectorField base = empty_field(g);
+  if (!src) return base;
+  for (int iy = 0; iy < g.ny; ++iy)
+    for (int ix = 0; ix < g.nx; ++ix) {
+      double u, v;
+      interpolate_usable(*src, g.xc(ix), g.yc(iy), u, v);
+      base.u[base.at(ix, iy)] = static_cast<float>(u);
+      base.v[base.at(ix, iy)] = static_cast<float>(v);
+    }
+  return base;
+}
+
+// Integer symmetric offsets from the predictor (passes without deformation).
+void set_offsets(PassSetup& ps, const VectorField& base) {
+  ps.sx.resize(base.size());
+  ps.sy.resize(base.size());
+  for (std::size_t i = 0; i < base.size(); ++i) {
+    ps.sx[i] = static_cast<int>(std::lround(base.u[i]));
+    ps.sy[i] = static_cast<int>(std::lround(base.v[i]));
+  }
+}
+
+// Field from peaks: displacement = predictor (deformation) + integer offset + peak;
+// then validation and replacement, with the summary updated.
+VectorField assemble(const PassSetup& ps, const VectorField& base, bool deform, const std::vector<Peak>& peaks,
+                     const std::vector<int>& ex, const std::vector<int>& ey, const PivOptions& opt, int run,
+                     PivSummary& sum) {
+  VectorField f = empty_field(ps.g);
+  for (std::size_t i = 0; i < f.size(); ++i) {
+    if (ps.masked[i]) {
+      f.flag[i] = Flag::kMasked;
+      continue;
+    }
+    const Peak& pk = peaks[i];
+    if (!pk.found) {
+      f.flag[i] = Flag::kInvalid;
+      continue;
+    }
+    const double bu = deform ? base.u[i] : 0.0, bv = deform ? base.v[i] : 0.0;
+    f.u[i] = static_cast<float>(bu + ex[i] + pk.dx);
+    f.v[i] = static_cast<float>(bv + ey[i] + pk.dy);
+    f.peak_ratio[i] = static_cast<float>(pk.peak_ratio);
+    f.correlation[i] = static_cast<float>(pk.height);
+  }
+  const std::size_t unmasked = f.size() - f.count(Flag::kMasked);
+  const std::size_t rejected = f.count(Flag::kInvalid) + detect_outliers(f, opt.validation);
+  sum.rejected_per_pass.push_back(rejected);
+  sum.vectors_per_pass.push_back(f.size());
+  if (run == 0 && unmasked > 0 && 3 * rejected > unmasked)
+    sum.warnings.push_back("first pass: " + std::to_string(rejected) + " of " + std::to_string(unmasked) +
+                           " vectors failed validation (more than a third): displacements may exceed a quarter "
+                           "of the first window (" + std::to_string(ps.g.n) + " px), or seeding is too low");
+  replace_outliers(f, opt.validation);
+  ++sum.passes_run;
+  return f;
+}
+
+}  // namespace
+
+template <class RunPass>
+VectorField run_passes(const PivOptions& opt, int w, int h, const MaskImage* mask, const FloatImage* texture_image,
+                       PivSummary& sum, const RunPass& run_pass) {
+  sum = PivSummary{};
+  const int passes = static_cast<int>(opt.windows_px.size());
+  VectorField prev, pred;
+  const int total_runs = passes + opt.final_iterations;
+  for (int run = 0; run < total_runs; ++run) {
+    const int p = std::min(run, passes - 1);
+    PassSetup ps;
+    ps.g = make_grid(w, h, opt.windows_px[static_cast<std::size_t>(p)], opt.step_px(p));
+    ps.masked = texture_image ? window_mask(ps.g, *texture_image, mask, opt.min_texture, opt.max_masked_fraction)
+                              : window_mask(ps.g, FloatImage(), mask, 0.0, opt.max_masked_fraction);
+    const VectorField base = predictor_on(ps.g, run > 0 ? &pred : nullptr);
+    const bool deform = run > 0 && opt.deform;
+    if (run > 0 && !deform) set_offsets(ps, base);
+    VectorField f = run_pass(run, ps, base, deform);
+    if (run >= passes) {
+      sum.last_change_px = rms_change(f, prev);
+      prev = std::move(f);
+      if (sum.last_change_px < opt.iteration_tolerance_px) break;
+    } else {
+      prev = std::move(f);
+    }
+    if (run + 1 < total_runs) pred = opt.smooth_predictor ? smooth(prev) : prev;
+  }
+  return prev;
+}
+
+VectorField PivAnalyzer::analyze(const FloatImage& a, const FloatImage& b, const MaskImage* mask,
+                                 PivSummary* summary) const {
+  const int w = a.width(), h = a.height();
+  if (b.width() != w || b.height() != h)
+    throw Error("image pair of different sizes: " + std::to_string(w) + "x" + std::to_string(h) + " and " +
+                std::to_string(b.width()) + "x" + std::to_string(b.height()) + " px");
+  check_sizes(opt_, w, h, mask);
+  const int threads = resolve_threads(opt_.threads);
+  PivSummary local;
+  PivSummary& sum = summary ? *summary : local;
+  FloatImage da, db, ca, cb;
+  std::vector<Peak> peaks;
+  std::vector<int> ex, ey;
+  const bool bspline = opt_.deform && opt_.interpolation == Interpolation::kBSpline;
+  if (bspline) {
+    bspline_prefilter(a, ca);
+    bspline_prefilter(b, cb);
+  }
+  return run_passes(opt_, w, h, mask, &a, sum, [&](int run, const PassSetup& ps, const VectorField& base, bool deform) {
+    const FloatImage* ia = &a;
+    const FloatImage* ib = &b;
+    if (deform) {
+      deform_image(bspline ? ca : a, base, +0.5, opt_.interpolation, da, threads);
+      deform_image(bspline ? cb : b, base, -0.5, opt_.interpolation, db, threads);
+      ia = &da;
+      ib = &db;
+    }
+    correlate_windows(*ia, *ib, ps, plans_ptr(ps.g.n), opt_.subpixel, threads, &peaks, ex, ey, nullptr);
+    return assemble(ps, base, deform, peaks, ex, ey, opt_, run, sum);
+  });
+}
+
+VectorField PivAnalyzer::analyze_ensemble(const PairSource& pairs, int w, int h, const MaskImage* mask,
+                                          PivSummary* summary, std::int64_t* pairs_used) const {
+  check_sizes(opt_, w, h, mask);
+  const int threads = resolve_threads(opt_.threads);
+  PivSummary local;
+  PivSummary& sum = summary ? *summary : local;
+  FloatImage a, b, da, db, ca, cb;
+  const bool bspline = opt_.interpolation == Interpolation::kBSpline;
+  std::vector<Peak> peaks;
+  std::vector<int> ex, ey;
+  std::vector<float> planes;
+  std::vector<double> energy;
+  std::int64_t used = 0;
+  VectorField out = run_passes(opt_, w, h, mask, nullptr, sum, [&](int run, const PassSetup& ps, const VectorField& base,
+                                                                 bool deform) {
+    const int n = ps.g.n;
+    const std::size_t nn = static_cast<std::size_t>(n) * n;
+    planes.assign(nn * ps.masked.size(), 0.0f);
+    energy.assign(2 * ps.masked.size(), 0.0);
+    std::int64_t k = 0;
+    for (; pairs(k, a, b); ++k) {
+      if (a.width() != w || a.height() != h || b.width() != w || b.height() != h)
+        throw Error("ensemble pair " + std::to_string(k) + " is not " + std::to_string(w) + "x" + std::to_string(h) + " px");
+      const FloatImage* ia = &a;
+      const FloatImage* ib = &b;
+      if (deform) {
+        if (bspline) {
+          bspline_prefilter(a, ca);
+          bspline_prefilter(b, cb);
+        }
+        deform_image(bspline ? ca : a, base, +0.5, opt_.interpolation, da, threads);
+        deform_image(bspline ? cb : b, base, -0.5, opt_.interpolation, db, threads);
+        ia = &da;
+        ib = &db;
+      }
+      correlate_windows(*ia, *ib, ps, plans_ptr(n), opt_.subpixel, threads, nullptr, ex, ey, planes.data(),
+                        energy.data());
+    }
+    if (k == 0) throw Error("ensemble: no image pairs");
+    used = k;
+    peaks.assign(ps.masked.size(), Peak{});
+    for (std::size_t i = 0; i < ps.masked.size(); ++i) {
+      const double e = energy[2 * i] * energy[2 * i + 1];
+      if (ps.masked[i] || !(e > 0)) continue;
+      float* pl = planes.data() + i * nn;
+      const float inv = static_cast<float>(1.0 / std::sqrt(e));
+      for (std::size_t q = 0; q < nn; ++q) pl[q] *= inv;
+      peaks[i] = find_peak(pl, n, opt_.subpixel);
+    }
+    return assemble(ps, base, deform, peaks, ex, ey, opt_, run, sum);
+  });
+  if (pairs_used) *pairs_used = used;
+  return out;
+}
+
+void PivAnalyzer::fft_only(int w, int h, int last_pass_repeats) const {
+  const int threads = resolve_threads(opt_.threads);
+  const int passes = static_cast<int>(opt_.windows_px.size());
+  for (int run = 0; run < passes + last_pass_repeats; ++run) {
+    const int p = std::min(run, passes - 1);
+    const WindowGrid g = make_grid(w, h, opt_.windows_px[static_cast<std::size_t>(p)], opt_.step_px(p));
+    const int count = g.nx * g.ny;
+    const std::size_t nn = static_cast<std::size_t>(g.n) * g.n;
+    const auto plans = plans_ptr(g.n);
+    std::atomic<int> next{0};
+    run_workers(threads, [&](int t) {
+      FftCorrelator corr(plans);
+      std::vector<float> wa(nn, 0.0f), wb(nn, 0.0f), plane(nn);
+      for (std::size_t k = 0; k < nn; ++k) {
+        wa[k] = static_cast<float>((k * 7 + static_cast<std::size_t>(t)) % 13);
+        wb[k] = static_cast<float>((k * 5) % 11);
+      }
+      for (int i; (i = next.fetch_add(1)) < count;) corr.correlate(wa.data(), wb.data(), plane.data());
+    });
+  }
+}
+
+}  // namespace shakelab::piv

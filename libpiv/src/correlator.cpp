@@ -1,0 +1,220 @@
+#include "shakelab/piv/correlator.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <mutex>
+
+#include "shakelab/vision/error.hpp"
+
+namespace shakelab::piv {
+namespace detail {
+// FFTW's planner (plan creation and destruction) is not thread-safe.
+std::mutex& fftw_planner_mutex() {
+  static std::mutex m;
+  return m;
+}
+}  // namespace detail
+
+void DirectCorrelator::correlate(const float* a, const float* b, float* plane) {
+  const int n = n_;
+  for (int dy = 0; dy < n; ++dy)
+    for (int dx = 0; dx < n; ++dx) {
+      double s = 0;
+      for (int y = 0; y < n; ++y)
+        for (int x = 0; x < n; ++x)
+          s += static_cast<double>(a[y * n + x]) * b[((y + dy) % n) * n + (x + dx) % n];
+      plane[dy * n + dx] = static_cast<float>(s);
+    }
+}
+
+FftPlans::FftPlans(int n) : n_(n) {
+  SHAKELAB_ASSERT(n >= 2);
+  const std::size_t nc = static_cast<std::size_t>(n) * (n / 2 + 1);
+  float* r = fftwf_alloc_real(static_cast<std::size_t>(n) * n);
+  fftwf_complex* c = fftwf_alloc_complex(nc);
+  {
+    std::lock_guard<std::mutex> lock(detail::fftw_planner_mutex());
+    forward_ = fftwf_plan_dft_r2c_2d(n, n, r, c, FFTW_MEASURE);
+    inverse_ = fftwf_plan_dft_c2r_2d(n, n, c, r, FFTW_MEASURE);
+  }
+  fftwf_free(r);
+  fftwf_free(c);
+  if (!forward_ || !inverse_) throw Error("FFTW could not make a plan for " + std::to_string(n) + " px windows");
+}
+
+FftPlans::~FftPlans() {
+  std::lock_guard<std::mutex> lock(detail::fftw_planner_mutex());
+  if (forward_) fftwf_destroy_plan(forward_);
+  if (inverse_) fftwf_destroy_plan(inverse_);
+}
+
+FftCorrelator::FftCorrelator(std::shared_ptr<const FftPlans> plans) : plans_(std::move(plans)) {
+  const int n = plans_->size();
+  const std::size_t nc = static_cast<std::size_t>(n) * (n / 2 + 1);
+  // fftwf_alloc_* gives the SIMD alignment the plans were made with.
+  real_ = fftwf_alloc_real(static_cast<std::size_t>(n) * n);
+  fa_ = fftwf_alloc_complex(nc);
+  fb_ = fftwf_alloc_complex(nc);
+}
+
+FftCorrelator::~FftCorrelator() {
+  fftwf_free(real_);
+  fftwf_free(fa_);
+  fftwf_free(fb_);
+}
+
+void FftCorrelator::correlate(const float* a, const float* b, float* plane) {
+  const int n = plans_->size();
+  const std::size_t nn = static_cast<std::size_t>(n) * n;
+  const std::size_t nc = static_cast<std::size_t>(n) * (n / 2 + 1);
+  std::memcpy(real_, a, nn * sizeof(float));  // r2c may overwrite its input
+  fftwf_execute_dft_r2c(plans_->forward(), real_, fa_);
+  std::memcpy(real_, b, nn * sizeof(float));
+  fftwf_execute_dft_r2c(plans_->forward(), real_, fb_);
+  // R = IFFT(conj(A) B): sum_x a(x) b(x + d). Scale 1/n^2 for FFTW's unnormalised inverse.
+  const float scale = 1.0f / static_cast<float>(nn);
+  for (std::size_t k = 0; k < nc; ++k) {
+    const float ar = fa_[k][0], ai = -fa_[k][1], br = fb_[k][0], bi = fb_[k][1];
+    fa_[k][0] = (ar * br - ai * bi) * scale;
+    fa_[k][1] = (ar * bi + ai * br) * scale;
+  }
+  fftwf_execute_dft_c2r(plans_->inverse(), fa_, real_);
+  std::memcpy(plane, real_, nn * sizeof(float));
+}
+
+const char* to_string(SubpixelMethod m) {
+  switch (m) {
+    case SubpixelMethod::kGauss3: return "gauss3";
+    case SubpixelMethod::kGauss2d: return "gauss2d";
+    case SubpixelMethod::kParabolic: return "parabolic";
+    case SubpixelMethod::kCentroid: return "centroid";
+  }
+  return "?";
+}
+
+SubpixelMethod parse_subpixel_method(const std::string& text, const std::string& option) {
+  for (auto m : {SubpixelMethod::kGauss3, SubpixelMethod::kGauss2d, SubpixelMethod::kParabolic,
+                 SubpixelMethod::kCentroid})
+    if (text == to_string(m)) return m;
+  throw Error(option + " '" + text + "': expected gauss3, gauss2d, parabolic or centroid");
+}
+
+namespace {
+inline int wrap(int i, int n) { return ((i % n) + n) % n; }
+inline int signed_shift(int i, int n) { return i <= (n - 1) / 2 ? i : i - n; }
+
+// 3-point fits along one axis: values at -1, 0, +1.
+double parabolic3(double l, double c, double r) {
+  const double den = l - 2 * c + r;
+  return den < 0 ? 0.5 * (l - r) / den : 0.0;
+}
+bool gauss3(double l, double c, double r, double& out) {
+  if (!(l > 0 && c > 0 && r > 0)) return false;
+  const double ll = std::log(l), lc = std::log(c), lr = std::log(r);
+  const double den = ll - 2 * lc + lr;
+  if (!(den < 0)) return false;
+  out = 0.5 * (ll - lr) / den;
+  return true;
+}
+}  // namespace
+
+void subpixel_offset(const float* plane, int n, int ix, int iy, SubpixelMethod method, double& ox,
+                     double& oy) {
+  double v[3][3];  // v[j][i]: row offset j-1, column offset i-1
+  for (int j = 0; j < 3; ++j)
+    for (int i = 0; i < 3; ++i) v[j][i] = plane[wrap(iy + j - 1, n) * n + wrap(ix + i - 1, n)];
+  ox = oy = 0;
+  const auto parab = [&] {
+    ox = parabolic3(v[1][0], v[1][1], v[1][2]);
+    oy = parabolic3(v[0][1], v[1][1], v[2][1]);
+  };
+  switch (method) {
+    case SubpixelMethod::kParabolic: parab(); break;
+    case SubpixelMethod::kGauss3:
+      if (!gauss3(v[1][0], v[1][1], v[1][2], ox) || !gauss3(v[0][1], v[1][1], v[2][1], oy)) parab();
+      break;
+    case SubpixelMethod::kGauss2d: {
+      // Least-squares fit ln v = a0 + a1 x + a2 y + a3 x^2 + a4 x y + a5 y^2 on the
+      // 3x3 grid (orthogonal basis: x, y, xy, x^2 - 2/3, y^2 - 2/3).
+      bool positive = true;
+      for (auto& row : v)
+        for (double q : row) positive = positive && q > 0;
+      if (!positive) {
+        parab();
+        break;
+      }
+      double a1 = 0, a2 = 0, a3 = 0, a4 = 0, a5 = 0;
+      for (int j = 0; j < 3; ++j)
+        for (int i = 0; i < 3; ++i) {
+          const double l = std::log(v[j][i]);
+          const double x = i - 1, y = j - 1;
+          a1 += x * l / 6;
+          a2 += y * l / 6;
+          a4 += x * y * l / 4;
+          a3 += (x * x - 2.0 / 3.0) * l / 2;
+          a5 += (y * y - 2.0 / 3.0) * l / 2;
+        }
+      const double det = 4 * a3 * a5 - a4 * a4;
+      if (!(a3 < 0 && a5 < 0 && det > 0)) {
+        parab();
+        break;
+      }
+      ox = (a4 * a2 - 2 * a5 * a1) / det;
+      oy = (a4 * a1 - 2 * a3 * a2) / det;
+      break;
+    }
+    case SubpixelMethod::kCentroid: {
+      double s = 0, sx = 0, sy = 0;
+      for (int j = 0; j < 3; ++j)
+        for (int i = 0; i < 3; ++i) {
+          const double q = std::max(0.0, v[j][i]);
+          s += q;
+          sx += q * (i - 1);
+          sy += q * (j - 1);
+        }
+      if (s > 0) {
+        ox = sx / s;
+        oy = sy / s;
+      }
+      break;
+    }
+  }
+  // A sane fit stays within the 3x3 box; anything else is noise at a flat peak.
+  ox = std::clamp(ox, -1.0, 1.0);
+  oy = std::clamp(oy, -1.0, 1.0);
+}
+
+Peak find_peak(const float* plane, int n, SubpixelMethod method) {
+  Peak p;
+  const int nn = n * n;
+  int best = 0;
+  for (int k = 1; k < nn; ++k)
+    if (plane[k] > plane[best]) best = k;
+  const float top = plane[best];
+  if (!(top > 0) || !std::isfinite(top)) return p;
+  const int ix = best % n, iy = best / n;
+  // Second peak: highest value outside the 5x5 box around the first (the first
+  // peak's own shoulders lie within 2 px for particle images of ~3 px).
+  float second = 0;
+  for (int y = 0; y < n; ++y) {
+    int dyw = std::abs(y - iy);
+    dyw = std::min(dyw, n - dyw);
+    for (int x = 0; x < n; ++x) {
+      int dxw = std::abs(x - ix);
+      dxw = std::min(dxw, n - dxw);
+      if (dxw <= 2 && dyw <= 2) continue;
+      second = std::max(second, plane[y * n + x]);
+    }
+  }
+  p.found = true;
+  p.height = top;
+  p.peak_ratio = second > 0 ? std::min(1000.0, static_cast<double>(top) / second) : 1000.0;
+  double ox, oy;
+  subpixel_offset(plane, n, ix, iy, method, ox, oy);
+  p.dx = signed_shift(ix, n) + ox;
+  p.dy = signed_shift(iy, n) + oy;
+  return p;
+}
+
+}  // namespace shakelab::piv

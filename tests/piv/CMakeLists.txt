@@ -1,0 +1,6 @@
+shakelab_add_test(piv_unit_tests
+  SOURCES correlator_test.cpp analysis_test.cpp
+  LIBS shakelab::piv)
+shakelab_add_test(piv_cli_tests
+  SOURCES cli_test.cpp
+  LIBS shakelab::piv opencv_imgcodecs)
