@@ -42,7 +42,6 @@ void ValidationOptions::validate() const {
   if (!(min_correlation >= 0 && min_correlation < 1))
     bad("min_correlation", min_correlation, "expected in [0, 1)");
   if (!(max_displacement_px >= 0)) bad("max_displacement_px", max_displacement_px, "expected >= 0 (0 = off)");
-  if (replace_passes < 0) bad("replace_passes", replace_passes, "expected >= 0");
 }
 
 namespace {
@@ -118,12 +117,11 @@ std::size_t detect_outliers(VectorField& f, const ValidationOptions& opt) {
   return rejected;
 }
 
-void replace_outliers(VectorField& f, const ValidationOptions& opt) {
+void replace_outliers(VectorField& f, const ValidationOptions&) {
   std::vector<double> nu, nv;
-  for (int pass = 0; pass < opt.replace_passes; ++pass) {
+  {
     std::vector<Flag> flags = f.flag;
     std::vector<float> u = f.u, v = f.v;
-    bool changed = false;
     for (int iy = 0; iy < f.ny; ++iy)
       for (int ix = 0; ix < f.nx; ++ix) {
         const std::size_t i = f.at(ix, iy);
@@ -135,7 +133,7 @@ void replace_outliers(VectorField& f, const ValidationOptions& opt) {
             const int jx = ix + dx, jy = iy + dy;
             if ((!dx && !dy) || jx < 0 || jy < 0 || jx >= f.nx || jy >= f.ny) continue;
             const std::size_t j = f.at(jx, jy);
-            if (f.flag[j] != Flag::kValid && f.flag[j] != Flag::kReplaced) continue;
+            if (f.flag[j] != Flag::kValid) continue;
             nu.push_back(f.u[j]);
             nv.push_back(f.v[j]);
           }
@@ -143,12 +141,10 @@ void replace_outliers(VectorField& f, const ValidationOptions& opt) {
         u[i] = static_cast<float>(median(nu));
         v[i] = static_cast<float>(median(nv));
         flags[i] = Flag::kReplaced;
-        changed = true;
       }
     f.flag = std::move(flags);
     f.u = std::move(u);
     f.v = std::move(v);
-    if (!changed) break;
   }
 }
 

@@ -120,14 +120,25 @@ void quantise(const std::vector<float>& in, int w, int h, int bit_depth, double 
 }  // namespace
 
 SyntheticPair render_pair(const FlowOptions& flow, const ParticleOptions& o) {
+  auto frames = render_frames(flow, o, 2);
+  SyntheticPair out;
+  out.bit_depth = o.bit_depth;
+  out.a = std::move(frames[0]);
+  out.b = std::move(frames[1]);
+  return out;
+}
+
+std::vector<vision::Image<std::uint16_t>> render_frames(const FlowOptions& flow, const ParticleOptions& o,
+                                                         int count) {
   flow.validate();
   o.validate();
+  if (count < 2) throw Error("--frames " + std::to_string(count) + ": expected at least 2 frames");
   const int w = o.width_px, h = o.height_px;
   std::mt19937_64 rng(o.seed);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
-  SyntheticPair out;
-  out.bit_depth = o.bit_depth;
-  std::vector<float> fa(static_cast<std::size_t>(w) * h, 0.0f), fb(fa.size(), 0.0f);
+  const std::size_t npx = static_cast<std::size_t>(w) * h;
+  std::vector<std::vector<float>> img(static_cast<std::size_t>(count), std::vector<float>(npx, 0.0f));
+  const double c = 0.5 * (count - 1);
   // Mid-point positions cover the image plus a margin wide enough for particles
   // moving in and out across the edges.
   double umax = 0;
@@ -137,25 +148,27 @@ SyntheticPair render_pair(const FlowOptions& flow, const ParticleOptions& o) {
       displacement(flow, w, h, w * k / 16.0, h * j / 16.0, u, v);
       umax = std::max({umax, std::abs(u), std::abs(v)});
     }
-  const double margin = 0.5 * umax + (o.granular ? o.disk_diameter_px : 3 * o.diameter_px) + 2;
+  const double margin = (c + 0.5) * umax + (o.granular ? o.disk_diameter_px : 3 * o.diameter_px) + 2;
   if (!o.granular) {
     const double sigma = o.diameter_px / 4.0;  // e^-2 diameter = 4 sigma
     const double area = (w + 2 * margin) * (h + 2 * margin);
-    const auto count = static_cast<std::size_t>(std::lround(o.density_per_px2 * area));
-    for (std::size_t i = 0; i < count; ++i) {
+    const auto particles = static_cast<std::size_t>(std::lround(o.density_per_px2 * area));
+    for (std::size_t i = 0; i < particles; ++i) {
       const double px = -margin + unit(rng) * (w + 2 * margin), py = -margin + unit(rng) * (h + 2 * margin);
       const double peak = o.peak_level * (1 - o.intensity_spread * unit(rng));
+      // Out-of-plane loss: a lost particle is visible in one frame only.
       const bool lost = unit(rng) < o.loss_fraction;
-      const bool in_a = !lost || unit(rng) < 0.5;
+      const int only = lost ? static_cast<int>(unit(rng) * count) : -1;
       double u, v;
       displacement(flow, w, h, px, py, u, v);
-      if (in_a) splat(fa, w, h, px - 0.5 * u, py - 0.5 * v, sigma, peak);
-      if (!lost || !in_a) splat(fb, w, h, px + 0.5 * u, py + 0.5 * v, sigma, peak);
+      for (int k = 0; k < count; ++k)
+        if (!lost || k == std::min(only, count - 1))
+          splat(img[static_cast<std::size_t>(k)], w, h, px + (k - c) * u, py + (k - c) * v, sigma, peak);
     }
   } else {
     // Densely packed disks (hexagonal packing with jitter): glass and steel balls.
     const double d = o.disk_diameter_px, s = 1.04 * d, rs = s * std::sqrt(3.0) / 2;
-    std::vector<vision::Disk> da, db;
+    std::vector<std::vector<vision::Disk>> disks(static_cast<std::size_t>(count));
     std::normal_distribution<double> jitter(0.0, 0.03 * d);
     int row = 0;
     for (double y = -margin; y < h + margin; y += rs, ++row)
@@ -164,19 +177,18 @@ SyntheticPair render_pair(const FlowOptions& flow, const ParticleOptions& o) {
         const std::uint8_t level = unit(rng) < 0.5 ? 150 : 235;
         double u, v;
         displacement(flow, w, h, px, py, u, v);
-        da.push_back({px - 0.5 * u, py - 0.5 * v, 0.47 * d, level});
-        db.push_back({px + 0.5 * u, py + 0.5 * v, 0.47 * d, level});
+        for (int k = 0; k < count; ++k)
+          disks[static_cast<std::size_t>(k)].push_back({px + (k - c) * u, py + (k - c) * v, 0.47 * d, level});
       }
-    vision::Image<std::uint8_t> ia(w, h, 20), ib(w, h, 20);
-    vision::draw_disks(ia, da);
-    vision::draw_disks(ib, db);
-    for (std::size_t k = 0; k < fa.size(); ++k) {
-      fa[k] = ia.data()[k] / 255.0f;
-      fb[k] = ib.data()[k] / 255.0f;
+    for (int k = 0; k < count; ++k) {
+      vision::Image<std::uint8_t> im(w, h, 20);
+      vision::draw_disks(im, disks[static_cast<std::size_t>(k)]);
+      for (std::size_t q = 0; q < npx; ++q) img[static_cast<std::size_t>(k)][q] = im.data()[q] / 255.0f;
     }
   }
-  quantise(fa, w, h, o.bit_depth, o.noise_sigma, rng, out.a);
-  quantise(fb, w, h, o.bit_depth, o.noise_sigma, rng, out.b);
+  std::vector<vision::Image<std::uint16_t>> out(static_cast<std::size_t>(count));
+  for (int k = 0; k < count; ++k)
+    quantise(img[static_cast<std::size_t>(k)], w, h, o.bit_depth, o.noise_sigma, rng, out[static_cast<std::size_t>(k)]);
   return out;
 }
 

@@ -47,7 +47,6 @@ struct ValidationOptions {
   double min_peak_ratio = 1.1;    // first/second peak below this rejects (0 = off)
   double min_correlation = 0.1;   // normalised peak height below this rejects (0 = off)
   double max_displacement_px = 0; // |u| or |v| above this rejects (0 = no limit)
-  int replace_passes = 3;         // sweeps of neighbour-median replacement
   // Throws Error naming the field, the value and the rule.
   void validate() const;
 };
@@ -56,8 +55,9 @@ struct ValidationOptions {
 // the median test, as kInvalid (masked vectors are untouched). Returns how many
 // were rejected.
 std::size_t detect_outliers(VectorField& f, const ValidationOptions& opt);
-// Replaces kInvalid vectors by the median of valid (or already replaced)
-// neighbours in 3x3; those with no such neighbour stay kInvalid with u = v = 0.
+// Replaces kInvalid vectors by the median of their valid 3x3 neighbours (one
+// sweep; replaced vectors are never used as sources, so nothing is propagated
+// into blank regions); those with no valid neighbour stay kInvalid with u = v = 0.
 // Masked vectors are neither used nor filled.
 void replace_outliers(VectorField& f, const ValidationOptions& opt);
 

@@ -70,6 +70,13 @@ struct SyntheticPair {
 // Renders the pair. Deterministic for a given seed.
 SyntheticPair render_pair(const FlowOptions& flow, const ParticleOptions& particles);
 
+// A short movie: frame k shows each particle at p + (k - (count - 1) / 2) d(p), i.e.
+// straight pathlines. Consecutive frames then differ by d at each particle's mean
+// position: exact for a uniform flow, approximate (drift of order |d| grad d) for
+// the others. For count = 2 this is render_pair.
+std::vector<vision::Image<std::uint16_t>> render_frames(const FlowOptions& flow, const ParticleOptions& particles,
+                                                         int count);
+
 // The exact field sampled on a grid (spacing step px, first centre at step/2).
 VectorField truth_field(const FlowOptions& flow, int width, int height, int step_px);
 
