@@ -6,8 +6,14 @@ add_executable(shakelab
   cmd_binarize.cpp
   cmd_profile.cpp
   cmd_synth_bed.cpp
+  # libpiv commands
+  cmd_piv.cpp
+  cmd_piv_synth.cpp
+  cmd_piv_eval.cpp
 )
 target_compile_options(shakelab PRIVATE ${SHAKELAB_WARNINGS})
 target_link_libraries(shakelab PRIVATE shakelab::vision CLI11::CLI11 opencv_imgproc)
+# libpiv commands
+target_link_libraries(shakelab PRIVATE shakelab::piv opencv_imgcodecs)
 # Put the binary at the top of the build tree: build/release/shakelab.
 set_target_properties(shakelab PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

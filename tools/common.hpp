@@ -48,5 +48,9 @@ void add_info_command(CLI::App& app);
 void add_binarize_command(CLI::App& app);
 void add_profile_command(CLI::App& app);
 void add_synth_bed_command(CLI::App& app);
+// libpiv commands
+void add_piv_command(CLI::App& app);
+void add_piv_synth_command(CLI::App& app);
+void add_piv_eval_command(CLI::App& app);
 
 }  // namespace shakelab::tools

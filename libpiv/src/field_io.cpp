@@ -13,6 +13,11 @@ const vision::Attrs kGridAxes{{"axes", std::string("y (row index, downward), x (
 }
 
 void write_grid(vision::H5Writer& h5, const VectorField& f) {
+  try {
+    if (!h5.file().nameExists("/piv")) h5.file().createGroup("/piv");
+  } catch (const H5::Exception& e) {
+    throw Error("cannot create group /piv in '" + h5.path() + "': " + e.getDetailMsg());
+  }
   std::vector<float> x(f.size()), y(f.size());
   for (int iy = 0; iy < f.ny; ++iy)
     for (int ix = 0; ix < f.nx; ++ix) {

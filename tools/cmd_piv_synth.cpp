@@ -1,0 +1,128 @@
+// shakelab piv-synth -o NAME: synthetic PIV image pairs (or short movies) under a
+// known displacement field, with the exact field as a PIV-format HDF5 file, for
+// testing and for measuring the errors of `shakelab piv` (see piv-eval).
+#include <cstdio>
+#include <opencv2/core.hpp>
+
+#include "common.hpp"
+#include "shakelab/piv/field_io.hpp"
+#include "shakelab/piv/synthetic_flow.hpp"
+#include "shakelab/vision/output_file.hpp"
+#include "shakelab/vision/plot.hpp"
+
+namespace shakelab::tools {
+namespace {
+
+struct SynthOpts {
+  std::string output, flow = "uniform";
+  piv::FlowOptions f;
+  piv::ParticleOptions p;
+  int frames = 2;
+  int truth_step_px = 2;
+};
+
+cv::Mat to_mat(const vision::Image<std::uint16_t>& img, int bit_depth) {
+  cv::Mat m(img.height(), img.width(), bit_depth > 8 ? CV_16UC1 : CV_8UC1);
+  for (int y = 0; y < img.height(); ++y)
+    for (int x = 0; x < img.width(); ++x) {
+      if (bit_depth > 8)
+        m.at<std::uint16_t>(y, x) = img(x, y);
+      else
+        m.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(img(x, y));
+    }
+  return m;
+}
+
+void run_synth(SynthOpts& o) {
+  if (o.output.empty()) throw Error("-o/--output NAME is required (files NAME_a.png, NAME_b.png, NAME_truth.h5)");
+  o.f.kind = piv::parse_flow_kind(o.flow, "--flow");
+  o.f.validate();
+  o.p.validate();
+  if (o.truth_step_px < 1) throw Error("--truth-step-px: expected >= 1 px");
+  const auto frames = piv::render_frames(o.f, o.p, o.frames);
+  std::vector<std::string> written;
+  if (o.frames == 2) {
+    written = {o.output + "_a.png", o.output + "_b.png"};
+  } else {
+    for (int k = 0; k < o.frames; ++k) {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "_%04d.png", k);
+      written.push_back(o.output + buf);
+    }
+  }
+  for (std::size_t k = 0; k < frames.size(); ++k) vision::write_png(written[k], to_mat(frames[k], o.p.bit_depth));
+  const auto truth = piv::truth_field(o.f, o.p.width_px, o.p.height_px, o.truth_step_px);
+  const std::string h5path = o.output + "_truth.h5";
+  vision::OutputFile out(h5path);
+  {
+    vision::H5Writer h5(out.temp_path().string());
+    h5.write_provenance({command_line(), "", 0.0});
+    piv::write_field(h5, truth);
+    h5.set_attrs("/piv", {{"truth", std::int64_t{1}},
+                          {"flow", std::string(piv::to_string(o.f.kind))},
+                          {"u_px", o.f.u_px},
+                          {"v_px", o.f.v_px},
+                          {"shear_per_frame", o.f.shear_per_frame},
+                          {"omega_rad", o.f.omega_rad},
+                          {"vortex_peak_px", o.f.vortex_peak_px},
+                          {"vortex_core_px", o.f.vortex_core_px},
+                          {"rolls", std::int64_t{o.f.rolls}},
+                          {"roll_amplitude_px", o.f.roll_amplitude_px},
+                          {"width_px", std::int64_t{o.p.width_px}},
+                          {"height_px", std::int64_t{o.p.height_px}},
+                          {"particle_diameter_px", o.p.diameter_px},
+                          {"density_per_px2", o.p.density_per_px2},
+                          {"noise_sigma", o.p.noise_sigma},
+                          {"loss_fraction", o.p.loss_fraction},
+                          {"bit_depth", std::int64_t{o.p.bit_depth}},
+                          {"granular", std::int64_t{o.p.granular ? 1 : 0}},
+                          {"seed", static_cast<std::int64_t>(o.p.seed)},
+                          {"axes", std::string("x right, y down; u, v in px/frame; truth at grid points")},
+                          {"convention", std::string("particle at mid-point p appears at p - d(p)/2 in A, p + d(p)/2 in B")}});
+    h5.close();
+  }
+  out.commit();
+  std::fprintf(stderr, "piv-synth: %s flow, %dx%d px, %zu frames -> %s ... %s, %s\n", piv::to_string(o.f.kind),
+               o.p.width_px, o.p.height_px, frames.size(), written.front().c_str(), written.back().c_str(),
+               h5path.c_str());
+}
+
+}  // namespace
+
+void add_piv_synth_command(CLI::App& app) {
+  auto o = std::make_shared<SynthOpts>();
+  auto* cmd = app.add_subcommand("piv-synth",
+                                 "Synthetic PIV images under a known displacement field (uniform, shear, rotation,\n"
+                                 "Lamb-Oseen vortex, convection rolls; particles or dense granular disks) and the truth");
+  cmd->add_option("-o,--output", o->output, "Output name: writes NAME_a.png, NAME_b.png (or NAME_%04d.png) and NAME_truth.h5")
+      ->required();
+  cmd->add_option("--flow", o->flow, "uniform, shear, rotation, lamb-oseen or rolls")->capture_default_str();
+  cmd->add_option("--u", o->f.u_px, "uniform: displacement along x (right), px/frame")->capture_default_str();
+  cmd->add_option("--v", o->f.v_px, "uniform: displacement along y (down), px/frame")->capture_default_str();
+  cmd->add_option("--shear", o->f.shear_per_frame, "shear: du/dy in px/frame per px (u = shear (y - H/2))")->capture_default_str();
+  cmd->add_option("--omega", o->f.omega_rad, "rotation: rad/frame about the centre, clockwise on screen")->capture_default_str();
+  cmd->add_option("--vortex-peak-px", o->f.vortex_peak_px, "lamb-oseen: peak displacement, px/frame")->capture_default_str();
+  cmd->add_option("--core-px", o->f.vortex_core_px, "lamb-oseen: radius of the peak, px")->capture_default_str();
+  cmd->add_option("--rolls", o->f.rolls, "rolls: number of counter-rotating cells across the width")->capture_default_str();
+  cmd->add_option("--roll-amplitude-px", o->f.roll_amplitude_px, "rolls: largest displacement, px/frame")->capture_default_str();
+  cmd->add_option("--width", o->p.width_px, "Image width, px")->capture_default_str();
+  cmd->add_option("--height", o->p.height_px, "Image height, px")->capture_default_str();
+  cmd->add_option("--diameter-px", o->p.diameter_px, "Particle-image diameter (e^-2), px")->capture_default_str();
+  cmd->add_option("--density", o->p.density_per_px2, "Seeding, particles per px^2")->capture_default_str();
+  cmd->add_option("--intensity-spread", o->p.intensity_spread, "Peak intensities uniform in [1 - spread, 1] x peak")
+      ->capture_default_str();
+  cmd->add_option("--peak-level", o->p.peak_level, "Particle peak intensity, fraction of full scale")->capture_default_str();
+  cmd->add_option("--noise", o->p.noise_sigma, "Gaussian noise s.d., fraction of full scale")->capture_default_str();
+  cmd->add_option("--loss", o->p.loss_fraction, "Fraction of particles visible in one frame only (out-of-plane loss)")
+      ->capture_default_str();
+  cmd->add_option("--bit-depth", o->p.bit_depth, "Bits per pixel (PNG is 16-bit above 8)")->capture_default_str();
+  cmd->add_option("--seed", o->p.seed, "Random seed")->capture_default_str();
+  cmd->add_flag("--granular", o->p.granular, "Dense packed disks (glass/steel balls) instead of particle images");
+  cmd->add_option("--disk-diameter-px", o->p.disk_diameter_px, "granular: disk diameter, px")->capture_default_str();
+  cmd->add_option("--frames", o->frames, "Frames to write (2 = one pair; more: a movie with straight pathlines)")
+      ->capture_default_str();
+  cmd->add_option("--truth-step-px", o->truth_step_px, "Grid spacing of the truth field, px")->capture_default_str();
+  cmd->callback([o] { run_synth(*o); });
+}
+
+}  // namespace shakelab::tools
