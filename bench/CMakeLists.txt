@@ -1,3 +1,8 @@
 # Benchmarks: separate binaries, never part of the test suite. Results go in
 # docs/benchmarks.md with the command that produced them.
 find_package(benchmark REQUIRED)
+
+# libpiv: speed against FFT-only time and the speed-vs-accuracy table/chart.
+add_executable(piv_bench piv_bench.cpp)
+target_compile_options(piv_bench PRIVATE ${SHAKELAB_WARNINGS})
+target_link_libraries(piv_bench PRIVATE shakelab::piv)

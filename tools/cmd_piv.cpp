@@ -505,6 +505,7 @@ void run_piv(PivCliOpts& o) {
                             {"ensemble_last_frame", last_b}});
     } else {
       std::deque<std::pair<std::int64_t, piv::FloatImage>> ring;  // at most gap + 1 frames
+      piv::PivWorkspace ws;
       vision::Frame fr;
       std::int64_t done = 0;
       while (src->next(fr)) {
@@ -513,7 +514,7 @@ void run_piv(PivCliOpts& o) {
         ring.emplace_back(fr.index, std::move(img));
         if (static_cast<int>(ring.size()) <= o.gap) continue;
         piv::PivSummary s;
-        const auto f = analyzer.analyze(ring.front().second, ring.back().second, mask.empty() ? nullptr : &mask, &s);
+        const auto f = analyzer.analyze(ring.front().second, ring.back().second, mask.empty() ? nullptr : &mask, &s, &ws);
         handle(ring.front().second, f, s, ring.front().first, ring.back().first);
         ring.pop_front();
         bar.update(++done);

@@ -129,22 +129,38 @@ std::vector<std::uint8_t> window_mask(const WindowGrid& g, const FloatImage& a, 
 
 // Copies an n x n window at (x0, y0), removes its mean; returns the energy sum w^2.
 double extract(const FloatImage& img, int x0, int y0, int n, float* w) {
-  double s = 0;
+  // Eight independent partial sums: vectorisable without reassociating flags, and
+  // float is exact enough here (windows of <= 64^2 values in [0, 1]).
+  constexpr int kLanes = 8;
+  float s[kLanes] = {};
+  const int nn = n * n;
   for (int y = 0; y < n; ++y) {
     const float* r = img.row(y0 + y) + x0;
     float* o = w + static_cast<std::ptrdiff_t>(y) * n;
-    for (int x = 0; x < n; ++x) {
-      o[x] = r[x];
-      s += r[x];
+    for (int x = 0; x < n; ++x) o[x] = r[x];
+  }
+  int k = 0;
+  for (; k + kLanes <= nn; k += kLanes)
+    for (int l = 0; l < kLanes; ++l) s[l] += w[k + l];
+  float tail = 0;
+  for (; k < nn; ++k) tail += w[k];
+  double sum = tail;
+  for (float q : s) sum += q;
+  const float mean = static_cast<float>(sum / nn);
+  float e[kLanes] = {};
+  for (k = 0; k + kLanes <= nn; k += kLanes)
+    for (int l = 0; l < kLanes; ++l) {
+      const float q = w[k + l] - mean;
+      w[k + l] = q;
+      e[l] += q * q;
     }
-  }
-  const float mean = static_cast<float>(s / (static_cast<double>(n) * n));
-  double e = 0;
-  for (int k = 0; k < n * n; ++k) {
+  double energy = 0;
+  for (; k < nn; ++k) {
     w[k] -= mean;
-    e += static_cast<double>(w[k]) * w[k];
+    energy += static_cast<double>(w[k]) * w[k];
   }
-  return e;
+  for (float q : e) energy += q;
+  return energy;
 }
 
 struct PassSetup {
@@ -288,35 +304,93 @@ void to_float(vision::ImageView<std::uint16_t> in, int bit_depth, FloatImage& ou
 const char* to_string(Interpolation i) { return i == Interpolation::kBSpline ? "bspline" : "bicubic"; }
 
 namespace {
-// One line of the recursive cubic B-spline prefilter (Unser, IEEE Signal Proc.
-// Mag. 16:22, 1999), mirror-symmetric boundaries; `c` strided by `stride`.
-void prefilter_line(float* c, int n, std::ptrdiff_t stride) {
+// Recursive cubic B-spline prefilter (Unser, IEEE Signal Proc. Mag. 16:22, 1999),
+// mirror-symmetric boundaries, applied along rows and then along columns. The
+// column pass runs the recursion over whole rows at a time, so memory is walked
+// contiguously (a strided column walk is several times slower on large images).
+constexpr float kPole = -0.26794919243f;  // sqrt(3) - 2
+constexpr int kInitTerms = 13;            // |z|^13 < 1e-7: the truncated causal sum is exact in float
+
+void prefilter_line(float* c, int n) {
   if (n < 2) return;
-  const double z = std::sqrt(3.0) - 2.0, lambda = 6.0;
-  const auto at = [&](int k) -> float& { return c[k * stride]; };
-  for (int k = 0; k < n; ++k) at(k) = static_cast<float>(at(k) * lambda);
-  // causal initialisation: truncated sum (|z|^k < 1e-7 after 13 terms)
-  double sum = at(0), zk = z;
-  for (int k = 1; k < std::min(n, 13); ++k, zk *= z) sum += zk * at(k);
-  at(0) = static_cast<float>(sum);
-  for (int k = 1; k < n; ++k) at(k) = static_cast<float>(at(k) + z * at(k - 1));
-  at(n - 1) = static_cast<float>(z / (z * z - 1) * (at(n - 1) + z * at(n - 2)));
-  for (int k = n - 2; k >= 0; --k) at(k) = static_cast<float>(z * (at(k + 1) - at(k)));
+  const float z = kPole;
+  for (int k = 0; k < n; ++k) c[k] *= 6.0f;  // gain (1 - z)(1 - 1/z)
+  float sum = c[0], zk = z;
+  for (int k = 1; k < std::min(n, kInitTerms); ++k, zk *= z) sum += zk * c[k];
+  c[0] = sum;
+  for (int k = 1; k < n; ++k) c[k] += z * c[k - 1];
+  c[n - 1] = z / (z * z - 1) * (c[n - 1] + z * c[n - 2]);
+  for (int k = n - 2; k >= 0; --k) c[k] = z * (c[k + 1] - c[k]);
+}
+
+void prefilter_columns(FloatImage& c) {
+  const int w = c.width(), h = c.height();
+  if (h < 2) return;
+  const float z = kPole;
+  for (int y = 0; y < h; ++y) {
+    float* r = c.row(y);
+    for (int x = 0; x < w; ++x) r[x] *= 6.0f;
+  }
+  std::vector<float> init(c.row(0), c.row(0) + w);
+  float zk = z;
+  for (int k = 1; k < std::min(h, kInitTerms); ++k, zk *= z) {
+    const float* r = c.row(k);
+    for (int x = 0; x < w; ++x) init[x] += zk * r[x];
+  }
+  std::copy(init.begin(), init.end(), c.row(0));
+  for (int y = 1; y < h; ++y) {
+    float* r = c.row(y);
+    const float* p = c.row(y - 1);
+    for (int x = 0; x < w; ++x) r[x] += z * p[x];
+  }
+  {
+    float* r = c.row(h - 1);
+    const float* p = c.row(h - 2);
+    const float g = z / (z * z - 1);
+    for (int x = 0; x < w; ++x) r[x] = g * (r[x] + z * p[x]);
+  }
+  for (int y = h - 2; y >= 0; --y) {
+    float* r = c.row(y);
+    const float* nx = c.row(y + 1);
+    for (int x = 0; x < w; ++x) r[x] = z * (nx[x] - r[x]);
+  }
 }
 }  // namespace
 
 void bspline_prefilter(const FloatImage& img, FloatImage& coeffs) {
-  coeffs = img;
-  const int w = coeffs.width(), h = coeffs.height();
-  for (int y = 0; y < h; ++y) prefilter_line(coeffs.row(y), w, 1);
-  for (int x = 0; x < w; ++x) prefilter_line(coeffs.data() + x, h, w);
+  coeffs.resize(img.width(), img.height());  // reuses the allocation
+  std::copy(img.data(), img.data() + img.size(), coeffs.data());
+  for (int y = 0; y < coeffs.height(); ++y) prefilter_line(coeffs.row(y), coeffs.width());
+  prefilter_columns(coeffs);
 }
 
-void deform_image(const FloatImage& img, const VectorField& pred, double s, Interpolation method,
-                  FloatImage& out, int threads) {
-  const bool bspline = method == Interpolation::kBSpline;
+namespace {
+
+inline int floor_int(float v) {
+  const int i = static_cast<int>(v);  // std::floor is a libm call without SSE4.1
+  return v < static_cast<float>(i) ? i - 1 : i;
+}
+
+template <bool kBSpline>
+inline void cubic_weights(float t, float* c) {
+  const float t2 = t * t, t3 = t2 * t;
+  if constexpr (kBSpline) {
+    const float m = 1 - t;
+    c[0] = m * m * m * (1.0f / 6);
+    c[1] = (3 * t3 - 6 * t2 + 4) * (1.0f / 6);
+    c[2] = (-3 * t3 + 3 * t2 + 3 * t + 1) * (1.0f / 6);
+    c[3] = t3 * (1.0f / 6);
+  } else {  // Keys, a = -0.5
+    c[0] = -0.5f * t3 + t2 - 0.5f * t;
+    c[1] = 1.5f * t3 - 2.5f * t2 + 1.0f;
+    c[2] = -1.5f * t3 + 2.0f * t2 + 0.5f * t;
+    c[3] = 0.5f * t3 - 0.5f * t2;
+  }
+}
+
+template <bool kBSpline>
+void deform_rows(const FloatImage& img, const VectorField& pred, float s, FloatImage& out, int threads) {
   const int w = img.width(), h = img.height();
-  out.resize(w, h);
   // Column and row positions in grid units (clamped), precomputed.
   const auto grid_pos = [](const std::vector<double>& c, double p, int& i0, float& t) {
     const int n = static_cast<int>(c.size());
@@ -334,7 +408,7 @@ void deform_image(const FloatImage& img, const VectorField& pred, double s, Inte
   for (int x = 0; x < w; ++x) grid_pos(pred.x_px, x + 0.5, cx[x], tx[x]);
   const int nxm = pred.nx - 1;
   std::atomic<int> next{0};
-  run_workers(resolve_threads(threads), [&](int) {
+  run_workers(threads, [&](int) {
     std::vector<float> ur(static_cast<std::size_t>(pred.nx)), vr(static_cast<std::size_t>(pred.nx));
     for (int y; (y = next.fetch_add(1)) < h;) {
       int iy;
@@ -342,45 +416,27 @@ void deform_image(const FloatImage& img, const VectorField& pred, double s, Inte
       grid_pos(pred.y_px, y + 0.5, iy, ty);
       const int iy1 = std::min(iy + 1, pred.ny - 1);
       for (int k = 0; k < pred.nx; ++k) {
-        ur[k] = (1 - ty) * pred.u[pred.at(k, iy)] + ty * pred.u[pred.at(k, iy1)];
-        vr[k] = (1 - ty) * pred.v[pred.at(k, iy)] + ty * pred.v[pred.at(k, iy1)];
+        ur[k] = s * ((1 - ty) * pred.u[pred.at(k, iy)] + ty * pred.u[pred.at(k, iy1)]);
+        vr[k] = s * ((1 - ty) * pred.v[pred.at(k, iy)] + ty * pred.v[pred.at(k, iy1)]);
       }
       float* o = out.row(y);
       for (int x = 0; x < w; ++x) {
         const int k0 = cx[x], k1 = std::min(k0 + 1, nxm);
         const float t = tx[x];
-        const float u = (1 - t) * ur[k0] + t * ur[k1];
-        const float v = (1 - t) * vr[k0] + t * vr[k1];
-        const float sx = static_cast<float>(x - s * u), sy = static_cast<float>(y - s * v);
-        // Cubic B-spline or Keys cubic convolution (a = -0.5), borders replicated.
-        const float fx = std::floor(sx), fy = std::floor(sy);
-        const float ax = sx - fx, ay = sy - fy;
-        const auto weights = [bspline](float t, float* c) {
-          const float t2 = t * t, t3 = t2 * t;
-          if (bspline) {
-            const float m = 1 - t;
-            c[0] = m * m * m / 6;
-            c[1] = (3 * t3 - 6 * t2 + 4) / 6;
-            c[2] = (-3 * t3 + 3 * t2 + 3 * t + 1) / 6;
-            c[3] = t3 / 6;
-          } else {
-            c[0] = -0.5f * t3 + t2 - 0.5f * t;
-            c[1] = 1.5f * t3 - 2.5f * t2 + 1.0f;
-            c[2] = -1.5f * t3 + 2.0f * t2 + 0.5f * t;
-            c[3] = 0.5f * t3 - 0.5f * t2;
-          }
-        };
+        const float sx = x - ((1 - t) * ur[k0] + t * ur[k1]);
+        const float sy = y - ((1 - t) * vr[k0] + t * vr[k1]);
+        const int fx = floor_int(sx), fy = floor_int(sy);
         float wx[4], wy[4];
-        weights(ax, wx);
-        weights(ay, wy);
-        const int x0 = static_cast<int>(fx) - 1, y0 = static_cast<int>(fy) - 1;
+        cubic_weights<kBSpline>(sx - fx, wx);
+        cubic_weights<kBSpline>(sy - fy, wy);
+        const int x0 = fx - 1, y0 = fy - 1;
         float acc = 0;
         if (x0 >= 0 && y0 >= 0 && x0 + 3 < w && y0 + 3 < h) {
           for (int j = 0; j < 4; ++j) {
             const float* r = img.row(y0 + j) + x0;
             acc += wy[j] * (wx[0] * r[0] + wx[1] * r[1] + wx[2] * r[2] + wx[3] * r[3]);
           }
-        } else {
+        } else {  // borders replicated
           for (int j = 0; j < 4; ++j) {
             const float* r = img.row(std::clamp(y0 + j, 0, h - 1));
             float rs = 0;
@@ -392,6 +448,18 @@ void deform_image(const FloatImage& img, const VectorField& pred, double s, Inte
       }
     }
   });
+}
+
+}  // namespace
+
+void deform_image(const FloatImage& img, const VectorField& pred, double s, Interpolation method,
+                  FloatImage& out, int threads) {
+  out.resize(img.width(), img.height());
+  threads = resolve_threads(threads);
+  if (method == Interpolation::kBSpline)
+    deform_rows<true>(img, pred, static_cast<float>(s), out, threads);
+  else
+    deform_rows<false>(img, pred, static_cast<float>(s), out, threads);
 }
 
 PivAnalyzer::PivAnalyzer(PivOptions options) : opt_(std::move(options)) {
@@ -516,7 +584,7 @@ VectorField run_passes(const PivOptions& opt, int w, int h, const MaskImage* mas
 }
 
 VectorField PivAnalyzer::analyze(const FloatImage& a, const FloatImage& b, const MaskImage* mask,
-                                 PivSummary* summary) const {
+                                 PivSummary* summary, PivWorkspace* workspace) const {
   const int w = a.width(), h = a.height();
   if (b.width() != w || b.height() != h)
     throw Error("image pair of different sizes: " + std::to_string(w) + "x" + std::to_string(h) + " and " +
@@ -525,7 +593,9 @@ VectorField PivAnalyzer::analyze(const FloatImage& a, const FloatImage& b, const
   const int threads = resolve_threads(opt_.threads);
   PivSummary local;
   PivSummary& sum = summary ? *summary : local;
-  FloatImage da, db, ca, cb;
+  PivWorkspace local_ws;
+  PivWorkspace& ws = workspace ? *workspace : local_ws;
+  FloatImage &da = ws.deformed_a, &db = ws.deformed_b, &ca = ws.coeff_a, &cb = ws.coeff_b;
   std::vector<Peak> peaks;
   std::vector<int> ex, ey;
   const bool bspline = opt_.deform && opt_.interpolation == Interpolation::kBSpline;

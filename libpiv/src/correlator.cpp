@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <mutex>
 
 #include "shakelab/vision/error.hpp"
@@ -185,7 +186,7 @@ void subpixel_offset(const float* plane, int n, int ix, int iy, SubpixelMethod m
   oy = std::clamp(oy, -1.0, 1.0);
 }
 
-Peak find_peak(const float* plane, int n, SubpixelMethod method) {
+Peak find_peak(float* plane, int n, SubpixelMethod method) {
   Peak p;
   const int nn = n * n;
   int best = 0;
@@ -195,18 +196,24 @@ Peak find_peak(const float* plane, int n, SubpixelMethod method) {
   if (!(top > 0) || !std::isfinite(top)) return p;
   const int ix = best % n, iy = best / n;
   // Second peak: highest value outside the 5x5 box around the first (the first
-  // peak's own shoulders lie within 2 px for particle images of ~3 px).
-  float second = 0;
-  for (int y = 0; y < n; ++y) {
-    int dyw = std::abs(y - iy);
-    dyw = std::min(dyw, n - dyw);
-    for (int x = 0; x < n; ++x) {
-      int dxw = std::abs(x - ix);
-      dxw = std::min(dxw, n - dxw);
-      if (dxw <= 2 && dyw <= 2) continue;
-      second = std::max(second, plane[y * n + x]);
+  // peak's own shoulders lie within 2 px for particle images of ~3 px). The box is
+  // blanked, a plain (vectorisable) maximum taken, and the box restored.
+  float saved[25];
+  int box[25], nbox = 0;
+  const int reach = std::min(2, (n - 1) / 2);
+  for (int dy = -reach; dy <= reach; ++dy)
+    for (int dx = -reach; dx <= reach; ++dx) {
+      const int k = wrap(iy + dy, n) * n + wrap(ix + dx, n);
+      bool dup = false;
+      for (int q = 0; q < nbox; ++q) dup = dup || box[q] == k;
+      if (dup) continue;
+      box[nbox] = k;
+      saved[nbox++] = plane[k];
     }
-  }
+  for (int q = 0; q < nbox; ++q) plane[box[q]] = -std::numeric_limits<float>::infinity();
+  float second = 0;
+  for (int k = 0; k < nn; ++k) second = std::max(second, plane[k]);
+  for (int q = 0; q < nbox; ++q) plane[box[q]] = saved[q];
   p.found = true;
   p.height = top;
   p.peak_ratio = second > 0 ? std::min(1000.0, static_cast<double>(top) / second) : 1000.0;

@@ -84,6 +84,13 @@ struct WindowGrid {
 };
 WindowGrid make_grid(int width, int height, int n, int step);
 
+// Scratch images reused from pair to pair (deformed images, B-spline
+// coefficients), so that a movie does not allocate ~6 frame-sized buffers per
+// pair. One workspace per concurrent analyze() call.
+struct PivWorkspace {
+  vision::Image<float> coeff_a, coeff_b, deformed_a, deformed_b;
+};
+
 // Holds the FFT plans for the configured window sizes (made once) and analyses
 // pairs. Thread-safety: analyze() may be called from several threads at once
 // (plans are shared read-only; work buffers are per call); it itself runs
@@ -93,7 +100,7 @@ class PivAnalyzer {
   explicit PivAnalyzer(PivOptions options);
   const PivOptions& options() const { return opt_; }
   VectorField analyze(const FloatImage& a, const FloatImage& b, const MaskImage* mask = nullptr,
-                      PivSummary* summary = nullptr) const;
+                      PivSummary* summary = nullptr, PivWorkspace* workspace = nullptr) const;
 
   // Ensemble correlation: the correlation planes of all pairs are summed per window
   // before the peak search (Meinhart, Wereley & Santiago 2000), pass by pass.

@@ -100,8 +100,9 @@ struct Peak {
 
 // Finds the highest value, the second peak and the sub-pixel position. `plane` is
 // in wrap order (see above). Estimators that cannot be applied (non-positive
-// values for the Gaussian fits) fall back to the parabolic fit.
-Peak find_peak(const float* plane, int n, SubpixelMethod method);
+// values for the Gaussian fits) fall back to the parabolic fit. The plane is used
+// as scratch during the call and restored unchanged before it returns.
+Peak find_peak(float* plane, int n, SubpixelMethod method);
 
 // Sub-pixel offset (in [-1, 1] when the fit is sane) of the peak at (ix, iy).
 void subpixel_offset(const float* plane, int n, int ix, int iy, SubpixelMethod method,

@@ -1,0 +1,164 @@
+// piv_bench: speed of the PIV analysis against the FFT work it needs, on 1 and 2
+// threads, and a speed-vs-accuracy table over settings (docs/benchmarks.md, PIV).
+//
+//   piv_bench [--reps N] [--size PX] [--chart docs/images/piv_speed_accuracy.png]
+//
+// Speed: one 1024x1024 synthetic pair (Gaussian particles 2.8 px, 0.05 /px^2,
+// noise 1 % of full scale, convection rolls of 4 px), 64 -> 32 -> 16 px, 50 %
+// overlap, deformation (B-spline), 3-point Gaussian. "FFT only" runs, in the same
+// process and thread count, the forward transforms of both windows, the spectrum
+// product and the inverse transform for every window of every pass actually run
+// (same repeats of the last pass), and nothing else. Times are medians of N runs.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "shakelab/piv/analysis.hpp"
+#include "shakelab/piv/evaluate.hpp"
+#include "shakelab/piv/synthetic_flow.hpp"
+#include "shakelab/vision/plot.hpp"
+
+namespace sp = shakelab::piv;
+
+namespace {
+
+template <class F>
+double median_ms(int reps, const F& f) {
+  std::vector<double> t;
+  f();  // warm-up (page faults, caches)
+  for (int r = 0; r < reps; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    f();
+    t.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::sort(t.begin(), t.end());
+  return t[t.size() / 2];
+}
+
+struct Pair {
+  sp::FloatImage a, b;
+  sp::FlowOptions flow;
+};
+
+Pair make_pair(const sp::FlowOptions& flow, int size, std::uint64_t seed) {
+  sp::ParticleOptions po;
+  po.width_px = po.height_px = size;
+  po.diameter_px = 2.8;
+  po.density_per_px2 = 0.05;
+  po.noise_sigma = 0.01;
+  po.seed = seed;
+  const auto p = sp::render_pair(flow, po);
+  Pair out;
+  sp::to_float(p.a.view(), p.bit_depth, out.a);
+  sp::to_float(p.b.view(), p.bit_depth, out.b);
+  out.flow = flow;
+  return out;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  int reps = 5, size = 1024;
+  std::string chart;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--reps" && i + 1 < argc) reps = std::atoi(argv[++i]);
+    else if (a == "--size" && i + 1 < argc) size = std::atoi(argv[++i]);
+    else if (a == "--chart" && i + 1 < argc) chart = argv[++i];
+    else {
+      std::fprintf(stderr, "usage: piv_bench [--reps N] [--size PX] [--chart FILE.png]\n");
+      return 2;
+    }
+  }
+  sp::FlowOptions rolls;
+  rolls.kind = sp::FlowKind::kRolls;
+  rolls.rolls = 4;
+  rolls.roll_amplitude_px = 4.0;
+  const Pair speed_pair = make_pair(rolls, size, 1);
+
+  std::printf("## speed: %dx%d pair, 64-32-16 px, overlap 0.5, deformation, median of %d\n\n", size, size, reps);
+  std::printf("| threads | analysis ms/pair | FFT only ms | analysis / FFT | passes run |\n|---|---|---|---|---|\n");
+  double t_one = 0;
+  for (int threads : {1, 2}) {
+    sp::PivOptions o;
+    o.threads = threads;
+    const sp::PivAnalyzer piv(o);
+    sp::PivSummary s;
+    sp::PivWorkspace ws;  // reused from pair to pair, as the CLI does
+    const double t = median_ms(reps, [&] { piv.analyze(speed_pair.a, speed_pair.b, nullptr, &s, &ws); });
+    const int repeats = s.passes_run - static_cast<int>(o.windows_px.size());
+    const double f = median_ms(reps, [&] { piv.fft_only(size, size, repeats); });
+    if (threads == 1) t_one = t;
+    std::printf("| %d | %.1f | %.1f | %.2f | %d |\n", threads, t, f, t / f, s.passes_run);
+    if (threads == 2) std::printf("\nspeed-up 2 threads vs 1: %.2fx\n", t_one / t);
+  }
+
+  // Speed vs accuracy: a Lamb-Oseen vortex (peak 6 px) and a uniform 3.3, -1.7 px shift.
+  sp::FlowOptions vortex;
+  vortex.kind = sp::FlowKind::kLambOseen;
+  vortex.vortex_peak_px = 6.0;
+  vortex.vortex_core_px = size / 12.0;
+  sp::FlowOptions uni;
+  uni.u_px = 3.3;
+  uni.v_px = -1.7;
+  const Pair pv = make_pair(vortex, size, 2), pu = make_pair(uni, size, 3);
+  struct Setting {
+    std::string name;
+    sp::PivOptions opt;
+  };
+  std::vector<Setting> settings;
+  {
+    sp::PivOptions o;
+    o.windows_px = {32};
+    o.final_iterations = 0;
+    settings.push_back({"single pass 32", o});
+    o = {};
+    o.deform = false;
+    settings.push_back({"64-32-16, window offset, no deformation", o});
+    o = {};
+    o.interpolation = sp::Interpolation::kBicubic;
+    settings.push_back({"64-32-16, deformation (bicubic), gauss3", o});
+    for (auto m : {sp::SubpixelMethod::kGauss3, sp::SubpixelMethod::kGauss2d, sp::SubpixelMethod::kParabolic,
+                   sp::SubpixelMethod::kCentroid}) {
+      o = {};
+      o.subpixel = m;
+      settings.push_back({std::string("64-32-16, deformation (B-spline), ") + sp::to_string(m) +
+                              (m == sp::SubpixelMethod::kGauss3 ? " (default)" : ""),
+                          o});
+    }
+  }
+  std::printf("\n## speed vs accuracy: %dx%d pairs, noise 1 %%, 2 threads, border 32 px excluded\n\n", size, size);
+  std::printf("| setting | ms/pair (vortex) | vortex RMS px | vortex >0.5 px | uniform bias u px | uniform RMS px |\n");
+  std::printf("|---|---|---|---|---|---|\n");
+  shakelab::vision::LinePlot plot;
+  plot.title = "PIV speed vs accuracy (" + std::to_string(size) + " px pair, Lamb-Oseen vortex, 2 threads)";
+  plot.x_label = "time per pair (ms)";
+  plot.y_label = "RMS error (px), log10";
+  for (const auto& st : settings) {
+    auto o = st.opt;
+    o.threads = 2;
+    const sp::PivAnalyzer piv(o);
+    sp::VectorField fv;
+    sp::PivWorkspace ws;
+    const double t = median_ms(std::max(1, reps / 2), [&] { fv = piv.analyze(pv.a, pv.b, nullptr, nullptr, &ws); });
+    const auto ev = sp::compare_to_flow(fv, vortex, size, size, 32);
+    const auto eu = sp::compare_to_flow(piv.analyze(pu.a, pu.b), uni, size, size, 32);
+    std::printf("| %s | %.1f | %.4f | %.4f | %+.4f | %.4f |\n", st.name.c_str(), t, ev.rms, ev.fraction_bad, eu.bias_u,
+                eu.rms);
+    shakelab::vision::Series s;
+    s.label = st.name;
+    s.x = {t};
+    s.y = {std::log10(ev.rms)};
+    s.markers = true;
+    s.thickness = 1;
+    plot.series.push_back(s);
+  }
+  if (!chart.empty()) {
+    shakelab::vision::write_png(chart, shakelab::vision::render(plot));
+    std::printf("\nchart: %s\n", chart.c_str());
+  }
+  return 0;
+}
