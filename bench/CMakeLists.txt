@@ -4,3 +4,7 @@ find_package(benchmark REQUIRED)
 
 add_executable(vision_pipeline_bench vision_pipeline_bench.cpp)
 target_link_libraries(vision_pipeline_bench PRIVATE shakelab::vision opencv_videoio)
+# libpiv: speed against FFT-only time and the speed-vs-accuracy table/chart.
+add_executable(piv_bench piv_bench.cpp)
+target_compile_options(piv_bench PRIVATE ${SHAKELAB_WARNINGS})
+target_link_libraries(piv_bench PRIVATE shakelab::piv)
