@@ -1,2 +1,19 @@
 # libsim: event-driven simulation (issue 4) and rendering of synthetic frames (issue 5).
 # The simulator's sources and the renderer's sources are listed in separate blocks.
+
+# --- simulator (issue 4)
+add_library(shakelab_sim
+  src/collision.cpp
+  src/dynamics.cpp
+  src/event_queue.cpp
+  src/observables.cpp
+  src/scene.cpp
+  src/simulation.cpp
+  src/run.cpp
+  # --- renderer (issue 5)
+)
+add_library(shakelab::sim ALIAS shakelab_sim)
+target_include_directories(shakelab_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_compile_features(shakelab_sim PUBLIC cxx_std_20)
+target_compile_options(shakelab_sim PRIVATE ${SHAKELAB_WARNINGS})
+target_link_libraries(shakelab_sim PUBLIC shakelab::vision Eigen3::Eigen tomlplusplus::tomlplusplus)

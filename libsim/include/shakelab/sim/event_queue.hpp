@@ -1,0 +1,62 @@
+#pragma once
+// The event calendar: one entry per particle (the earliest of that particle's
+// predicted events), keyed by (time, particle index) so that the order is total
+// and runs are deterministic. Stale events are not removed from here: the
+// simulator checks the partner's collision counter when an entry comes due.
+//
+// Two implementations behind one narrow interface: an indexed binary heap
+// (O(log N) update, O(1) top; Rapaport's complete-tree calendar in heap form) and
+// a linear scan (O(N) top), the obviously correct reference the heap is tested
+// against. Not thread-safe.
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <vector>
+
+namespace shakelab::sim {
+
+class EventQueue {
+ public:
+  virtual ~EventQueue() = default;
+  virtual void reset(int n) = 0;  // n particles, all at time +inf
+  virtual void set(int particle, double t) = 0;
+  virtual int top() const = 0;  // particle with the earliest (t, index)
+  virtual double top_time() const = 0;
+  virtual double time(int particle) const = 0;
+};
+
+class HeapQueue final : public EventQueue {
+ public:
+  void reset(int n) override;
+  void set(int particle, double t) override;
+  int top() const override { return heap_[0]; }
+  double top_time() const override { return t_[static_cast<std::size_t>(heap_[0])]; }
+  double time(int particle) const override { return t_[static_cast<std::size_t>(particle)]; }
+
+ private:
+  bool less(int a, int b) const {
+    const double ta = t_[static_cast<std::size_t>(a)], tb = t_[static_cast<std::size_t>(b)];
+    return ta < tb || (ta == tb && a < b);
+  }
+  void sift_up(int pos);
+  void sift_down(int pos);
+  std::vector<double> t_;
+  std::vector<int> heap_, pos_;
+};
+
+class LinearQueue final : public EventQueue {
+ public:
+  void reset(int n) override { t_.assign(static_cast<std::size_t>(n), std::numeric_limits<double>::infinity()); }
+  void set(int particle, double t) override { t_[static_cast<std::size_t>(particle)] = t; }
+  int top() const override;
+  double top_time() const override { return t_[static_cast<std::size_t>(top())]; }
+  double time(int particle) const override { return t_[static_cast<std::size_t>(particle)]; }
+
+ private:
+  std::vector<double> t_;
+};
+
+enum class QueueKind { kHeap, kLinear };
+std::unique_ptr<EventQueue> make_queue(QueueKind kind);
+
+}  // namespace shakelab::sim

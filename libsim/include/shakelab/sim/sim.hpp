@@ -1,0 +1,9 @@
+#pragma once
+// Umbrella header of libsim (event-driven simulation of vibrated granular mixtures).
+#include "shakelab/sim/collision.hpp"
+#include "shakelab/sim/dynamics.hpp"
+#include "shakelab/sim/event_queue.hpp"
+#include "shakelab/sim/observables.hpp"
+#include "shakelab/sim/run.hpp"
+#include "shakelab/sim/scene.hpp"
+#include "shakelab/sim/simulation.hpp"

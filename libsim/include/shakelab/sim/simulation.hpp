@@ -1,0 +1,194 @@
+#pragma once
+// Event-driven simulation of rough inelastic hard spheres in a vertically vibrated
+// box (DynamO-like structure): free flight and contact roots in dynamics.hpp; event
+// sources (pairs, fixed side walls, the vibrating base and lid, cell crossings,
+// drive segment boundaries) each with a predict and an apply step below; a
+// scheduler with cell lists and an event calendar (event_queue.hpp) that holds one
+// entry per particle and drops stale events by per-particle collision counters.
+//
+// Geometry (lab frame, SI): x in [0, L] (side walls at 0 and L, or periodic),
+// y in [0, D] (front wall y = 0, back wall y = D, or periodic), z in
+// [z_box(t), z_box(t) + H] with the base at z_box(t) (Drive) and a lid at H above
+// it (or periodic in z, without base and lid, for bulk tests). Gravity is -g z.
+//
+// Particle states are updated lazily: each particle stores its state at its own
+// last event time and is moved only when it takes part in an event. position()
+// and velocity() give the free-flight state at any later time without changing
+// anything, so observers never perturb the run.
+//
+// Inelastic collapse: the TC model (Luding & McNamara, Granular Matter 1, 113,
+// 1998): a collision of a particle whose previous collision was less than tc_s
+// ago is elastic and smooth. Resting contacts: after a wall/base collision the
+// normal separation speed is raised to at least |a_gap| tc_s / 2, a_gap being the
+// gap's acceleration pressing the particle onto the wall, so that a ball resting
+// on the base makes micro-bounces spaced about tc_s apart instead of an infinite
+// sequence of ever shorter ones. Both are off when tc_s = 0.
+//
+// Not thread-safe; one Simulation per thread.
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "shakelab/sim/collision.hpp"
+#include "shakelab/sim/dynamics.hpp"
+#include "shakelab/sim/event_queue.hpp"
+
+namespace shakelab::sim {
+
+enum class NeighborSearch { kCells, kAllPairs };
+
+struct SystemConfig {
+  double length_m = 0.1;   // L, along x
+  double depth_m = 5.5e-3; // D, along y
+  double height_m = 0.08;  // H, base to lid
+  std::array<bool, 3> periodic{false, false, false};
+  double gravity_m_s2 = 9.81;
+  DriveConfig drive;
+  double diameter_m = 1e-3;                // all particles
+  std::array<double, 2> mass_kg{1.309e-6, 4.006e-6};  // species 0 (glass), 1 (steel)
+  double inertia_factor = 0.4;             // I / (m R^2): 2/5 for solid spheres
+  std::array<ContactLaw, 3> pair_law{};    // 0: species 0-0, 1: 1-1, 2: 0-1
+  ContactLaw wall_law{};                   // side walls, base and lid
+  double tc_s = 0.0;                       // TC model duration; 0 = off
+  QueueKind queue = QueueKind::kHeap;
+  NeighborSearch search = NeighborSearch::kCells;
+  // Throws shakelab::Error naming the field and value.
+  void validate() const;
+  const ContactLaw& law(int s1, int s2) const { return pair_law[s1 == s2 ? s1 : 2]; }
+};
+
+struct Particle {
+  Vec3 r, v, w;           // at time t
+  double t = 0;           // time of the stored state
+  double t_coll = -kInf;  // time of the last collision (TC model)
+  std::uint64_t count = 0;  // collision counter (stale-event detection)
+  std::array<int, 3> cell{0, 0, 0};
+  int species = 0;
+};
+
+enum class EventKind : std::uint8_t { kNone = 0, kPair, kWall, kCell, kSegment };
+// Walls: 0, 1 = x low/high, 2, 3 = y low/high, 4 = base, 5 = lid.
+enum Wall : int { kWallX0 = 0, kWallX1, kWallY0, kWallY1, kBase, kLid };
+
+struct Event {
+  double t = kInf;
+  std::uint64_t partner_count = 0;
+  std::int32_t partner = -1;  // pair: particle; wall: Wall; cell: 2 * axis + (1 if up)
+  EventKind kind = EventKind::kNone;
+};
+
+struct Stats {
+  std::int64_t events = 0;           // processed events of every kind
+  std::int64_t pair_collisions = 0;
+  std::int64_t wall_collisions = 0;  // side walls, base and lid
+  std::int64_t base_collisions = 0;
+  std::int64_t tc_collisions = 0;    // elastic by the TC rule (pairs and walls)
+  std::int64_t cell_crossings = 0;
+  std::int64_t stale = 0;
+  std::int64_t segment_events = 0;
+  double pair_virial_J = 0.0;  // sum over pair collisions of r_ij . J_i (J s m ... units kg m^2/s)
+};
+
+// What the state checker found.
+struct StateCheck {
+  int overlapping_pairs = 0;
+  int wall_violations = 0;
+  double max_overlap_m = 0.0;  // largest sigma - |r_ij| or wall penetration
+};
+
+// A processed collision, for observers and tests.
+struct CollisionRecord {
+  double t;
+  int i, j;  // j = -1 - wall for walls
+  bool tc;
+  CollisionOutcome outcome;
+};
+
+class Simulation {
+ public:
+  explicit Simulation(SystemConfig cfg);
+  // Particles are added before start(). Positions must be inside the box and not
+  // overlapping (checked by start()).
+  void add_particle(Vec3 r, Vec3 v, Vec3 w, int species);
+  // Builds the cell lists and predicts every particle's events at time t0.
+  void start(double t0 = 0.0);
+
+  int size() const { return static_cast<int>(p_.size()); }
+  double time() const { return now_; }
+  const SystemConfig& config() const { return cfg_; }
+  const Drive& drive() const { return drive_; }
+  const Stats& stats() const { return stats_; }
+  const Particle& particle(int i) const { return p_[static_cast<std::size_t>(i)]; }
+  double mass(int i) const { return cfg_.mass_kg[static_cast<std::size_t>(p_[static_cast<std::size_t>(i)].species)]; }
+  double radius() const { return radius_; }
+
+  // Free-flight state at time t >= the particle's stored time (no side effects).
+  Vec3 position(int i, double t) const;
+  Vec3 velocity(int i, double t) const;
+  Vec3 angular_velocity(int i) const { return p_[static_cast<std::size_t>(i)].w; }
+  double box_z(double t) const { return drive_.z(t); }
+
+  // Processes every event with time < t_stop (drive period changes included),
+  // then sets time() = t_stop. Returns false if max_events were processed first.
+  bool run_until(double t_stop, std::int64_t max_events = -1);
+  // Processes exactly one event (or a drive period change). Returns its time.
+  double step();
+  double next_event_time() const;
+
+  // Changes collision laws on the fly (predictions do not depend on them).
+  void set_pair_law(int s1, int s2, const ContactLaw& law);
+  void set_wall_law(const ContactLaw& law) { cfg_.wall_law = law; }
+  void set_tc(double tc_s) { cfg_.tc_s = tc_s; }
+  // Rescales all velocities and spins at time t (brings particles to t first).
+  void rescale_velocities(double t, double factor);
+
+  // Overlaps and wall penetrations deeper than tol_m at time t (brute force).
+  StateCheck check_state(double t, double tol_m) const;
+
+  std::function<void(const CollisionRecord&)> on_collision;  // optional observer
+
+  // Complete state for checkpoints: restoring it continues bit-identically.
+  struct State {
+    double now = 0;
+    std::vector<Particle> particles;
+    std::vector<Event> events;
+    Drive::State drive;
+    Stats stats;
+  };
+  State state() const;
+  void set_state(const State& s);  // after construction with the same config
+
+ private:
+  std::size_t cell_index(const std::array<int, 3>& c) const {
+    return static_cast<std::size_t>(c[0] + ncell_[0] * (c[1] + ncell_[1] * c[2]));
+  }
+  std::array<int, 3> cell_of(Vec3 r) const;
+  void link(int i);
+  void unlink(int i);
+  void advance(int i, double t);  // moves the stored state to time t
+  Vec3 min_image(Vec3 d) const;
+  double pair_time(int i, int j, double t) const;
+  void predict(int i);            // all events of i at now_; updates the queue
+  void process(int i);
+  void collide_pair(int i, int j);
+  void collide_wall(int i, int wall);
+  void cross_cell(int i, int code);
+
+  SystemConfig cfg_;
+  Drive drive_;
+  double radius_ = 0, sigma_ = 0, now_ = 0;
+  std::vector<Particle> p_;
+  std::vector<Event> ev_;
+  std::unique_ptr<EventQueue> queue_;
+  Stats stats_;
+  // Cell lists: fixed lab-frame grid covering every reachable position.
+  std::array<int, 3> ncell_{1, 1, 1};
+  std::array<double, 3> cell_lo_{0, 0, 0}, cell_size_{1, 1, 1}, box_len_{1, 1, 1};
+  std::vector<int> head_, next_, prev_;
+  bool started_ = false;
+};
+
+}  // namespace shakelab::sim

@@ -1,0 +1,273 @@
+#include "shakelab/sim/run.hpp"
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+
+#include "shakelab/vision/error.hpp"
+#include "shakelab/vision/hdf5_io.hpp"
+
+namespace shakelab::sim {
+namespace {
+
+constexpr std::int64_t kCheckpointFormat = 1;
+
+double particle_volume(const Scene& s) { return kPi * s.diameter_m * s.diameter_m * s.diameter_m / 6.0; }
+
+std::vector<double> stats_vector(const Stats& s) {
+  return {static_cast<double>(s.events), static_cast<double>(s.pair_collisions),
+          static_cast<double>(s.wall_collisions), static_cast<double>(s.base_collisions),
+          static_cast<double>(s.tc_collisions), static_cast<double>(s.cell_crossings),
+          static_cast<double>(s.stale), static_cast<double>(s.segment_events), s.pair_virial_J};
+}
+
+Stats stats_from(const std::vector<double>& v) {
+  Stats s;
+  s.events = static_cast<std::int64_t>(v.at(0));
+  s.pair_collisions = static_cast<std::int64_t>(v.at(1));
+  s.wall_collisions = static_cast<std::int64_t>(v.at(2));
+  s.base_collisions = static_cast<std::int64_t>(v.at(3));
+  s.tc_collisions = static_cast<std::int64_t>(v.at(4));
+  s.cell_crossings = static_cast<std::int64_t>(v.at(5));
+  s.stale = static_cast<std::int64_t>(v.at(6));
+  s.segment_events = static_cast<std::int64_t>(v.at(7));
+  s.pair_virial_J = v.at(8);
+  return s;
+}
+
+void write_rows(vision::H5Writer& w, const std::string& name, const std::vector<SeriesRow>& rows) {
+  std::vector<double> flat;
+  for (const auto& r : rows) flat.insert(flat.end(), r.begin(), r.end());
+  w.write(name, flat.data(), {static_cast<hsize_t>(rows.size()), static_cast<hsize_t>(kSeriesColumns.size())});
+}
+
+std::vector<SeriesRow> read_rows(const vision::H5Reader& r, const std::string& name) {
+  std::vector<hsize_t> dims;
+  const auto flat = r.read<double>(name, &dims);
+  std::vector<SeriesRow> rows(dims.empty() ? 0 : dims[0]);
+  for (std::size_t i = 0; i < rows.size(); ++i)
+    std::memcpy(rows[i].data(), flat.data() + i * kSeriesColumns.size(), sizeof(SeriesRow));
+  return rows;
+}
+
+}  // namespace
+
+Runner::Runner(const Scene& scene, std::string canonical_scene)
+    : scene_(scene),
+      canonical_(std::move(canonical_scene)),
+      fields_(scene.length_d * scene.diameter_m, scene.height_d * scene.diameter_m, scene.depth_d * scene.diameter_m,
+              scene.field_cell_d * scene.diameter_m, particle_volume(scene)) {}
+
+Runner::Runner(const Scene& scene, std::string canonical_scene, const FillResult& fill)
+    : Runner(scene, std::move(canonical_scene)) {
+  sim_ = std::make_unique<Simulation>(scene_.system());
+  for (const auto& p : fill.particles) sim_->add_particle(p.r, p.v, p.w, p.species);
+  sim_->start(0.0);
+  rest_height_m_ = fill.rest_height_m;
+  rest_phi_ = fill.rest_packing_fraction;
+  settle_events_ = fill.settle_events;
+}
+
+SeriesRow Runner::row(double t, Stats& last) const {
+  const Observation o = observe(*sim_, t);
+  const Stats& s = sim_->stats();
+  const double f = sim_->drive().shake_hz();
+  const double coll = static_cast<double>((s.pair_collisions + s.wall_collisions) -
+                                          (last.pair_collisions + last.wall_collisions));
+  const double tc = static_cast<double>(s.tc_collisions - last.tc_collisions);
+  SeriesRow r{t,
+              static_cast<double>(periods_done_),
+              f,
+              4.0 * kPi * kPi * scene_.amplitude_m() * f * f / scene_.gravity_m_s2,
+              o.box_z_m,
+              o.delta_x,
+              o.delta_z,
+              o.energy_ratio,
+              o.ke_trans_J[0],
+              o.ke_trans_J[1],
+              o.ke_rot_J[0],
+              o.ke_rot_J[1],
+              o.com_z_m[0],
+              o.com_z_m[1],
+              o.granular_temperature_m2_s2,
+              static_cast<double>(s.events - last.events),
+              coll,
+              coll > 0 ? tc / coll : 0.0};
+  last = s;
+  return r;
+}
+
+bool Runner::run(std::int64_t target_periods, const Callbacks& cb) {
+  Simulation& sim = *sim_;
+  const double fps = scene_.frames_fps, rate = scene_.sample_hz;
+  while (periods_done_ < target_periods) {
+    const double t_end = sim.drive().period_end_s();
+    const double t_start = sim.drive().period_start_s();
+    const double period_s = t_end - t_start;
+    for (;;) {
+      const double t_frame = fps > 0 ? static_cast<double>(frame_index_) / fps : kInf;
+      const double t_sample = rate > 0 ? static_cast<double>(sample_index_ + 1) / rate : kInf;
+      const double t_field = t_start + period_s * static_cast<double>(field_index_ + 1) / kFieldSamplesPerPeriod;
+      const double t = std::min({t_frame, t_sample, t_field, t_end});
+      sim.run_until(t);
+      if (t == t_frame) {
+        if (cb.frame) cb.frame(sim, t);
+        ++frame_index_;
+      }
+      if (t == t_sample) {
+        sampled_rows_.push_back(row(t, last_sample_stats_));
+        ++sample_index_;
+      }
+      if (t == t_field) {
+        fields_.add(sim, t);
+        ++field_index_;
+      }
+      if (t >= t_end) break;
+    }
+    field_index_ = 0;
+    ++periods_done_;
+    period_rows_.push_back(row(t_end, last_period_stats_));
+    if (cb.progress) cb.progress(periods_done_);
+    if (cb.checkpoint && scene_.checkpoint_every_periods > 0 &&
+        periods_done_ % scene_.checkpoint_every_periods == 0)
+      cb.checkpoint();
+    if (cb.stop && cb.stop()) return periods_done_ >= target_periods;
+  }
+  return true;
+}
+
+void Runner::write_checkpoint(const std::string& path) const {
+  const auto tmp = path + ".partial";
+  {
+    vision::H5Writer w(tmp);
+    const Simulation::State s = sim_->state();
+    const auto n = static_cast<hsize_t>(s.particles.size());
+    std::vector<double> r, v, om, t, tcoll;
+    std::vector<std::int64_t> count, ev_count;
+    std::vector<std::int32_t> cell, species, ev_partner, ev_kind;
+    std::vector<double> ev_t;
+    for (const auto& p : s.particles) {
+      for (int k = 0; k < 3; ++k) {
+        r.push_back(p.r[k]);
+        v.push_back(p.v[k]);
+        om.push_back(p.w[k]);
+        cell.push_back(p.cell[static_cast<std::size_t>(k)]);
+      }
+      t.push_back(p.t);
+      tcoll.push_back(p.t_coll);
+      count.push_back(static_cast<std::int64_t>(p.count));
+      species.push_back(p.species);
+    }
+    for (const auto& e : s.events) {
+      ev_t.push_back(e.t);
+      ev_count.push_back(static_cast<std::int64_t>(e.partner_count));
+      ev_partner.push_back(e.partner);
+      ev_kind.push_back(static_cast<std::int32_t>(e.kind));
+    }
+    w.write("/checkpoint/r", r.data(), {n, 3});
+    w.write("/checkpoint/v", v.data(), {n, 3});
+    w.write("/checkpoint/w", om.data(), {n, 3});
+    w.write("/checkpoint/cell", cell.data(), {n, 3});
+    w.write("/checkpoint/t", t);
+    w.write("/checkpoint/t_coll", tcoll);
+    w.write("/checkpoint/count", count);
+    w.write("/checkpoint/species", species);
+    w.write("/checkpoint/event_t", ev_t);
+    w.write("/checkpoint/event_partner_count", ev_count);
+    w.write("/checkpoint/event_partner", ev_partner);
+    w.write("/checkpoint/event_kind", ev_kind);
+    w.write("/checkpoint/drive", std::vector<double>{s.drive.f, s.drive.t0, s.drive.rate, s.drive.end_hz,
+                                                     s.drive.start_hz, static_cast<double>(s.drive.period),
+                                                     static_cast<double>(s.drive.returning)});
+    w.write("/checkpoint/stats", stats_vector(s.stats));
+    write_rows(w, "/checkpoint/period_rows", period_rows_);
+    write_rows(w, "/checkpoint/sampled_rows", sampled_rows_);
+    w.write("/checkpoint/field_count", fields_.count_);
+    w.write("/checkpoint/field_vx", fields_.vsum_x_);
+    w.write("/checkpoint/field_vz", fields_.vsum_z_);
+    const auto st = [](const Stats& x) { return stats_vector(x); };
+    w.write("/checkpoint/last_period_stats", st(last_period_stats_));
+    w.write("/checkpoint/last_sample_stats", st(last_sample_stats_));
+    w.set_attrs("/checkpoint", {{"format", kCheckpointFormat},
+                                {"scene_toml", canonical_},
+                                {"now_s", s.now},
+                                {"periods_done", periods_done_},
+                                {"frame_index", frame_index_},
+                                {"sample_index", sample_index_},
+                                {"field_samples", fields_.samples_},
+                                {"rest_height_m", rest_height_m_},
+                                {"rest_packing_fraction", rest_phi_},
+                                {"settle_events", settle_events_}});
+    w.close();
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) throw Error("cannot rename checkpoint '" + tmp + "' to '" + path + "': " + ec.message());
+}
+
+std::unique_ptr<Runner> Runner::resume(const std::string& path, const Scene& scene, std::string canonical) {
+  if (!std::filesystem::exists(path)) throw Error("--resume '" + path + "': no such file");
+  vision::H5Reader rd(path);
+  if (!rd.exists("/checkpoint/r") || !rd.has_attr("/checkpoint", "scene_toml"))
+    throw Error("--resume '" + path + "': not a shakelab simulation checkpoint (no /checkpoint)");
+  const std::string old_scene = rd.attr_string("/checkpoint", "scene_toml");
+  const std::string diff = scene_difference(old_scene, canonical);
+  if (!diff.empty())
+    throw Error("--resume '" + path + "': the checkpoint is from another scene (" + diff +
+                " [checkpoint vs this run])");
+  std::unique_ptr<Runner> run(new Runner(scene, std::move(canonical)));
+  run->sim_ = std::make_unique<Simulation>(scene.system());
+  Simulation::State s;
+  s.now = rd.attr_double("/checkpoint", "now_s");
+  const auto r = rd.read<double>("/checkpoint/r"), v = rd.read<double>("/checkpoint/v"),
+             w = rd.read<double>("/checkpoint/w"), t = rd.read<double>("/checkpoint/t"),
+             tc = rd.read<double>("/checkpoint/t_coll"), ev_t = rd.read<double>("/checkpoint/event_t");
+  const auto cell = rd.read<std::int32_t>("/checkpoint/cell"), species = rd.read<std::int32_t>("/checkpoint/species"),
+             ev_partner = rd.read<std::int32_t>("/checkpoint/event_partner"),
+             ev_kind = rd.read<std::int32_t>("/checkpoint/event_kind");
+  const auto count = rd.read<std::int64_t>("/checkpoint/count"),
+             ev_count = rd.read<std::int64_t>("/checkpoint/event_partner_count");
+  const std::size_t n = t.size();
+  for (std::size_t i = 0; i < n; ++i) {
+    Particle p;
+    for (int k = 0; k < 3; ++k) {
+      p.r[k] = r[3 * i + static_cast<std::size_t>(k)];
+      p.v[k] = v[3 * i + static_cast<std::size_t>(k)];
+      p.w[k] = w[3 * i + static_cast<std::size_t>(k)];
+      p.cell[static_cast<std::size_t>(k)] = cell[3 * i + static_cast<std::size_t>(k)];
+    }
+    p.t = t[i];
+    p.t_coll = tc[i];
+    p.count = static_cast<std::uint64_t>(count[i]);
+    p.species = species[i];
+    s.particles.push_back(p);
+    Event e;
+    e.t = ev_t[i];
+    e.partner_count = static_cast<std::uint64_t>(ev_count[i]);
+    e.partner = ev_partner[i];
+    e.kind = static_cast<EventKind>(ev_kind[i]);
+    s.events.push_back(e);
+  }
+  const auto d = rd.read<double>("/checkpoint/drive");
+  s.drive = {d.at(0), d.at(1), d.at(2), d.at(3), d.at(4), static_cast<std::int64_t>(d.at(5)),
+             static_cast<std::int64_t>(d.at(6))};
+  s.stats = stats_from(rd.read<double>("/checkpoint/stats"));
+  run->sim_->set_state(s);
+  run->period_rows_ = read_rows(rd, "/checkpoint/period_rows");
+  run->sampled_rows_ = read_rows(rd, "/checkpoint/sampled_rows");
+  run->fields_.count_ = rd.read<double>("/checkpoint/field_count");
+  run->fields_.vsum_x_ = rd.read<double>("/checkpoint/field_vx");
+  run->fields_.vsum_z_ = rd.read<double>("/checkpoint/field_vz");
+  run->fields_.samples_ = rd.attr_int("/checkpoint", "field_samples");
+  run->last_period_stats_ = stats_from(rd.read<double>("/checkpoint/last_period_stats"));
+  run->last_sample_stats_ = stats_from(rd.read<double>("/checkpoint/last_sample_stats"));
+  run->periods_done_ = rd.attr_int("/checkpoint", "periods_done");
+  run->frame_index_ = rd.attr_int("/checkpoint", "frame_index");
+  run->sample_index_ = rd.attr_int("/checkpoint", "sample_index");
+  run->rest_height_m_ = rd.attr_double("/checkpoint", "rest_height_m");
+  run->rest_phi_ = rd.attr_double("/checkpoint", "rest_packing_fraction");
+  run->settle_events_ = rd.attr_int("/checkpoint", "settle_events");
+  return run;
+}
+
+}  // namespace shakelab::sim

@@ -1,0 +1,467 @@
+#include "shakelab/sim/simulation.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "shakelab/vision/error.hpp"
+
+namespace shakelab::sim {
+namespace {
+
+std::string num(double v) {
+  std::ostringstream s;
+  s.precision(10);
+  s << v;
+  return s.str();
+}
+
+void check_law(const ContactLaw& l, const std::string& name) {
+  if (!(l.e_n > 0 && l.e_n <= 1))
+    throw Error(name + ".e_n = " + num(l.e_n) + ": normal restitution must be in (0, 1]");
+  if (!(l.beta0 >= -1 && l.beta0 <= 1))
+    throw Error(name + ".beta0 = " + num(l.beta0) + ": tangential restitution must be in [-1, 1]");
+  if (!(l.mu >= 0)) throw Error(name + ".mu = " + num(l.mu) + ": friction coefficient must be >= 0");
+}
+
+// Slack on the cell size so that a particle a round-off outside its cell still
+// finds every partner within one cell.
+constexpr double kCellSlack = 1.0 + 1e-6;
+
+}  // namespace
+
+void SystemConfig::validate() const {
+  if (!(diameter_m > 0)) throw Error("diameter_m = " + num(diameter_m) + ": must be > 0");
+  const char* names[3] = {"length_m", "depth_m", "height_m"};
+  const double len[3] = {length_m, depth_m, height_m};
+  for (int k = 0; k < 3; ++k) {
+    if (!(len[k] >= diameter_m))
+      throw Error(std::string(names[k]) + " = " + num(len[k]) + ": must be at least one diameter (" +
+                  num(diameter_m) + " m)");
+    if (periodic[static_cast<std::size_t>(k)] && len[k] < 3 * diameter_m * kCellSlack)
+      throw Error(std::string(names[k]) + " = " + num(len[k]) +
+                  ": a periodic axis must be at least 3 diameters long");
+  }
+  if (!(gravity_m_s2 >= 0)) throw Error("gravity_m_s2 = " + num(gravity_m_s2) + ": must be >= 0");
+  for (int s = 0; s < 2; ++s)
+    if (!(mass_kg[static_cast<std::size_t>(s)] > 0))
+      throw Error("mass_kg[" + std::to_string(s) + "] = " + num(mass_kg[static_cast<std::size_t>(s)]) + ": must be > 0");
+  if (!(inertia_factor > 0 && inertia_factor <= 1))
+    throw Error("inertia_factor = " + num(inertia_factor) + ": must be in (0, 1]");
+  check_law(pair_law[0], "pair_law[0-0]");
+  check_law(pair_law[1], "pair_law[1-1]");
+  check_law(pair_law[2], "pair_law[0-1]");
+  check_law(wall_law, "wall_law");
+  if (!(tc_s >= 0)) throw Error("tc_s = " + num(tc_s) + ": must be >= 0");
+  if (!(drive.amplitude_m >= 0)) throw Error("drive.amplitude_m = " + num(drive.amplitude_m) + ": must be >= 0");
+  if (!(drive.shake_hz >= 0)) throw Error("drive.shake_hz = " + num(drive.shake_hz) + ": must be >= 0");
+  if (periodic[2] && drive.amplitude_m > 0)
+    throw Error("drive.amplitude_m = " + num(drive.amplitude_m) + ": a periodic z axis has no base to shake");
+  if (search == NeighborSearch::kAllPairs && (periodic[0] || periodic[1] || periodic[2]))
+    throw Error("search = all pairs: the brute-force reference search supports walled boxes only");
+}
+
+Simulation::Simulation(SystemConfig cfg) : cfg_(std::move(cfg)) {
+  cfg_.validate();
+  drive_ = Drive(cfg_.drive);
+  radius_ = 0.5 * cfg_.diameter_m;
+  sigma_ = cfg_.diameter_m;
+  queue_ = make_queue(cfg_.queue);
+  box_len_ = {cfg_.length_m, cfg_.depth_m, cfg_.height_m};
+  for (int k = 0; k < 3; ++k) {
+    double lo = 0, len = box_len_[static_cast<std::size_t>(k)];
+    if (k == 2 && !cfg_.periodic[2]) {
+      // The base reaches down to -A_bp and the lid up to H + A_bp.
+      const double a = drive_.amplitude_bp_m();
+      lo = -a - sigma_;
+      len = cfg_.height_m + 2 * a + 2 * sigma_;
+    }
+    int n = std::max(1, static_cast<int>(std::floor(len / (sigma_ * kCellSlack))));
+    if (cfg_.search == NeighborSearch::kAllPairs) n = 1;
+    ncell_[static_cast<std::size_t>(k)] = n;
+    cell_lo_[static_cast<std::size_t>(k)] = lo;
+    cell_size_[static_cast<std::size_t>(k)] = len / n;
+  }
+}
+
+void Simulation::add_particle(Vec3 r, Vec3 v, Vec3 w, int species) {
+  SHAKELAB_ASSERT(!started_);
+  SHAKELAB_ASSERT(species == 0 || species == 1);
+  for (int k = 0; k < 3; ++k)
+    if (cfg_.periodic[static_cast<std::size_t>(k)]) {
+      const double L = box_len_[static_cast<std::size_t>(k)];
+      r[k] -= L * std::floor(r[k] / L);
+    }
+  Particle p;
+  p.r = r;
+  p.v = v;
+  p.w = w;
+  p.species = species;
+  p_.push_back(p);
+}
+
+std::array<int, 3> Simulation::cell_of(Vec3 r) const {
+  std::array<int, 3> c{};
+  for (int k = 0; k < 3; ++k) {
+    const auto kk = static_cast<std::size_t>(k);
+    const int i = static_cast<int>(std::floor((r[k] - cell_lo_[kk]) / cell_size_[kk]));
+    c[kk] = std::clamp(i, 0, ncell_[kk] - 1);
+  }
+  return c;
+}
+
+void Simulation::link(int i) {
+  const std::size_t c = cell_index(p_[static_cast<std::size_t>(i)].cell);
+  const int h = head_[c];
+  next_[static_cast<std::size_t>(i)] = h;
+  prev_[static_cast<std::size_t>(i)] = -1;
+  if (h >= 0) prev_[static_cast<std::size_t>(h)] = i;
+  head_[c] = i;
+}
+
+void Simulation::unlink(int i) {
+  const auto ii = static_cast<std::size_t>(i);
+  const int n = next_[ii], pr = prev_[ii];
+  if (pr >= 0) next_[static_cast<std::size_t>(pr)] = n;
+  else head_[cell_index(p_[ii].cell)] = n;
+  if (n >= 0) prev_[static_cast<std::size_t>(n)] = pr;
+}
+
+void Simulation::start(double t0) {
+  SHAKELAB_ASSERT(!started_);
+  now_ = t0;
+  for (auto& p : p_) p.t = t0;
+  const StateCheck chk = check_state(t0, 1e-9 * sigma_);
+  if (chk.overlapping_pairs > 0 || chk.wall_violations > 0)
+    throw Error("initial configuration: " + std::to_string(chk.overlapping_pairs) + " overlapping pairs, " +
+                std::to_string(chk.wall_violations) + " particles outside the box (deepest " +
+                num(chk.max_overlap_m) + " m)");
+  head_.assign(static_cast<std::size_t>(ncell_[0]) * ncell_[1] * ncell_[2], -1);
+  next_.assign(p_.size(), -1);
+  prev_.assign(p_.size(), -1);
+  for (int i = 0; i < size(); ++i) {
+    p_[static_cast<std::size_t>(i)].cell = cell_of(p_[static_cast<std::size_t>(i)].r);
+    link(i);
+  }
+  ev_.assign(p_.size(), Event{});
+  queue_->reset(size());
+  started_ = true;
+  for (int i = 0; i < size(); ++i) predict(i);
+}
+
+Vec3 Simulation::position(int i, double t) const {
+  const Particle& p = p_[static_cast<std::size_t>(i)];
+  const double dt = t - p.t;
+  return {p.r.x + p.v.x * dt, p.r.y + p.v.y * dt, p.r.z + (p.v.z - 0.5 * cfg_.gravity_m_s2 * dt) * dt};
+}
+
+Vec3 Simulation::velocity(int i, double t) const {
+  const Particle& p = p_[static_cast<std::size_t>(i)];
+  return {p.v.x, p.v.y, p.v.z - cfg_.gravity_m_s2 * (t - p.t)};
+}
+
+void Simulation::advance(int i, double t) {
+  Particle& p = p_[static_cast<std::size_t>(i)];
+  p.r = position(i, t);
+  p.v.z -= cfg_.gravity_m_s2 * (t - p.t);
+  p.t = t;
+}
+
+Vec3 Simulation::min_image(Vec3 d) const {
+  for (int k = 0; k < 3; ++k)
+    if (cfg_.periodic[static_cast<std::size_t>(k)]) {
+      const double L = box_len_[static_cast<std::size_t>(k)];
+      d[k] -= L * std::floor(d[k] / L + 0.5);
+    }
+  return d;
+}
+
+double Simulation::pair_time(int i, int j, double t) const {
+  const Vec3 dr = min_image(position(i, t) - position(j, t));
+  return pair_contact_time(dr, velocity(i, t) - velocity(j, t), sigma_);
+}
+
+namespace {
+inline void consider(Event& best, double t, EventKind kind, int partner, std::uint64_t count) {
+  if (t < best.t || (t == best.t && t < kInf &&
+                     (kind < best.kind || (kind == best.kind && partner < best.partner)))) {
+    best.t = t;
+    best.kind = kind;
+    best.partner = partner;
+    best.partner_count = count;
+  }
+}
+}  // namespace
+
+void Simulation::predict(int i) {
+  const double t = now_;
+  const Particle& p = p_[static_cast<std::size_t>(i)];
+  const Vec3 r = position(i, t);
+  const Vec3 v = velocity(i, t);
+  Event best;
+  // Pairs.
+  auto try_partner = [&](int j) {
+    if (j == i) return;
+    const Vec3 dr = min_image(r - position(j, t));
+    const double dt = pair_contact_time(dr, v - velocity(j, t), sigma_);
+    if (dt < kInf) consider(best, t + dt, EventKind::kPair, j, p_[static_cast<std::size_t>(j)].count);
+  };
+  if (cfg_.search == NeighborSearch::kAllPairs) {
+    for (int j = 0; j < size(); ++j) try_partner(j);
+  } else {
+    std::array<int, 3> lo{}, hi{};
+    for (int k = 0; k < 3; ++k) {
+      const auto kk = static_cast<std::size_t>(k);
+      if (cfg_.periodic[kk]) {
+        lo[kk] = p.cell[kk] - 1;
+        hi[kk] = p.cell[kk] + 1;
+      } else {
+        lo[kk] = std::max(0, p.cell[kk] - 1);
+        hi[kk] = std::min(ncell_[kk] - 1, p.cell[kk] + 1);
+      }
+    }
+    for (int cz = lo[2]; cz <= hi[2]; ++cz) {
+      const int wz = (cz + ncell_[2]) % ncell_[2];
+      for (int cy = lo[1]; cy <= hi[1]; ++cy) {
+        const int wy = (cy + ncell_[1]) % ncell_[1];
+        for (int cx = lo[0]; cx <= hi[0]; ++cx) {
+          const int wx = (cx + ncell_[0]) % ncell_[0];
+          for (int j = head_[cell_index({wx, wy, wz})]; j >= 0; j = next_[static_cast<std::size_t>(j)])
+            try_partner(j);
+        }
+      }
+    }
+  }
+  // Fixed side walls (the box moves only vertically, so their normal motion is nil).
+  for (int k = 0; k < 2; ++k) {
+    if (cfg_.periodic[static_cast<std::size_t>(k)]) continue;
+    const double L = box_len_[static_cast<std::size_t>(k)];
+    consider(best, t + contact_time(r[k] - radius_, v[k], 0.0), EventKind::kWall, 2 * k, 0);
+    consider(best, t + contact_time(L - radius_ - r[k], -v[k], 0.0), EventKind::kWall, 2 * k + 1, 0);
+  }
+  // Base and lid: parabola against parabola within the current drive segment.
+  if (!cfg_.periodic[2]) {
+    const double g = cfg_.gravity_m_s2;
+    const double zb = drive_.z(t), vb = drive_.v(t), ab = drive_.a(t);
+    const bool moving = drive_.amplitude_bp_m() > 0 && drive_.shake_hz() > 0;
+    const double t_seg = moving ? drive_.segment_end_s(drive_.segment(t)) : kInf;
+    const double tb = t + contact_time(r.z - radius_ - zb, v.z - vb, -g - ab);
+    if (tb < t_seg) consider(best, tb, EventKind::kWall, kBase, 0);
+    const double tl = t + contact_time(zb + cfg_.height_m - radius_ - r.z, vb - v.z, ab + g);
+    if (tl < t_seg) consider(best, tl, EventKind::kWall, kLid, 0);
+    if (t_seg < kInf) consider(best, t_seg, EventKind::kSegment, 0, 0);
+  }
+  // Cell crossings.
+  if (cfg_.search == NeighborSearch::kCells) {
+    for (int k = 0; k < 3; ++k) {
+      const auto kk = static_cast<std::size_t>(k);
+      if (ncell_[kk] == 1 && !cfg_.periodic[kk]) continue;
+      const double acc = k == 2 ? -cfg_.gravity_m_s2 : 0.0;
+      const double lo_face = cell_lo_[kk] + p.cell[kk] * cell_size_[kk];
+      const double hi_face = lo_face + cell_size_[kk];
+      if (cfg_.periodic[kk] || p.cell[kk] < ncell_[kk] - 1)
+        consider(best, t + contact_time(hi_face - r[k], -v[k], -acc), EventKind::kCell, 2 * k + 1, 0);
+      if (cfg_.periodic[kk] || p.cell[kk] > 0)
+        consider(best, t + contact_time(r[k] - lo_face, v[k], acc), EventKind::kCell, 2 * k, 0);
+    }
+  }
+  ev_[static_cast<std::size_t>(i)] = best;
+  queue_->set(i, best.t);
+}
+
+double Simulation::next_event_time() const {
+  if (p_.empty()) return drive_.period_end_s();
+  return std::min(queue_->top_time(), drive_.period_end_s());
+}
+
+double Simulation::step() {
+  SHAKELAB_ASSERT(started_);
+  const double t_drive = drive_.period_end_s();
+  const double t_ev = p_.empty() ? kInf : queue_->top_time();
+  if (t_drive <= t_ev) {
+    if (t_drive == kInf) return kInf;
+    now_ = t_drive;
+    drive_.advance_period();
+    return now_;
+  }
+  process(queue_->top());
+  return now_;
+}
+
+bool Simulation::run_until(double t_stop, std::int64_t max_events) {
+  SHAKELAB_ASSERT(started_);
+  std::int64_t n = 0;
+  for (;;) {
+    const double t_drive = drive_.period_end_s();
+    const double t_ev = p_.empty() ? kInf : queue_->top_time();
+    if (t_drive <= t_ev && t_drive <= t_stop) {
+      now_ = t_drive;
+      drive_.advance_period();
+      continue;
+    }
+    if (t_ev >= t_stop) break;
+    if (max_events >= 0 && n >= max_events) return false;
+    process(queue_->top());
+    ++n;
+  }
+  now_ = std::max(now_, t_stop);
+  return true;
+}
+
+void Simulation::process(int i) {
+  const Event e = ev_[static_cast<std::size_t>(i)];
+  now_ = e.t;
+  ++stats_.events;
+  switch (e.kind) {
+    case EventKind::kPair:
+      if (p_[static_cast<std::size_t>(e.partner)].count != e.partner_count) {
+        ++stats_.stale;
+        predict(i);
+      } else {
+        collide_pair(i, e.partner);
+      }
+      break;
+    case EventKind::kWall: collide_wall(i, e.partner); break;
+    case EventKind::kCell: cross_cell(i, e.partner); break;
+    case EventKind::kSegment:
+      ++stats_.segment_events;
+      predict(i);
+      break;
+    case EventKind::kNone: SHAKELAB_ASSERT(false); break;
+  }
+}
+
+void Simulation::collide_pair(int i, int j) {
+  advance(i, now_);
+  advance(j, now_);
+  Particle& a = p_[static_cast<std::size_t>(i)];
+  Particle& b = p_[static_cast<std::size_t>(j)];
+  const Vec3 dr = min_image(a.r - b.r);
+  const Vec3 n = (1.0 / std::sqrt(norm2(dr))) * dr;
+  const bool tc = cfg_.tc_s > 0 && (now_ - a.t_coll < cfg_.tc_s || now_ - b.t_coll < cfg_.tc_s);
+  const CollisionOutcome out =
+      collide({&a.v, &a.w, 1.0 / cfg_.mass_kg[static_cast<std::size_t>(a.species)], radius_},
+              {&b.v, &b.w, 1.0 / cfg_.mass_kg[static_cast<std::size_t>(b.species)], radius_}, n,
+              cfg_.law(a.species, b.species), cfg_.inertia_factor, tc);
+  stats_.pair_virial_J += dot(dr, out.impulse);
+  ++stats_.pair_collisions;
+  if (tc) ++stats_.tc_collisions;
+  ++a.count;
+  ++b.count;
+  a.t_coll = b.t_coll = now_;
+  if (on_collision) on_collision({now_, i, j, tc, out});
+  predict(i);
+  predict(j);
+}
+
+void Simulation::collide_wall(int i, int wall) {
+  advance(i, now_);
+  Particle& a = p_[static_cast<std::size_t>(i)];
+  static const Vec3 normals[6] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+  const double vb = cfg_.periodic[2] ? 0.0 : drive_.v(now_);
+  const double ab = cfg_.periodic[2] ? 0.0 : drive_.a(now_);
+  double a_gap = 0.0;  // acceleration of the gap; negative presses the particle onto the wall
+  if (wall == kBase) a_gap = -cfg_.gravity_m_s2 - ab;
+  if (wall == kLid) a_gap = ab + cfg_.gravity_m_s2;
+  const double floor_speed = cfg_.tc_s > 0 ? std::max(0.0, -a_gap) * 0.5 * cfg_.tc_s : 0.0;
+  const bool tc = cfg_.tc_s > 0 && now_ - a.t_coll < cfg_.tc_s;
+  Vec3 dummy_w;
+  const CollisionOutcome out =
+      collide({&a.v, &a.w, 1.0 / cfg_.mass_kg[static_cast<std::size_t>(a.species)], radius_},
+              {nullptr, &dummy_w, 0.0, 0.0}, normals[wall], cfg_.wall_law, cfg_.inertia_factor, tc,
+              floor_speed, {0, 0, vb});
+  ++stats_.wall_collisions;
+  if (wall == kBase) ++stats_.base_collisions;
+  if (tc) ++stats_.tc_collisions;
+  ++a.count;
+  a.t_coll = now_;
+  if (on_collision) on_collision({now_, i, -1 - wall, tc, out});
+  predict(i);
+}
+
+void Simulation::cross_cell(int i, int code) {
+  const int k = code / 2;
+  const auto kk = static_cast<std::size_t>(k);
+  const bool up = code % 2 == 1;
+  unlink(i);
+  Particle& a = p_[static_cast<std::size_t>(i)];
+  int c = a.cell[kk] + (up ? 1 : -1);
+  if (c < 0) {
+    c = ncell_[kk] - 1;
+    a.r[k] += box_len_[kk];
+  } else if (c >= ncell_[kk]) {
+    c = 0;
+    a.r[k] -= box_len_[kk];
+  }
+  a.cell[kk] = c;
+  link(i);
+  ++stats_.cell_crossings;
+  predict(i);
+}
+
+void Simulation::set_pair_law(int s1, int s2, const ContactLaw& law) {
+  cfg_.pair_law[static_cast<std::size_t>(s1 == s2 ? s1 : 2)] = law;
+}
+
+void Simulation::rescale_velocities(double t, double factor) {
+  SHAKELAB_ASSERT(started_ && t >= now_);
+  now_ = t;
+  for (int i = 0; i < size(); ++i) {
+    advance(i, t);
+    Particle& a = p_[static_cast<std::size_t>(i)];
+    a.v = factor * a.v;
+    a.w = factor * a.w;
+    ++a.count;
+  }
+  for (int i = 0; i < size(); ++i) predict(i);
+}
+
+StateCheck Simulation::check_state(double t, double tol_m) const {
+  StateCheck out;
+  std::vector<Vec3> r(p_.size());
+  for (int i = 0; i < size(); ++i) r[static_cast<std::size_t>(i)] = position(i, t);
+  auto note = [&](double depth, int& counter) {
+    if (depth > tol_m) ++counter;
+    out.max_overlap_m = std::max(out.max_overlap_m, depth);
+  };
+  for (std::size_t i = 0; i < r.size(); ++i) {
+    for (std::size_t j = i + 1; j < r.size(); ++j) {
+      const Vec3 d = min_image(r[i] - r[j]);
+      const double d2 = norm2(d);
+      if (d2 < sigma_ * sigma_) note(sigma_ - std::sqrt(d2), out.overlapping_pairs);
+    }
+    for (int k = 0; k < 2; ++k) {
+      if (cfg_.periodic[static_cast<std::size_t>(k)]) continue;
+      note(radius_ - r[i][k], out.wall_violations);
+      note(r[i][k] + radius_ - box_len_[static_cast<std::size_t>(k)], out.wall_violations);
+    }
+    if (!cfg_.periodic[2]) {
+      const double zb = drive_.z(t);
+      note(zb + radius_ - r[i].z, out.wall_violations);
+      note(r[i].z + radius_ - zb - cfg_.height_m, out.wall_violations);
+    }
+  }
+  return out;
+}
+
+Simulation::State Simulation::state() const {
+  return {now_, p_, ev_, drive_.state(), stats_};
+}
+
+void Simulation::set_state(const State& s) {
+  SHAKELAB_ASSERT(!started_ || s.particles.size() == p_.size());
+  now_ = s.now;
+  p_ = s.particles;
+  ev_ = s.events;
+  drive_.set_state(s.drive);
+  stats_ = s.stats;
+  head_.assign(static_cast<std::size_t>(ncell_[0]) * ncell_[1] * ncell_[2], -1);
+  next_.assign(p_.size(), -1);
+  prev_.assign(p_.size(), -1);
+  for (int i = 0; i < size(); ++i) link(i);
+  queue_->reset(size());
+  for (int i = 0; i < size(); ++i) queue_->set(i, ev_[static_cast<std::size_t>(i)].t);
+  started_ = true;
+}
+
+}  // namespace shakelab::sim

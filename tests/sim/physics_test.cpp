@@ -1,0 +1,159 @@
+// Physics checks of the event-driven simulator: conservation, equation of state,
+// homogeneous cooling, a shaken bed that never overlaps, determinism.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "shakelab/sim/sim.hpp"
+#include "sim_test_util.hpp"
+#include "test_support.hpp"
+
+namespace shakelab::sim {
+namespace {
+
+using testing::kinetic_energy;
+using testing::make_fluid;
+using testing::potential_energy;
+
+std::int64_t scaled(double n) { return static_cast<std::int64_t>(n * test::test_scale()); }
+
+TEST(Physics, ElasticSmoothSpheresConserveEnergy) {
+  // 500 elastic smooth spheres under gravity in a closed box with elastic walls.
+  auto sim = make_fluid(500, 0.2, test::test_seed(11), false, {1.0, -1.0, 0.0}, QueueKind::kHeap,
+                        NeighborSearch::kCells, 9.81);
+  const double e0 = kinetic_energy(sim, 0) + potential_energy(sim, 0);
+  const std::int64_t events = scaled(1e6);
+  sim.run_until(kInf, events);
+  const double t = sim.time();
+  const double e1 = kinetic_energy(sim, t) + potential_energy(sim, t);
+  std::printf("energy drift after %lld events: %.3g relative\n", static_cast<long long>(sim.stats().events),
+              std::abs(e1 - e0) / e0);
+  // Each collision conserves energy to a few ulps (1e-16); a random walk over 1e6
+  // events gives ~1e-13. 1e-9 (the bar) leaves room but catches any
+  // systematic leak (a wrong impulse, a lost or doubled collision).
+  EXPECT_LT(std::abs(e1 - e0) / e0, 1e-9);
+  EXPECT_GE(sim.stats().events, events);
+  EXPECT_EQ(sim.check_state(t, 1e-12).overlapping_pairs, 0);
+}
+
+TEST(Physics, CarnahanStarlingPressureAtPhi03) {
+  // Elastic hard spheres at packing fraction 0.3, periodic: Z = PV/(NkT) from the
+  // collisional virial, Z = 1 + sum(r_ij . J_i) / (3 N kT tau), kT = 2 KE / (3 N).
+  const int n = 2000;
+  auto sim = make_fluid(n, 0.3, test::test_seed(12), true);
+  sim.run_until(kInf, 400000);  // melt the lattice (~200 collisions per particle)
+  const double t0 = sim.time();
+  const double w0 = sim.stats().pair_virial_J;
+  sim.run_until(kInf, scaled(2.4e6));
+  const double tau = sim.time() - t0;
+  const double ke = kinetic_energy(sim, sim.time());
+  const double z = 1.0 + (sim.stats().pair_virial_J - w0) / (2.0 * tau * ke);
+  const double eta = 0.3;
+  const double z_cs = (1 + eta + eta * eta - eta * eta * eta) / std::pow(1 - eta, 3);
+  std::printf("Z = %.4f, Carnahan-Starling %.4f (%.2f %%)\n", z, z_cs, 100 * (z / z_cs - 1));
+  // CS is within ~0.1 % of simulation data at 0.3 and finite-size effects at N =
+  // 2000 are ~0.1 %; the virial's statistical error over ~1e6 collisions is ~0.2 %
+  // (0.4 % at the sanitizer scale). 1 % is the bar.
+  EXPECT_NEAR(z / z_cs, 1.0, 0.01);
+}
+
+TEST(Physics, HaffLawWithEnskogTime) {
+  // Inelastic smooth spheres (e = 0.9), no gravity, periodic box: T(t) = T0 / (1 +
+  // t/t0)^2 with t0 = 6 / ((1 - e^2) omega_E), omega_E = 4 n sigma^2 chi sqrt(pi T0/m)
+  // the Enskog collision frequency, chi = (1 - eta/2) / (1 - eta)^3.
+  const int n = 4000;
+  const double eta = 0.2, e = 0.9;
+  auto sim = make_fluid(n, eta, test::test_seed(13), true);
+  sim.run_until(kInf, 200000);  // equilibrate elastically (Maxwellian)
+  sim.set_pair_law(0, 0, {e, -1.0, 0.0});
+  sim.set_pair_law(1, 1, {e, -1.0, 0.0});
+  sim.set_pair_law(0, 1, {e, -1.0, 0.0});
+  const double ts = sim.time();
+  const double m = 1e-6, sigma = 1e-3;
+  const double T0 = 2.0 * kinetic_energy(sim, ts) / (3.0 * n);
+  const double L = sim.config().length_m;
+  const double density = n / (L * L * L);
+  const double chi = (1 - eta / 2) / std::pow(1 - eta, 3);
+  const double omega = 4 * density * sigma * sigma * chi * std::sqrt(kPi * T0 / m);
+  const double t0 = 6.0 / ((1 - e * e) * omega);
+  // Fit sqrt(T0/T) - 1 = t / t0 through the origin over 0 < t <= 1.5 t0 (T falls 6x).
+  double sxy = 0, sxx = 0;
+  for (int k = 1; k <= 30; ++k) {
+    const double t = 1.5 * t0 * k / 30;
+    sim.run_until(ts + t);
+    const double T = 2.0 * kinetic_energy(sim, ts + t) / (3.0 * n);
+    const double y = std::sqrt(T0 / T) - 1;
+    sxy += t * y;
+    sxx += t * t;
+  }
+  const double t0_fit = sxx / sxy;
+  std::printf("Haff t0: fitted %.5g s, Enskog %.5g s (%.2f %%)\n", t0_fit, t0, 100 * (t0_fit / t0 - 1));
+  // Sources of difference: the homogeneous cooling state is not Maxwellian (Sonine
+  // a2 ~ 0.01 at e = 0.9 changes the cooling rate by < 1 %), Enskog's molecular
+  // chaos at eta = 0.2 (~1 %), and T fluctuations of a 4000-particle system (~1 %).
+  EXPECT_NEAR(t0_fit / t0, 1.0, 0.04);
+}
+
+Scene small_bed_scene() {
+  Scene s;
+  s.length_d = 40;
+  s.glass_layers = 1.5;
+  s.steel_layers = 1.5;
+  s.gamma = 9;
+  s.settle_s = 0.02;
+  return s;
+}
+
+TEST(Physics, ShakenBedNeverOverlaps) {
+  // The study's default bed (F = 3, Gamma = 9, ~1900 spheres) for 1e6 events.
+  Scene s;
+  s.settle_s = 0.02;
+  const FillResult fill = fill_and_settle(s);
+  Simulation sim(s.system());
+  for (const auto& p : fill.particles) sim.add_particle(p.r, p.v, p.w, p.species);
+  sim.start(0.0);
+  const std::int64_t events = scaled(1e6);
+  std::int64_t done = 0;
+  double worst = 0;
+  while (done < events) {
+    sim.run_until(kInf, events / 10);
+    done += events / 10;
+    const StateCheck c = sim.check_state(sim.time(), 1e-9 * s.diameter_m);
+    worst = std::max(worst, c.max_overlap_m);
+    // 1e-9 d: round-off in positions is ~1e-16 relative (1e-19 m here); the stable
+    // event detection never lets it grow, so anything above a nanometre-scale
+    // residue would be a real leak.
+    ASSERT_EQ(c.overlapping_pairs, 0) << "at t = " << sim.time();
+    ASSERT_EQ(c.wall_violations, 0) << "at t = " << sim.time();
+  }
+  std::printf("shaken bed: %d spheres, %lld events to t = %.4f s (%.2f periods), deepest overlap %.3g m, "
+              "TC fraction %.3g\n",
+              sim.size(), static_cast<long long>(sim.stats().events), sim.time(), sim.time() * s.shake_hz(), worst,
+              static_cast<double>(sim.stats().tc_collisions) /
+                  static_cast<double>(sim.stats().pair_collisions + sim.stats().wall_collisions));
+}
+
+TEST(Physics, RunsAreDeterministic) {
+  const Scene s = small_bed_scene();
+  auto run = [&] {
+    const FillResult fill = fill_and_settle(s);
+    Simulation sim(s.system());
+    for (const auto& p : fill.particles) sim.add_particle(p.r, p.v, p.w, p.species);
+    sim.start(0.0);
+    sim.run_until(2.0 / s.shake_hz());
+    return sim.state();
+  };
+  const auto a = run(), b = run();
+  ASSERT_EQ(a.particles.size(), b.particles.size());
+  for (std::size_t i = 0; i < a.particles.size(); ++i) {
+    EXPECT_EQ(a.particles[i].r.x, b.particles[i].r.x);
+    EXPECT_EQ(a.particles[i].r.z, b.particles[i].r.z);
+    EXPECT_EQ(a.particles[i].v.z, b.particles[i].v.z);
+    EXPECT_EQ(a.particles[i].w.y, b.particles[i].w.y);
+  }
+  EXPECT_EQ(a.stats.events, b.stats.events);
+}
+
+}  // namespace
+}  // namespace shakelab::sim
