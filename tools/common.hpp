@@ -48,5 +48,8 @@ void add_info_command(CLI::App& app);
 void add_binarize_command(CLI::App& app);
 void add_profile_command(CLI::App& app);
 void add_synth_bed_command(CLI::App& app);
+// libsim commands
+void add_simulate_command(CLI::App& app);
+void add_segregation_command(CLI::App& app);
 
 }  // namespace shakelab::tools

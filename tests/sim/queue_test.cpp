@@ -1,0 +1,79 @@
+// The fast event calendar and cell-list pair search against their slow, obviously
+// correct references.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "shakelab/sim/sim.hpp"
+#include "sim_test_util.hpp"
+#include "test_support.hpp"
+
+namespace shakelab::sim {
+namespace {
+
+TEST(EventQueue, HeapMatchesLinearScan) {
+  HeapQueue heap;
+  LinearQueue ref;
+  const int n = 257;
+  heap.reset(n);
+  ref.reset(n);
+  std::mt19937_64 rng(test::test_seed(21));
+  std::uniform_int_distribution<int> pick(0, n - 1);
+  std::uniform_real_distribution<double> t(0, 1);
+  for (int k = 0; k < 20000; ++k) {
+    const int p = pick(rng);
+    // Coarse times make ties common: the (time, index) order must agree too.
+    const double v = k % 3 ? std::floor(t(rng) * 16) / 16 : kInf;
+    heap.set(p, v);
+    ref.set(p, v);
+    ASSERT_EQ(heap.top(), ref.top()) << "after " << k << " updates";
+    ASSERT_EQ(heap.top_time(), ref.top_time());
+  }
+}
+
+struct Recorded {
+  std::vector<std::pair<int, int>> pairs;
+  std::vector<double> times;
+};
+
+Recorded record(Simulation& sim, int collisions) {
+  Recorded r;
+  sim.on_collision = [&](const CollisionRecord& c) {
+    r.pairs.emplace_back(c.i, c.j);
+    r.times.push_back(c.t);
+  };
+  while (static_cast<int>(r.times.size()) < collisions) sim.step();
+  return r;
+}
+
+TEST(EventQueue, SimulationWithHeapIsBitIdenticalToLinearScan) {
+  const ContactLaw law{0.9, 0.5, 0.2};
+  auto a = testing::make_fluid(300, 0.25, test::test_seed(22), false, law, QueueKind::kHeap,
+                               NeighborSearch::kCells, 9.81);
+  auto b = testing::make_fluid(300, 0.25, test::test_seed(22), false, law, QueueKind::kLinear,
+                               NeighborSearch::kCells, 9.81);
+  const auto ra = record(a, 20000), rb = record(b, 20000);
+  // Same predictions and the same total order of events: identical to the bit.
+  EXPECT_EQ(ra.pairs, rb.pairs);
+  EXPECT_EQ(ra.times, rb.times);
+}
+
+TEST(NeighborSearch, CellsMatchBruteForce) {
+  const ContactLaw law{0.9, 0.5, 0.2};
+  auto a = testing::make_fluid(300, 0.25, test::test_seed(23), false, law, QueueKind::kHeap,
+                               NeighborSearch::kCells, 9.81);
+  auto b = testing::make_fluid(300, 0.25, test::test_seed(23), false, law, QueueKind::kHeap,
+                               NeighborSearch::kAllPairs, 9.81);
+  const int n = 3000;  // ~10 collisions per particle
+  const auto ra = record(a, n), rb = record(b, n);
+  // Cell crossings re-predict at other instants, so event times differ by round-off
+  // (~1e-16 relative) which the dynamics amplify; over ~10 collisions per particle
+  // that stays far below 1e-9 relative, and the sequence of partners is the same.
+  ASSERT_EQ(ra.pairs, rb.pairs);
+  for (int k = 0; k < n; ++k)
+    ASSERT_NEAR(ra.times[static_cast<std::size_t>(k)], rb.times[static_cast<std::size_t>(k)],
+                1e-9 * rb.times[static_cast<std::size_t>(k)]);
+}
+
+}  // namespace
+}  // namespace shakelab::sim

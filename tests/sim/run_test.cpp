@@ -1,0 +1,107 @@
+// Scenes (validation, overrides) and protocol runs (checkpoint and bit-identical resume).
+#include <gtest/gtest.h>
+
+#include <cstring>
+
+#include "shakelab/sim/sim.hpp"
+#include "shakelab/vision/error.hpp"
+#include "test_support.hpp"
+
+namespace shakelab::sim {
+namespace {
+
+std::string error_of(const std::string& toml, const std::vector<std::string>& sets = {}) {
+  try {
+    parse_scene(toml, "t.toml", sets);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Scene, DefaultsAndOverrides) {
+  std::string canon;
+  const Scene s = parse_scene("[drive]\ngamma = 9\n", "t.toml", {"fill.steel_layers=2", "gamma=12"}, &canon);
+  EXPECT_DOUBLE_EQ(s.gamma, 12.0);
+  EXPECT_DOUBLE_EQ(s.steel_layers, 2.0);
+  EXPECT_EQ(s.n_glass(), 945);  // 1.5 layers * 0.6 * 100 * 5.5 * 6 / pi
+  EXPECT_NEAR(s.shake_hz(), 33.43, 0.01);
+  EXPECT_NE(canon.find("steel_layers = 2"), std::string::npos);
+  // The canonical scene parses back to itself.
+  std::string again;
+  parse_scene(canon, "canon", {}, &again);
+  EXPECT_EQ(canon, again);
+}
+
+TEST(Scene, BadInputNamesKeyAndValue) {
+  EXPECT_NE(error_of("[fill]\nsteel_layer = 2\n").find("unknown key 'fill.steel_layer' (did you mean 'fill.steel_layers'?)"),
+            std::string::npos);
+  EXPECT_NE(error_of("[drive]\ngamma = -1\n").find("'drive.gamma' = -1"), std::string::npos);
+  EXPECT_NE(error_of("[collisions.steel_steel]\ne_n = 1.2\n").find("'collisions.steel_steel.e_n' = 1.2"),
+            std::string::npos);
+  EXPECT_NE(error_of("[collisions.wall]\nmu = -0.1\n").find("'collisions.wall.mu' = -0.1"), std::string::npos);
+  EXPECT_NE(error_of("[fill]\nglass_layers = 90\n").find("overflows the box"), std::string::npos);
+  EXPECT_NE(error_of("[drive]\ngamma = \"high\"\n").find("expected a number"), std::string::npos);
+  EXPECT_NE(error_of("", {"gama=3"}).find("unknown key 'gama'"), std::string::npos);
+  EXPECT_NE(error_of("[drive\n").find("TOML syntax error"), std::string::npos);
+}
+
+const char* kTiny =
+    "[box]\nlength_d = 30\n[fill]\nglass_layers = 1.0\nsteel_layers = 1.0\nsettle_s = 0.01\n"
+    "[output]\nsample_hz = 500\n";
+
+bool same_rows(const std::vector<SeriesRow>& a, const std::vector<SeriesRow>& b) {
+  if (a.size() != b.size()) return false;
+  for (std::size_t i = 0; i < a.size(); ++i)
+    if (std::memcmp(a[i].data(), b[i].data(), sizeof(SeriesRow)) != 0) return false;
+  return true;
+}
+
+TEST(Run, ResumeIsBitIdentical) {
+  std::string canon;
+  const Scene s = parse_scene(kTiny, "tiny", {}, &canon);
+  const FillResult fill = fill_and_settle(s);
+  Runner straight(s, canon, fill);
+  straight.run(4, {});
+  Runner first(s, canon, fill);
+  // Stop after 2 periods as Ctrl-C would, then continue from the checkpoint.
+  Runner::Callbacks cb;
+  cb.stop = [&] { return first.periods_done() == 2; };
+  EXPECT_FALSE(first.run(4, cb));
+  const auto ckpt = (test::scratch_dir() / "run.ckpt.h5").string();
+  first.write_checkpoint(ckpt);
+  auto second = Runner::resume(ckpt, s, canon);
+  EXPECT_EQ(second->periods_done(), 2);
+  EXPECT_TRUE(second->run(4, {}));
+  EXPECT_TRUE(same_rows(straight.period_rows(), second->period_rows()));
+  EXPECT_TRUE(same_rows(straight.sampled_rows(), second->sampled_rows()));
+  const auto a = straight.sim().state(), b = second->sim().state();
+  ASSERT_EQ(a.particles.size(), b.particles.size());
+  for (std::size_t i = 0; i < a.particles.size(); ++i) {
+    ASSERT_EQ(std::memcmp(&a.particles[i].r, &b.particles[i].r, sizeof(Vec3)), 0) << i;
+    ASSERT_EQ(std::memcmp(&a.particles[i].v, &b.particles[i].v, sizeof(Vec3)), 0) << i;
+    ASSERT_EQ(std::memcmp(&a.particles[i].w, &b.particles[i].w, sizeof(Vec3)), 0) << i;
+  }
+  EXPECT_EQ(a.stats.events, b.stats.events);
+  EXPECT_EQ(straight.fields().count_, second->fields().count_);
+}
+
+TEST(Run, ResumeFromAnotherSceneIsRefused) {
+  std::string canon, other;
+  const Scene s = parse_scene(kTiny, "tiny", {}, &canon);
+  const Scene s2 = parse_scene(kTiny, "tiny", {"drive.gamma=10"}, &other);
+  Scene quick = s;
+  quick.settle_s = 0;
+  Runner r(quick, canon, fill_and_settle(quick));
+  const auto ckpt = (test::scratch_dir() / "a.ckpt.h5").string();
+  r.write_checkpoint(ckpt);
+  try {
+    Runner::resume(ckpt, s2, other);
+    FAIL() << "resume accepted a checkpoint of another scene";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("drive.gamma: 9 vs 10"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace shakelab::sim

@@ -1,0 +1,84 @@
+// shakelab segregation run.h5 --plot seg.png: segregation indices delta_x(t),
+// delta_z(t) and the energy ratio E_s/E_g(t) of a simulation run, as in the
+// study's figure (two panels sharing the time axis, in drive periods).
+#include <cmath>
+#include <cstdio>
+#include <opencv2/core.hpp>
+
+#include "common.hpp"
+#include "shakelab/vision/error.hpp"
+#include "shakelab/vision/hdf5_io.hpp"
+#include "shakelab/vision/plot.hpp"
+
+namespace shakelab::tools {
+namespace {
+
+struct SegregationOpts {
+  std::string input, plot, series = "period", title;
+};
+
+double mean_last_half(const std::vector<double>& v) {
+  double s = 0;
+  int n = 0;
+  for (std::size_t i = v.size() / 2; i < v.size(); ++i)
+    if (std::isfinite(v[i])) {
+      s += v[i];
+      ++n;
+    }
+  return n ? s / n : std::nan("");
+}
+
+void run_segregation(const SegregationOpts& o) {
+  vision::H5Reader r(o.input);
+  if (!r.exists("/sim/species"))
+    throw Error("'" + o.input + "' is not a shakelab simulation file (no /sim/species)");
+  if (o.series != "period" && o.series != "sampled")
+    throw Error("--series '" + o.series + "': expected 'period' or 'sampled'");
+  const std::string g = "/sim/series/" + o.series;
+  if (!r.exists(g + "/time_s"))
+    throw Error("'" + o.input + "' has no " + g + " (run simulate with --sample-hz for 'sampled')");
+  const auto t = r.read<double>(g + "/time_s");
+  const auto dx = r.read<double>(g + "/delta_x"), dz = r.read<double>(g + "/delta_z");
+  const auto er = r.read<double>(g + "/energy_ratio");
+  if (t.empty()) throw Error("'" + o.input + "': " + g + " is empty (no period completed)");
+  const double f = r.attr_double("/sim", "shake_hz");
+  std::vector<double> x(t.size());
+  for (std::size_t i = 0; i < t.size(); ++i) x[i] = t[i] * f;
+  std::printf("%s: %zu rows; last-half means: delta_x = %.3f, delta_z = %.3f, E_s/E_g = %.3f\n", o.input.c_str(),
+              t.size(), mean_last_half(dx), mean_last_half(dz), mean_last_half(er));
+  if (o.plot.empty()) return;
+  vision::LinePlot top, bottom;
+  top.title = o.title.empty() ? "Segregation indices (" + o.input + ", Gamma = " +
+                                    std::to_string(r.attr_double("/sim", "gamma")).substr(0, 5) + ")"
+                              : o.title;
+  top.x_label = "time (drive periods)";
+  top.y_label = "segregation index";
+  top.y_limits = std::make_pair(0.0, 1.0);
+  top.series.push_back({x, dx, "delta_x (along the cell)"});
+  top.series.push_back({x, dz, "delta_z (vertical)"});
+  bottom.title = "Energy partition";
+  bottom.x_label = "time (drive periods)";
+  bottom.y_label = "E_s / E_g";
+  bottom.series.push_back({x, er, "E_s / E_g = <m_s C_s^2> / <m_g C_g^2>"});
+  top.height_px = bottom.height_px = 420;
+  cv::Mat a = vision::render(top), b = vision::render(bottom), out;
+  cv::vconcat(a, b, out);
+  vision::write_png(o.plot, out);
+  std::fprintf(stderr, "segregation: plot -> %s\n", o.plot.c_str());
+}
+
+}  // namespace
+
+void add_segregation_command(CLI::App& app) {
+  auto o = std::make_shared<SegregationOpts>();
+  auto* cmd = app.add_subcommand("segregation",
+                                 "Plot delta_x(t), delta_z(t) and E_s/E_g(t) of a simulation file (shakelab simulate)");
+  cmd->add_option("input", o->input, "Simulation HDF5 file")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--plot", o->plot, "Figure (PNG); without it only the summary is printed");
+  cmd->add_option("--series", o->series, "Which time series: 'period' (once per period) or 'sampled'")
+      ->capture_default_str();
+  cmd->add_option("--title", o->title, "Title of the upper panel");
+  cmd->callback([o] { run_segregation(*o); });
+}
+
+}  // namespace shakelab::tools
