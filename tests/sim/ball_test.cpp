@@ -36,49 +36,50 @@ struct Reference {
     const double u = t * f - std::floor(t * f);
     return u < 0.5 ? 16 * A * f * (0.5 - 2 * u) : -16 * A * f * (1.5 - 2 * u);
   }
-  std::vector<double> bounces(double z0, int count) const {
-    std::vector<double> out;
-    double t0 = 0, z = z0, v = 0;
+  // Next bounce after leaving the base at time t0 with height z and speed v.
+  double next_bounce(double t0, double z, double v) const {
     auto gap = [&](double t) { return z + v * (t - t0) - 0.5 * g * (t - t0) * (t - t0) - R - zb(t); };
-    const double dt = 1e-4 / f;
-    while (static_cast<int>(out.size()) < count) {
-      double a = t0 + 1e-9 / f, b = a + dt;
-      while (gap(b) > 0) { a = b; b += dt; }
-      for (int it = 0; it < 200 && b - a > 0; ++it) {
-        const double m = 0.5 * (a + b);
-        if (m <= a || m >= b) break;
-        (gap(m) > 0 ? a : b) = m;
-      }
-      const double tb = 0.5 * (a + b);
-      const double vball = v - g * (tb - t0), vbase = vb(tb);
-      z = zb(tb) + R;
-      v = vbase - e * (vball - vbase);
-      t0 = tb;
-      out.push_back(tb);
+    const double dt = 1e-5 / f;
+    double a = t0 + 1e-3 * dt, b = a + dt;
+    while (gap(b) > 0) { a = b; b += dt; }
+    for (int it = 0; it < 200; ++it) {
+      const double m = 0.5 * (a + b);
+      if (m <= a || m >= b) break;
+      (gap(m) > 0 ? a : b) = m;
     }
-    return out;
+    return 0.5 * (a + b);
   }
 };
 
 TEST(Ball, BounceTimesMatchIndependentComputation) {
-  const double gamma = 3.0, e = 0.5;
+  const double gamma = 4.0, e = 0.8;
   const SystemConfig c = ball_box(gamma, e, 0.0);
   Simulation sim(c);
   sim.add_particle({1.5e-3, 1.5e-3, 5e-3}, {}, {}, 0);
-  std::vector<double> times;
-  sim.on_collision = [&](const CollisionRecord& r) { if (r.j == -1 - kBase) times.push_back(r.t); };
+  struct Bounce { double t, z, v; };
+  std::vector<Bounce> bounces;
+  sim.on_collision = [&](const CollisionRecord& r) {
+    if (r.j == -1 - kBase) bounces.push_back({r.t, sim.particle(0).r.z, sim.particle(0).v.z});
+  };
   sim.start(0.0);
-  const int n = 40;
-  while (static_cast<int>(times.size()) < n) sim.step();
+  const int n = 200;
+  while (static_cast<int>(bounces.size()) < n) sim.step();
   const Reference ref{c.drive.amplitude_m, c.drive.shake_hz, 9.81, 0.5e-3, e};
-  const auto expect = ref.bounces(5e-3, n);
-  double worst = 0;
-  for (int k = 0; k < n; ++k) worst = std::max(worst, std::abs(times[static_cast<std::size_t>(k)] - expect[static_cast<std::size_t>(k)]));
-  std::printf("40 bounces up to t = %.4f s; largest difference %.3g s\n", times.back(), worst);
-  // Both compute the same motion to ~1e-16 s per bounce (the reference bisects to
-  // the last bit); with e = 0.5 the motion is strongly contracting, so differences
-  // do not grow: 1e-12 s is four orders above round-off and ten below a period.
-  EXPECT_LT(worst, 1e-12);
+  // Each flight is recomputed independently from the state the simulator left the
+  // base with, so chaotic growth of round-off between flights does not enter.
+  double worst = std::abs(ref.next_bounce(0.0, 5e-3, 0.0) - bounces[0].t);
+  for (int k = 1; k < n; ++k) {
+    const Bounce& b = bounces[static_cast<std::size_t>(k - 1)];
+    worst = std::max(worst, std::abs(ref.next_bounce(b.t, b.z, b.v) - bounces[static_cast<std::size_t>(k)].t));
+  }
+  std::printf("%d bounces up to t = %.4f s (%.1f periods); largest difference %.3g s\n", n, bounces.back().t,
+              bounces.back().t * c.drive.shake_hz, worst);
+  // Both compute the same flight to round-off: the simulator by the quadratic root
+  // in local segment time, the reference by bisection in the global phase t f -
+  // floor(t f), which at t ~ 20 s (700 periods) resolves only ~1e-14 s; slow
+  // (grazing) impacts amplify the gap's round-off by 1/impact speed. Observed:
+  // 1.6e-12 s. 1e-11 s is still ten orders below a period.
+  EXPECT_LT(worst, 1e-11);
 }
 
 TEST(Ball, ComesToRestWithoutSinkingOrStalling) {

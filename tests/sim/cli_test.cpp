@@ -1,6 +1,7 @@
 // End-to-end tests of `shakelab simulate` and `shakelab segregation`.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <fstream>
 
 #include "shakelab/vision/hdf5_io.hpp"

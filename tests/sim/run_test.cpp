@@ -25,7 +25,7 @@ TEST(Scene, DefaultsAndOverrides) {
   EXPECT_DOUBLE_EQ(s.gamma, 12.0);
   EXPECT_DOUBLE_EQ(s.steel_layers, 2.0);
   EXPECT_EQ(s.n_glass(), 945);  // 1.5 layers * 0.6 * 100 * 5.5 * 6 / pi
-  EXPECT_NEAR(s.shake_hz(), 33.43, 0.01);
+  EXPECT_NEAR(s.shake_hz(), 31.527, 0.001);  // sqrt(12 g / (4 pi^2 3 mm))
   EXPECT_NE(canon.find("steel_layers = 2"), std::string::npos);
   // The canonical scene parses back to itself.
   std::string again;
