@@ -6,6 +6,7 @@ add_library(shakelab_sim
   src/collision.cpp
   src/dynamics.cpp
   src/event_queue.cpp
+  src/fluid.cpp
   src/observables.cpp
   src/scene.cpp
   src/simulation.cpp

@@ -177,6 +177,14 @@ void Runner::write_checkpoint(const std::string& path) const {
     w.write("/checkpoint/event_partner_count", ev_count);
     w.write("/checkpoint/event_partner", ev_partner);
     w.write("/checkpoint/event_kind", ev_kind);
+    std::vector<double> cross_t;
+    std::vector<std::int32_t> cross_code;
+    for (const auto& e : s.crossings) {
+      cross_t.push_back(e.t);
+      cross_code.push_back(e.partner);
+    }
+    w.write("/checkpoint/crossing_t", cross_t);
+    w.write("/checkpoint/crossing_code", cross_code);
     w.write("/checkpoint/drive", std::vector<double>{s.drive.f, s.drive.t0, s.drive.rate, s.drive.end_hz,
                                                      s.drive.start_hz, static_cast<double>(s.drive.period),
                                                      static_cast<double>(s.drive.returning)});
@@ -228,6 +236,8 @@ std::unique_ptr<Runner> Runner::resume(const std::string& path, const Scene& sce
              ev_kind = rd.read<std::int32_t>("/checkpoint/event_kind");
   const auto count = rd.read<std::int64_t>("/checkpoint/count"),
              ev_count = rd.read<std::int64_t>("/checkpoint/event_partner_count");
+  const auto cross_t = rd.read<double>("/checkpoint/crossing_t");
+  const auto cross_code = rd.read<std::int32_t>("/checkpoint/crossing_code");
   const std::size_t n = t.size();
   for (std::size_t i = 0; i < n; ++i) {
     Particle p;
@@ -248,6 +258,11 @@ std::unique_ptr<Runner> Runner::resume(const std::string& path, const Scene& sce
     e.partner = ev_partner[i];
     e.kind = static_cast<EventKind>(ev_kind[i]);
     s.events.push_back(e);
+    Event c;
+    c.t = cross_t[i];
+    c.partner = cross_code[i];
+    c.kind = cross_t[i] < kInf ? EventKind::kCell : EventKind::kNone;
+    s.crossings.push_back(c);
   }
   const auto d = rd.read<double>("/checkpoint/drive");
   s.drive = {d.at(0), d.at(1), d.at(2), d.at(3), d.at(4), static_cast<std::int64_t>(d.at(5)),

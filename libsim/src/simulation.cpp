@@ -144,6 +144,7 @@ void Simulation::start(double t0) {
     link(i);
   }
   ev_.assign(p_.size(), Event{});
+  cross_.assign(p_.size(), Event{});
   queue_->reset(size());
   started_ = true;
   for (int i = 0; i < size(); ++i) predict(i);
@@ -193,6 +194,48 @@ inline void consider(Event& best, double t, EventKind kind, int partner, std::ui
 }
 }  // namespace
 
+void Simulation::scan_cells(int i, double t, Vec3 r, Vec3 v, const std::array<int, 3>& lo,
+                            const std::array<int, 3>& hi, Event& best) const {
+  const double g = cfg_.gravity_m_s2;
+  for (int cz = lo[2]; cz <= hi[2]; ++cz) {
+    const int wz = (cz + ncell_[2]) % ncell_[2];
+    for (int cy = lo[1]; cy <= hi[1]; ++cy) {
+      const int wy = (cy + ncell_[1]) % ncell_[1];
+      for (int cx = lo[0]; cx <= hi[0]; ++cx) {
+        const int wx = (cx + ncell_[0]) % ncell_[0];
+        for (int j = head_[cell_index({wx, wy, wz})]; j >= 0; j = next_[static_cast<std::size_t>(j)]) {
+          if (j == i) continue;
+          const Particle& q = p_[static_cast<std::size_t>(j)];
+          const double dt = t - q.t;
+          // Free flight of j to time t (as position()/velocity(), inlined).
+          const Vec3 rj{q.r.x + q.v.x * dt, q.r.y + q.v.y * dt, q.r.z + (q.v.z - 0.5 * g * dt) * dt};
+          const Vec3 vj{q.v.x, q.v.y, q.v.z - g * dt};
+          const double tc = pair_contact_time(min_image(r - rj), v - vj, sigma_);
+          if (tc < kInf) consider(best, t + tc, EventKind::kPair, j, q.count);
+        }
+      }
+    }
+  }
+}
+
+Event Simulation::next_crossing(int i, double t, Vec3 r, Vec3 v) const {
+  Event best;
+  if (cfg_.search != NeighborSearch::kCells) return best;
+  const Particle& p = p_[static_cast<std::size_t>(i)];
+  for (int k = 0; k < 3; ++k) {
+    const auto kk = static_cast<std::size_t>(k);
+    if (ncell_[kk] == 1 && !cfg_.periodic[kk]) continue;
+    const double acc = k == 2 ? -cfg_.gravity_m_s2 : 0.0;
+    const double lo_face = cell_lo_[kk] + p.cell[kk] * cell_size_[kk];
+    const double hi_face = lo_face + cell_size_[kk];
+    if (cfg_.periodic[kk] || p.cell[kk] < ncell_[kk] - 1)
+      consider(best, t + contact_time(hi_face - r[k], -v[k], -acc), EventKind::kCell, 2 * k + 1, 0);
+    if (cfg_.periodic[kk] || p.cell[kk] > 0)
+      consider(best, t + contact_time(r[k] - lo_face, v[k], acc), EventKind::kCell, 2 * k, 0);
+  }
+  return best;
+}
+
 void Simulation::predict(int i) {
   const double t = now_;
   const Particle& p = p_[static_cast<std::size_t>(i)];
@@ -200,14 +243,12 @@ void Simulation::predict(int i) {
   const Vec3 v = velocity(i, t);
   Event best;
   // Pairs.
-  auto try_partner = [&](int j) {
-    if (j == i) return;
-    const Vec3 dr = min_image(r - position(j, t));
-    const double dt = pair_contact_time(dr, v - velocity(j, t), sigma_);
-    if (dt < kInf) consider(best, t + dt, EventKind::kPair, j, p_[static_cast<std::size_t>(j)].count);
-  };
   if (cfg_.search == NeighborSearch::kAllPairs) {
-    for (int j = 0; j < size(); ++j) try_partner(j);
+    for (int j = 0; j < size(); ++j) {
+      if (j == i) continue;
+      const double dt = pair_contact_time(r - position(j, t), v - velocity(j, t), sigma_);
+      if (dt < kInf) consider(best, t + dt, EventKind::kPair, j, p_[static_cast<std::size_t>(j)].count);
+    }
   } else {
     std::array<int, 3> lo{}, hi{};
     for (int k = 0; k < 3; ++k) {
@@ -220,17 +261,7 @@ void Simulation::predict(int i) {
         hi[kk] = std::min(ncell_[kk] - 1, p.cell[kk] + 1);
       }
     }
-    for (int cz = lo[2]; cz <= hi[2]; ++cz) {
-      const int wz = (cz + ncell_[2]) % ncell_[2];
-      for (int cy = lo[1]; cy <= hi[1]; ++cy) {
-        const int wy = (cy + ncell_[1]) % ncell_[1];
-        for (int cx = lo[0]; cx <= hi[0]; ++cx) {
-          const int wx = (cx + ncell_[0]) % ncell_[0];
-          for (int j = head_[cell_index({wx, wy, wz})]; j >= 0; j = next_[static_cast<std::size_t>(j)])
-            try_partner(j);
-        }
-      }
-    }
+    scan_cells(i, t, r, v, lo, hi, best);
   }
   // Fixed side walls (the box moves only vertically, so their normal motion is nil).
   for (int k = 0; k < 2; ++k) {
@@ -251,22 +282,9 @@ void Simulation::predict(int i) {
     if (tl < t_seg) consider(best, tl, EventKind::kWall, kLid, 0);
     if (t_seg < kInf) consider(best, t_seg, EventKind::kSegment, 0, 0);
   }
-  // Cell crossings.
-  if (cfg_.search == NeighborSearch::kCells) {
-    for (int k = 0; k < 3; ++k) {
-      const auto kk = static_cast<std::size_t>(k);
-      if (ncell_[kk] == 1 && !cfg_.periodic[kk]) continue;
-      const double acc = k == 2 ? -cfg_.gravity_m_s2 : 0.0;
-      const double lo_face = cell_lo_[kk] + p.cell[kk] * cell_size_[kk];
-      const double hi_face = lo_face + cell_size_[kk];
-      if (cfg_.periodic[kk] || p.cell[kk] < ncell_[kk] - 1)
-        consider(best, t + contact_time(hi_face - r[k], -v[k], -acc), EventKind::kCell, 2 * k + 1, 0);
-      if (cfg_.periodic[kk] || p.cell[kk] > 0)
-        consider(best, t + contact_time(r[k] - lo_face, v[k], acc), EventKind::kCell, 2 * k, 0);
-    }
-  }
   ev_[static_cast<std::size_t>(i)] = best;
-  queue_->set(i, best.t);
+  cross_[static_cast<std::size_t>(i)] = next_crossing(i, t, r, v);
+  schedule(i);
 }
 
 double Simulation::next_event_time() const {
@@ -309,7 +327,9 @@ bool Simulation::run_until(double t_stop, std::int64_t max_events) {
 }
 
 void Simulation::process(int i) {
-  const Event e = ev_[static_cast<std::size_t>(i)];
+  const auto ii = static_cast<std::size_t>(i);
+  // Crossings first at equal times (the order is fixed, so runs stay deterministic).
+  const Event e = cross_[ii].t <= ev_[ii].t ? cross_[ii] : ev_[ii];
   now_ = e.t;
   ++stats_.events;
   switch (e.kind) {
@@ -396,7 +416,29 @@ void Simulation::cross_cell(int i, int code) {
   a.cell[kk] = c;
   link(i);
   ++stats_.cell_crossings;
-  predict(i);
+  // The trajectory is unchanged, so the pending pair/wall event stays valid; only
+  // the slab of cells that has come into the neighbourhood needs scanning.
+  const double t = now_;
+  const Vec3 r = position(i, t), v = velocity(i, t);
+  std::array<int, 3> lo{}, hi{};
+  bool empty = false;
+  for (int q = 0; q < 3; ++q) {
+    const auto qq = static_cast<std::size_t>(q);
+    if (q == k) {
+      lo[qq] = hi[qq] = a.cell[qq] + (up ? 1 : -1);
+      if (!cfg_.periodic[qq] && (lo[qq] < 0 || lo[qq] >= ncell_[qq])) empty = true;
+    } else if (cfg_.periodic[qq]) {
+      lo[qq] = a.cell[qq] - 1;
+      hi[qq] = a.cell[qq] + 1;
+    } else {
+      lo[qq] = std::max(0, a.cell[qq] - 1);
+      hi[qq] = std::min(ncell_[qq] - 1, a.cell[qq] + 1);
+    }
+  }
+  Event& best = ev_[static_cast<std::size_t>(i)];
+  if (!empty) scan_cells(i, t, r, v, lo, hi, best);
+  cross_[static_cast<std::size_t>(i)] = next_crossing(i, t, r, v);
+  schedule(i);
 }
 
 void Simulation::set_pair_law(int s1, int s2, const ContactLaw& law) {
@@ -445,7 +487,7 @@ StateCheck Simulation::check_state(double t, double tol_m) const {
 }
 
 Simulation::State Simulation::state() const {
-  return {now_, p_, ev_, drive_.state(), stats_};
+  return {now_, p_, ev_, cross_, drive_.state(), stats_};
 }
 
 void Simulation::set_state(const State& s) {
@@ -453,6 +495,7 @@ void Simulation::set_state(const State& s) {
   now_ = s.now;
   p_ = s.particles;
   ev_ = s.events;
+  cross_ = s.crossings;
   drive_.set_state(s.drive);
   stats_ = s.stats;
   head_.assign(static_cast<std::size_t>(ncell_[0]) * ncell_[1] * ncell_[2], -1);
@@ -460,7 +503,7 @@ void Simulation::set_state(const State& s) {
   prev_.assign(p_.size(), -1);
   for (int i = 0; i < size(); ++i) link(i);
   queue_->reset(size());
-  for (int i = 0; i < size(); ++i) queue_->set(i, ev_[static_cast<std::size_t>(i)].t);
+  for (int i = 0; i < size(); ++i) schedule(i);
   started_ = true;
 }
 

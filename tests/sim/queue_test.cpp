@@ -2,6 +2,7 @@
 // correct references.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <random>
 
@@ -40,7 +41,9 @@ struct Recorded {
 Recorded record(Simulation& sim, int collisions) {
   Recorded r;
   sim.on_collision = [&](const CollisionRecord& c) {
-    r.pairs.emplace_back(c.i, c.j);
+    // A pair is recorded unordered: which of the two entries comes due first is a
+    // round-off tie.
+    r.pairs.emplace_back(c.j >= 0 ? std::min(c.i, c.j) : c.i, c.j >= 0 ? std::max(c.i, c.j) : c.j);
     r.times.push_back(c.t);
   };
   while (static_cast<int>(r.times.size()) < collisions) sim.step();
@@ -75,6 +78,9 @@ TEST(NeighborSearch, CellsMatchBruteForce) {
   std::size_t first = 0;
   while (first < ra.pairs.size() && ra.pairs[first] == rb.pairs[first]) ++first;
   std::printf("cells vs brute force: identical partners for the first %zu collisions\n", first);
+  for (std::size_t k = first; k < std::min(first + 4, ra.pairs.size()); ++k)
+    std::printf("  %zu: cells (%d,%d) t=%.17g   brute (%d,%d) t=%.17g\n", k, ra.pairs[k].first, ra.pairs[k].second,
+                ra.times[k], rb.pairs[k].first, rb.pairs[k].second, rb.times[k]);
   ASSERT_EQ(ra.pairs, rb.pairs);
   for (int k = 0; k < n; ++k)
     ASSERT_NEAR(ra.times[static_cast<std::size_t>(k)], rb.times[static_cast<std::size_t>(k)],

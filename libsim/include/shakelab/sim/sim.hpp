@@ -3,6 +3,7 @@
 #include "shakelab/sim/collision.hpp"
 #include "shakelab/sim/dynamics.hpp"
 #include "shakelab/sim/event_queue.hpp"
+#include "shakelab/sim/fluid.hpp"
 #include "shakelab/sim/observables.hpp"
 #include "shakelab/sim/run.hpp"
 #include "shakelab/sim/scene.hpp"

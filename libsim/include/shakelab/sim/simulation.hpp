@@ -154,7 +154,8 @@ class Simulation {
   struct State {
     double now = 0;
     std::vector<Particle> particles;
-    std::vector<Event> events;
+    std::vector<Event> events;     // per particle: earliest pair / wall / segment event
+    std::vector<Event> crossings;  // per particle: next cell crossing
     Drive::State drive;
     Stats stats;
   };
@@ -172,6 +173,14 @@ class Simulation {
   Vec3 min_image(Vec3 d) const;
   double pair_time(int i, int j, double t) const;
   void predict(int i);            // all events of i at now_; updates the queue
+  // Pair events of i with the particles in cells [lo, hi] (wrapped where periodic).
+  void scan_cells(int i, double t, Vec3 r, Vec3 v, const std::array<int, 3>& lo, const std::array<int, 3>& hi,
+                  Event& best) const;
+  Event next_crossing(int i, double t, Vec3 r, Vec3 v) const;
+  void schedule(int i) {
+    const auto ii = static_cast<std::size_t>(i);
+    queue_->set(i, std::min(ev_[ii].t, cross_[ii].t));
+  }
   void process(int i);
   void collide_pair(int i, int j);
   void collide_wall(int i, int wall);
@@ -181,7 +190,7 @@ class Simulation {
   Drive drive_;
   double radius_ = 0, sigma_ = 0, now_ = 0;
   std::vector<Particle> p_;
-  std::vector<Event> ev_;
+  std::vector<Event> ev_, cross_;
   std::unique_ptr<EventQueue> queue_;
   Stats stats_;
   // Cell lists: fixed lab-frame grid covering every reachable position.

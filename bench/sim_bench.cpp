@@ -1,0 +1,76 @@
+// libsim benchmarks (docs/benchmarks.md, "Simulation"): events per second on one
+// core for the elastic hard-sphere fluid and the study's shaken bed, cost per event
+// against N, and simulated periods per wall-clock minute for the study's cases.
+//   build/release/bench/sim_bench --benchmark_min_time=2
+#include <benchmark/benchmark.h>
+
+#include <string>
+
+#include "shakelab/sim/sim.hpp"
+
+namespace {
+using namespace shakelab::sim;
+
+// Elastic smooth spheres at packing fraction 0.3, periodic, melted before timing.
+void BM_ElasticFluid(benchmark::State& state) {
+  FluidOptions o;
+  o.n = static_cast<int>(state.range(0));
+  o.packing_fraction = 0.3;
+  Simulation sim = make_fluid(o);
+  sim.run_until(kInf, 20LL * o.n);
+  const std::int64_t e0 = sim.stats().events, c0 = sim.stats().pair_collisions;
+  for (auto _ : state) sim.run_until(kInf, 200000);
+  const double events = static_cast<double>(sim.stats().events - e0);
+  state.counters["events/s"] = benchmark::Counter(events, benchmark::Counter::kIsRate);
+  state.counters["collisions/s"] =
+      benchmark::Counter(static_cast<double>(sim.stats().pair_collisions - c0), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_ElasticFluid)->Arg(1000)->Arg(4000)->Arg(10000)->Arg(100000)->Unit(benchmark::kMillisecond);
+
+Scene study_scene(const std::string& which) {
+  Scene s;
+  s.settle_s = 0.02;
+  if (which == "wave_gas") {
+    s.gamma = 9;
+    s.glass_layers = s.steel_layers = 1.5;
+  } else if (which == "leidenfrost") {
+    s.gamma = 50;
+    s.glass_layers = s.steel_layers = 3.0;
+  } else {  // partial convection: 5 % steel
+    s.gamma = 50;
+    s.glass_layers = 5.7;
+    s.steel_layers = 0.3;
+  }
+  return s;
+}
+
+// One drive period per iteration, after 5 periods of warm-up from the settled fill.
+void BM_StudyCase(benchmark::State& state, const std::string& which) {
+  const Scene s = study_scene(which);
+  const FillResult fill = fill_and_settle(s);
+  Simulation sim(s.system());
+  for (const auto& p : fill.particles) sim.add_particle(p.r, p.v, p.w, p.species);
+  sim.start(0.0);
+  const double period = 1.0 / s.shake_hz();
+  double t = 5 * period;
+  sim.run_until(t);
+  const std::int64_t e0 = sim.stats().events;
+  std::int64_t periods = 0;
+  for (auto _ : state) {
+    t += period;
+    sim.run_until(t);
+    ++periods;
+  }
+  const double events = static_cast<double>(sim.stats().events - e0);
+  state.counters["N"] = sim.size();
+  state.counters["events/s"] = benchmark::Counter(events, benchmark::Counter::kIsRate);
+  state.counters["periods/min"] = benchmark::Counter(60.0 * static_cast<double>(periods), benchmark::Counter::kIsRate);
+  state.counters["events/period"] = events / static_cast<double>(periods);
+}
+BENCHMARK_CAPTURE(BM_StudyCase, wave_gas_F3_G9, std::string("wave_gas"))->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_StudyCase, leidenfrost_F6_G50, std::string("leidenfrost"))->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_StudyCase, convection_F6_5pc_steel_G50, std::string("convection"))->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
