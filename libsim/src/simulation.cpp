@@ -169,10 +169,13 @@ void Simulation::advance(int i, double t) {
 }
 
 Vec3 Simulation::min_image(Vec3 d) const {
+  // Stored coordinates stay within a round-off of [0, L), so one shift suffices
+  // (no division or floor in the pair loop).
   for (int k = 0; k < 3; ++k)
     if (cfg_.periodic[static_cast<std::size_t>(k)]) {
       const double L = box_len_[static_cast<std::size_t>(k)];
-      d[k] -= L * std::floor(d[k] / L + 0.5);
+      if (d[k] > 0.5 * L) d[k] -= L;
+      else if (d[k] < -0.5 * L) d[k] += L;
     }
   return d;
 }
@@ -196,21 +199,33 @@ inline void consider(Event& best, double t, EventKind kind, int partner, std::ui
 
 void Simulation::scan_cells(int i, double t, Vec3 r, Vec3 v, const std::array<int, 3>& lo,
                             const std::array<int, 3>& hi, Event& best) const {
+  // The hot loop of the simulator: free flight of each neighbour to t, minimum
+  // image, contact root. Wrapping and the minimum image use compares, not % or floor.
   const double g = cfg_.gravity_m_s2;
+  const bool px = cfg_.periodic[0], py = cfg_.periodic[1], pz = cfg_.periodic[2];
+  const double lx = box_len_[0], ly = box_len_[1], lz = box_len_[2];
+  const double s2 = sigma_ * sigma_;
+  auto wrap = [](int c, int n) { return c < 0 ? c + n : (c >= n ? c - n : c); };
+  auto image = [](double d, double len) { return d > 0.5 * len ? d - len : (d < -0.5 * len ? d + len : d); };
   for (int cz = lo[2]; cz <= hi[2]; ++cz) {
-    const int wz = (cz + ncell_[2]) % ncell_[2];
+    const int wz = wrap(cz, ncell_[2]);
     for (int cy = lo[1]; cy <= hi[1]; ++cy) {
-      const int wy = (cy + ncell_[1]) % ncell_[1];
+      const int wy = wrap(cy, ncell_[1]);
+      const int row = ncell_[0] * (wy + ncell_[1] * wz);
       for (int cx = lo[0]; cx <= hi[0]; ++cx) {
-        const int wx = (cx + ncell_[0]) % ncell_[0];
-        for (int j = head_[cell_index({wx, wy, wz})]; j >= 0; j = next_[static_cast<std::size_t>(j)]) {
+        const int wx = wrap(cx, ncell_[0]);
+        for (int j = head_[static_cast<std::size_t>(row + wx)]; j >= 0; j = next_[static_cast<std::size_t>(j)]) {
           if (j == i) continue;
           const Particle& q = p_[static_cast<std::size_t>(j)];
           const double dt = t - q.t;
-          // Free flight of j to time t (as position()/velocity(), inlined).
-          const Vec3 rj{q.r.x + q.v.x * dt, q.r.y + q.v.y * dt, q.r.z + (q.v.z - 0.5 * g * dt) * dt};
-          const Vec3 vj{q.v.x, q.v.y, q.v.z - g * dt};
-          const double tc = pair_contact_time(min_image(r - rj), v - vj, sigma_);
+          Vec3 dr{r.x - (q.r.x + q.v.x * dt), r.y - (q.r.y + q.v.y * dt), r.z - (q.r.z + (q.v.z - 0.5 * g * dt) * dt)};
+          if (px) dr.x = image(dr.x, lx);
+          if (py) dr.y = image(dr.y, ly);
+          if (pz) dr.z = image(dr.z, lz);
+          const Vec3 dv{v.x - q.v.x, v.y - q.v.y, v.z - (q.v.z - g * dt)};
+          const double b = dot(dr, dv), c = norm2(dr) - s2;
+          if (b >= 0 && c > 0) continue;  // apart and receding: never
+          const double tc = contact_time(c, 2.0 * b, 2.0 * norm2(dv));
           if (tc < kInf) consider(best, t + tc, EventKind::kPair, j, q.count);
         }
       }

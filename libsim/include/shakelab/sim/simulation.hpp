@@ -60,11 +60,13 @@ struct SystemConfig {
   const ContactLaw& law(int s1, int s2) const { return pair_law[s1 == s2 ? s1 : 2]; }
 };
 
+// Field order keeps what the pair loop reads (r, v, t, count) in one cache line.
 struct Particle {
-  Vec3 r, v, w;           // at time t
-  double t = 0;           // time of the stored state
-  double t_coll = -kInf;  // time of the last collision (TC model)
+  Vec3 r, v;                // at time t
+  double t = 0;             // time of the stored state
   std::uint64_t count = 0;  // collision counter (stale-event detection)
+  Vec3 w;                   // angular velocity (constant in flight)
+  double t_coll = -kInf;    // time of the last collision (TC model)
   std::array<int, 3> cell{0, 0, 0};
   int species = 0;
 };
