@@ -8,3 +8,7 @@ target_link_libraries(vision_pipeline_bench PRIVATE shakelab::vision opencv_vide
 add_executable(piv_bench piv_bench.cpp)
 target_compile_options(piv_bench PRIVATE ${SHAKELAB_WARNINGS})
 target_link_libraries(piv_bench PRIVATE shakelab::piv)
+# libsim benchmarks
+add_executable(sim_bench sim_bench.cpp)
+target_compile_options(sim_bench PRIVATE ${SHAKELAB_WARNINGS})
+target_link_libraries(sim_bench PRIVATE shakelab::sim benchmark::benchmark)

@@ -29,3 +29,4 @@ endfunction()
 
 add_subdirectory(vision)
 add_subdirectory(piv)
+add_subdirectory(sim)

@@ -11,6 +11,9 @@ add_executable(shakelab
   cmd_piv.cpp
   cmd_piv_synth.cpp
   cmd_piv_eval.cpp
+  # libsim commands
+  cmd_simulate.cpp
+  cmd_segregation.cpp
 )
 target_compile_options(shakelab PRIVATE ${SHAKELAB_WARNINGS})
 target_link_libraries(shakelab PRIVATE shakelab::vision CLI11::CLI11 opencv_imgproc)
@@ -18,3 +21,5 @@ target_link_libraries(shakelab PRIVATE shakelab::vision CLI11::CLI11 opencv_imgp
 target_link_libraries(shakelab PRIVATE shakelab::piv opencv_imgcodecs)
 # Put the binary at the top of the build tree: build/release/shakelab.
 set_target_properties(shakelab PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+# libsim commands
+target_link_libraries(shakelab PRIVATE shakelab::sim)

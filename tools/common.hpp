@@ -53,5 +53,8 @@ void add_symmetry_command(CLI::App& app);
 void add_piv_command(CLI::App& app);
 void add_piv_synth_command(CLI::App& app);
 void add_piv_eval_command(CLI::App& app);
+// libsim commands
+void add_simulate_command(CLI::App& app);
+void add_segregation_command(CLI::App& app);
 
 }  // namespace shakelab::tools

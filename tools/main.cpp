@@ -25,6 +25,9 @@ int main(int argc, char** argv) {
   tools::add_piv_command(app);
   tools::add_piv_synth_command(app);
   tools::add_piv_eval_command(app);
+  // libsim commands
+  tools::add_simulate_command(app);
+  tools::add_segregation_command(app);
   vision::install_interrupt_handler();
   try {
     app.parse(argc, argv);

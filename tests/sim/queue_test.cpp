@@ -1,0 +1,91 @@
+// The fast event calendar and cell-list pair search against their slow, obviously
+// correct references.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <random>
+
+#include "shakelab/sim/sim.hpp"
+#include "sim_test_util.hpp"
+#include "test_support.hpp"
+
+namespace shakelab::sim {
+namespace {
+
+TEST(EventQueue, HeapMatchesLinearScan) {
+  HeapQueue heap;
+  LinearQueue ref;
+  const int n = 257;
+  heap.reset(n);
+  ref.reset(n);
+  std::mt19937_64 rng(test::test_seed(21));
+  std::uniform_int_distribution<int> pick(0, n - 1);
+  std::uniform_real_distribution<double> t(0, 1);
+  for (int k = 0; k < 20000; ++k) {
+    const int p = pick(rng);
+    // Coarse times make ties common: the (time, index) order must agree too.
+    const double v = k % 3 ? std::floor(t(rng) * 16) / 16 : kInf;
+    heap.set(p, v);
+    ref.set(p, v);
+    ASSERT_EQ(heap.top(), ref.top()) << "after " << k << " updates";
+    ASSERT_EQ(heap.top_time(), ref.top_time());
+  }
+}
+
+struct Recorded {
+  std::vector<std::pair<int, int>> pairs;
+  std::vector<double> times;
+};
+
+Recorded record(Simulation& sim, int collisions) {
+  Recorded r;
+  sim.on_collision = [&](const CollisionRecord& c) {
+    // A pair is recorded unordered: which of the two entries comes due first is a
+    // round-off tie.
+    r.pairs.emplace_back(c.j >= 0 ? std::min(c.i, c.j) : c.i, c.j >= 0 ? std::max(c.i, c.j) : c.j);
+    r.times.push_back(c.t);
+  };
+  while (static_cast<int>(r.times.size()) < collisions) sim.step();
+  return r;
+}
+
+TEST(EventQueue, SimulationWithHeapIsBitIdenticalToLinearScan) {
+  const ContactLaw law{0.9, 0.5, 0.2};
+  auto a = testing::make_fluid(300, 0.25, test::test_seed(22), false, law, QueueKind::kHeap,
+                               NeighborSearch::kCells, 9.81);
+  auto b = testing::make_fluid(300, 0.25, test::test_seed(22), false, law, QueueKind::kLinear,
+                               NeighborSearch::kCells, 9.81);
+  const auto ra = record(a, 20000), rb = record(b, 20000);
+  // Same predictions and the same total order of events: identical to the bit.
+  EXPECT_EQ(ra.pairs, rb.pairs);
+  EXPECT_EQ(ra.times, rb.times);
+}
+
+TEST(NeighborSearch, CellsMatchBruteForce) {
+  const ContactLaw law{0.9, 0.5, 0.2};
+  auto a = testing::make_fluid(300, 0.25, test::test_seed(23), false, law, QueueKind::kHeap,
+                               NeighborSearch::kCells, 9.81);
+  auto b = testing::make_fluid(300, 0.25, test::test_seed(23), false, law, QueueKind::kHeap,
+                               NeighborSearch::kAllPairs, 9.81);
+  const int n = 600;  // ~2 collisions per particle
+  const auto ra = record(a, n), rb = record(b, n);
+  // Cell crossings re-predict at other instants, so event times differ by round-off
+  // (~1e-16 relative), which the chaotic dynamics amplify by a factor of ~10 per
+  // collision and particle (at seed 23 the partner sequences part after ~950
+  // collisions, ~3 per particle). Over the first 600 the partners must agree and
+  // the times to 1e-9 relative.
+  std::size_t first = 0;
+  while (first < ra.pairs.size() && ra.pairs[first] == rb.pairs[first]) ++first;
+  std::printf("cells vs brute force: identical partners for the first %zu collisions\n", first);
+  for (std::size_t k = first; k < std::min(first + 4, ra.pairs.size()); ++k)
+    std::printf("  %zu: cells (%d,%d) t=%.17g   brute (%d,%d) t=%.17g\n", k, ra.pairs[k].first, ra.pairs[k].second,
+                ra.times[k], rb.pairs[k].first, rb.pairs[k].second, rb.times[k]);
+  ASSERT_EQ(ra.pairs, rb.pairs);
+  for (int k = 0; k < n; ++k)
+    ASSERT_NEAR(ra.times[static_cast<std::size_t>(k)], rb.times[static_cast<std::size_t>(k)],
+                1e-9 * rb.times[static_cast<std::size_t>(k)]);
+}
+
+}  // namespace
+}  // namespace shakelab::sim
