@@ -63,6 +63,19 @@ cv::Mat class_bar(const vision::SymmetryResult& r, int width_px, int image_width
   return img;
 }
 
+// Short maps (few frames or few frequency bins) are stretched by repeating rows, so
+// that the rendered map is tall enough for its axis labels.
+void stretch_rows(vision::Heatmap& m, int min_rows) {
+  if (m.rows <= 0 || m.rows >= min_rows) return;
+  const int k = (min_rows + m.rows - 1) / m.rows;
+  std::vector<float> v(static_cast<std::size_t>(m.rows) * k * m.cols);
+  for (int r = 0; r < m.rows * k; ++r)
+    std::copy_n(m.values.begin() + static_cast<std::ptrdiff_t>(r / k) * m.cols, m.cols,
+                v.begin() + static_cast<std::ptrdiff_t>(r) * m.cols);
+  m.values = std::move(v);
+  m.rows *= k;
+}
+
 void write_picture(const std::string& path, const vision::SymmetryResult& r, const vision::ColumnSignals& sig,
                    int image_width, double d_px, const std::string& summary) {
   const double xs = d_px > 0 ? d_px : 1.0;
@@ -94,6 +107,7 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
   st.y_label = "time (s), downward";
   st.value_label = "surface height (px)";
   st.max_height_px = 700;
+  stretch_rows(st, 80);
   cv::Mat top = vision::render(st);
   cv::Mat bar = class_bar(r, top.cols, image_width, vision::heatmap_data_box(st));
   std::vector<cv::Mat> parts{top, bar};
@@ -120,6 +134,7 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
     sp.value_label = "log10 power fraction";
     sp.colormap = cv::COLORMAP_INFERNO;
     sp.max_height_px = 600;
+    stretch_rows(sp, 80);
     sp.y_markers = {{0.5 * r.shake_hz, "f/2"}, {r.shake_hz, "f"}};
     if (2 * r.shake_hz <= r.frequency_hz.back()) sp.y_markers.push_back({2 * r.shake_hz, "2f"});
     cv::Mat m = vision::render(sp);

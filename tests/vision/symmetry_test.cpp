@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <numbers>
 #include <random>
@@ -304,4 +305,64 @@ TEST(Symmetry, OptionsAreValidatedNamingTheField) {
   o.column_px = 8;
   o.region = {100, 200};
   EXPECT_THROW(sv::SymmetryAnalyzer(o, 64, 150), shakelab::Error);
+}
+
+// End to end: shakelab synth-bed (period-2 wave right, gas left, moving base) then
+// shakelab symmetry, with and without --shake-hz.
+TEST(SymmetryCli, SyntheticBedGivesWaveBesideGasAndAPicture) {
+  using shakelab::test::run_cli;
+  const auto dir = shakelab::test::scratch_dir();
+  const std::string movie = (dir / "bed.h5").string();
+  // 450 frames at 1000 fps, 27.3 Hz: 12.3 periods, just above the 10 required.
+  auto mk = run_cli({"synth-bed", "-o", movie, "--frames", "450", "--width", "256", "--height", "256", "--gas", "60",
+                     "-q"});
+  ASSERT_EQ(mk.exit_code, 0) << mk.output;
+  const std::string out = (dir / "sym.h5").string();
+  auto r = run_cli({"symmetry", movie, "--shake-hz", "27.3", "--particle-diameter-px", "5", "--column-d", "2", "-o",
+                    out, "-q"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("period-2 wave for x in"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("asynchronous gas for x in 0"), std::string::npos) << r.output;
+  EXPECT_TRUE(std::filesystem::exists(dir / "sym.png"));
+  sv::H5Reader h5(out);
+  const auto cls = h5.read<std::int8_t>("/symmetry/class");
+  ASSERT_EQ(cls.size(), 26u);  // 256 px in 10 px columns, the 6 px remainder its own column
+  EXPECT_EQ(cls.front(), static_cast<std::int8_t>(TemporalClass::kAsynchronous));
+  // (The last few px hold no wave disks, only the moving base: period 1 there.)
+  EXPECT_EQ(cls[19], static_cast<std::int8_t>(TemporalClass::kPeriod2));
+  EXPECT_EQ(h5.attr_int("/symmetry", "complete"), 1);
+  EXPECT_EQ(h5.attr_string("/symmetry", "shake_hz_source"), "given");
+  EXPECT_EQ(h5.dims("/symmetry/signals/surface_height_px"), (std::vector<hsize_t>{450, 26}));
+  for (const auto& name : shakelab::test::list_dir(dir)) EXPECT_EQ(name.find(".partial"), std::string::npos) << name;
+
+  // Without --shake-hz: the base's line gives f, reported, and the same answer.
+  const std::string est = (dir / "est.h5").string();
+  auto e = run_cli({"symmetry", movie, "--particle-diameter-px", "5", "--column-d", "2", "-o", est, "--no-pictures",
+                    "-q"});
+  ASSERT_EQ(e.exit_code, 0) << e.output;
+  EXPECT_NE(e.output.find("drive frequency estimated as 27."), std::string::npos) << e.output;
+  EXPECT_NE(e.output.find("period-2 wave for x in"), std::string::npos) << e.output;
+  sv::H5Reader h5e(est);
+  EXPECT_EQ(h5e.attr_string("/symmetry", "shake_hz_source"), "estimated");
+  // 12 periods: one bin is f/12 (8 %); interpolation gets within a tenth of a bin.
+  EXPECT_NEAR(h5e.attr_double("/symmetry", "shake_hz"), 27.3, 0.01 * 27.3);
+  EXPECT_FALSE(std::filesystem::exists(dir / "est.png"));
+}
+
+TEST(SymmetryCli, BadOptionsFailWithOneLineAndNoOutput) {
+  using shakelab::test::run_cli;
+  const auto dir = shakelab::test::scratch_dir();
+  const std::string movie = (dir / "bed.h5").string();
+  ASSERT_EQ(run_cli({"synth-bed", "-o", movie, "--frames", "20", "--width", "64", "--height", "256", "-q"}).exit_code, 0);
+  const std::string out = (dir / "sym.h5").string();
+  auto r = run_cli({"symmetry", movie, "--shake-hz", "27.3", "--column-d", "2", "-o", out});
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("--column-d"), std::string::npos) << r.output;
+  r = run_cli({"symmetry", movie, "--shake-hz", "27.3", "--rows", "0:999", "-o", out});
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("--rows"), std::string::npos) << r.output;
+  r = run_cli({"symmetry", (dir / "missing.h5").string(), "--shake-hz", "27.3", "-o", out});
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("missing.h5"), std::string::npos) << r.output;
+  EXPECT_EQ(shakelab::test::list_dir(dir), std::vector<std::string>{"bed.h5"});
 }
