@@ -154,7 +154,7 @@ struct SymmetryAnalyzer::Impl {
   std::int64_t lag_frames = 0;      // frames that entered d1/dt/d2t
   // scratch
   Image<std::uint8_t> bin;
-  std::vector<float> profile;
+  std::vector<double> strip_sum;  // per column, raw levels
   std::vector<double> block;
   std::vector<std::int32_t> counts;  // ncol x region rows
 
@@ -178,6 +178,11 @@ SymmetryAnalyzer::SymmetryAnalyzer(const SymmetryOptions& options, int width, in
   check_strip(m.region, height, "--rows");
   m.strip = options.strip.rows() > 0 ? options.strip : m.region;
   check_strip(m.strip, height, "--strip-y");
+  // The strip is summed in the same pass over the region's rows.
+  if (m.strip.row_begin < m.region.row_begin || m.strip.row_end > m.region.row_end)
+    throw Error("--strip-y " + std::to_string(m.strip.row_begin) + ":" + std::to_string(m.strip.row_end) +
+                ": the strip must lie within the analysed rows " + std::to_string(m.region.row_begin) + ":" +
+                std::to_string(m.region.row_end) + " (--rows)");
   if (options.column_px > width)
     throw Error("--column-px " + std::to_string(options.column_px) + ": wider than the " + std::to_string(width) +
                 " px frame");
@@ -201,7 +206,7 @@ SymmetryAnalyzer::SymmetryAnalyzer(const SymmetryOptions& options, int width, in
   m.d1.assign(static_cast<std::size_t>(m.ncol), 0.0);
   m.dt = m.d1;
   m.d2t = m.d1;
-  m.profile.resize(static_cast<std::size_t>(width));
+  m.strip_sum.resize(static_cast<std::size_t>(m.ncol));
   m.block.resize(nb);
   m.counts.resize(static_cast<std::size_t>(m.ncol) * m.region.rows());
 }
@@ -220,25 +225,51 @@ void SymmetryAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth) {
   const int rh = m.region.rows();
   const float full = static_cast<float>((1u << bit_depth) - 1u);
   const ImageView<std::uint16_t> reg = frame.sub({0, m.region.row_begin, m.width, rh});
-  binarize(reg, bit_depth, m.opt.binarize, m.bin);
+  // Global thresholds (Otsu, fixed) without clean-up are applied inline in the pass
+  // below, with the level vision::binarize would use; other methods binarize first.
+  const auto& bo = m.opt.binarize;
+  const bool inline_threshold = bo.method != ThresholdMethod::kAdaptive && bo.open_radius_px == 0 &&
+                                bo.close_radius_px == 0;
+  std::uint32_t level = 0;
+  if (inline_threshold) {
+    const double lv = bo.method == ThresholdMethod::kFixed ? bo.level * full
+                                                           : static_cast<double>(otsu_level(histogram(reg, bit_depth)));
+    // binarize: particle where value > level (or, inverted, where value <= level).
+    level = static_cast<std::uint32_t>(std::clamp(std::floor(lv), -1.0, 65535.0) + 1);  // value >= level
+  } else {
+    binarize(reg, bit_depth, bo, m.bin);
+  }
+  const bool invert = bo.invert;
 
   // One pass over the region: raw block sums and solid-pixel counts per column and row.
   std::fill(m.block.begin(), m.block.end(), 0.0);
+  std::fill(m.strip_sum.begin(), m.strip_sum.end(), 0.0);
+  const int s0 = m.strip.row_begin - m.region.row_begin, s1 = m.strip.row_end - m.region.row_begin;
   for (int y = 0; y < rh; ++y) {
     const auto* r = reg.row(y);
-    const auto* b = m.bin.row(y);
+    const auto* b = inline_threshold ? nullptr : m.bin.row(y);
     double* blk = m.block.data() + (y / m.row_bin);
+    const bool in_strip = y >= s0 && y < s1;
     for (int c = 0; c < m.ncol; ++c) {
       std::uint32_t s = 0, n = 0;
-      for (int x = m.col_begin[c]; x < m.col_begin[c + 1]; ++x) {
-        s += r[x];
-        n += b[x] != 0;
+      const int x0 = m.col_begin[c], x1 = m.col_begin[c + 1];
+      if (b) {
+        for (int x = x0; x < x1; ++x) {
+          s += r[x];
+          n += b[x] >> 7;  // binarize writes 0 or 255
+        }
+      } else {
+        for (int x = x0; x < x1; ++x) {
+          s += r[x];
+          n += r[x] >= level;
+        }
+        if (invert) n = static_cast<std::uint32_t>(x1 - x0) - n;
       }
       blk[static_cast<std::size_t>(c) * m.nrb] += s;
+      if (in_strip) m.strip_sum[c] += s;
       m.counts[static_cast<std::size_t>(c) * rh + y] = static_cast<std::int32_t>(n);
     }
   }
-  strip_profile(frame, m.strip, 1.0f / full, m.profile.data());
 
   // Time signals.
   for (int c = 0; c < m.ncol; ++c) {
@@ -261,11 +292,10 @@ void SymmetryAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth) {
         cum += cnt[y];
       }
     }
-    double in = 0;
-    for (int x = m.col_begin[c]; x < m.col_begin[c + 1]; ++x) in += m.profile[x];
+    const double strip_px = static_cast<double>(m.col_begin[c + 1] - m.col_begin[c]) * m.strip.rows();
     m.sig.surface_px.push_back(surface);
     m.sig.com_px.push_back(com);
-    m.sig.intensity.push_back(static_cast<float>(in / (m.col_begin[c + 1] - m.col_begin[c])));
+    m.sig.intensity.push_back(static_cast<float>(m.strip_sum[c] / (strip_px * full)));
   }
 
   // Block means into the ring, per-block Welford statistics.
@@ -451,6 +481,19 @@ std::vector<Segment> segment_columns(std::vector<ColumnMeasures>& cols, int min_
   for (bool changed = true; changed;) {
     changed = false;
     auto r = runs();
+    // A node of a standing wave moves with the base only (period 1, or static on a
+    // still base): a period-1 or static run between two period-2 runs, narrower than
+    // both, is part of the wave.
+    for (std::size_t i = 1; i + 1 < r.size() && !changed; ++i) {
+      const auto width = [&](std::size_t j) { return r[j].last_column - r[j].first_column + 1; };
+      if ((r[i].cls == TemporalClass::kPeriod1 || r[i].cls == TemporalClass::kStatic) &&
+          r[i - 1].cls == TemporalClass::kPeriod2 && r[i + 1].cls == TemporalClass::kPeriod2 &&
+          width(i) < std::max(width(i - 1), width(i + 1))) {
+        for (int c = r[i].first_column; c <= r[i].last_column; ++c) cols[c].cls = TemporalClass::kPeriod2;
+        changed = true;
+      }
+    }
+    if (changed) continue;
     // Shortest first, so that a stray column inside a short run is resolved first.
     std::vector<std::size_t> order(r.size());
     for (std::size_t i = 0; i < r.size(); ++i) order[i] = i;

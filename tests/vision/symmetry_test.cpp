@@ -35,7 +35,9 @@ struct Scene {
   Part left = Part::kGas, right = Part::kWave;
   double fps = 1000, shake_hz = 27.3;
   double drift = 0;        // f grows linearly by this fraction over the movie
-  double periods = 30;     // length of the movie in nominal periods
+  // Length in nominal periods: 30 (12 under the sanitizer preset's scale 0.25,
+  // still above the 10 the method needs).
+  double periods = std::max(12.0, 30 * shakelab::test::test_scale());
   double noise = 4;        // grey levels (8-bit), Gaussian
   int gas_disks = 25;
   std::uint64_t seed = 1;
@@ -219,6 +221,7 @@ TEST(Symmetry, DriveFrequencyIsEstimatedFromTheDominantLine) {
   Scene s;
   s.left = Part::kBounce;
   s.right = Part::kBounce;
+  s.periods = 30;  // the frequency tolerance below is stated for 30 periods
   s.seed = test_seed(4);
   sv::ColumnSignals sig;
   const auto first = analyse(s, options_for(s, 0), &sig);
@@ -284,6 +287,55 @@ TEST(Symmetry, ShortRunsBetweenEqualRunsAreAbsorbed) {
   EXPECT_EQ(cols[3].cls, C::kPeriod2);
   EXPECT_EQ(cols[3].raw_cls, C::kStatic);
   EXPECT_EQ(seg[2].cls, C::kPeriod1);
+}
+
+TEST(Symmetry, WaveNodesMovingWithTheBaseJoinTheWave) {
+  using C = TemporalClass;
+  // 5 period-2, 4 period-1 (a node, wider than min_segment_columns), 6 period-2,
+  // then a period-1 run at the edge: a real period-1 bed, not a node.
+  std::vector<C> seq;
+  for (auto [c, n] : {std::pair{C::kPeriod2, 5}, {C::kPeriod1, 4}, {C::kPeriod2, 6}, {C::kPeriod1, 7}})
+    seq.insert(seq.end(), n, c);
+  std::vector<sv::ColumnMeasures> cols(seq.size());
+  for (std::size_t i = 0; i < seq.size(); ++i) {
+    cols[i].begin_px = static_cast<int>(i) * 4;
+    cols[i].end_px = cols[i].begin_px + 4;
+    cols[i].cls = cols[i].raw_cls = seq[i];
+  }
+  const auto seg = sv::segment_columns(cols, 3);
+  ASSERT_EQ(seg.size(), 2u);
+  EXPECT_EQ(seg[0].cls, C::kPeriod2);
+  EXPECT_EQ(seg[0].last_column, 14);
+  EXPECT_EQ(seg[1].cls, C::kPeriod1);
+}
+
+// The analyser thresholds inline for Otsu/fixed levels; the heights must equal
+// those from vision::binarize's image (the reference), with and without --invert.
+TEST(Symmetry, InlineThresholdMatchesBinarize) {
+  Scene s;
+  SceneMovie movie(s);
+  sv::Image<std::uint16_t> f;
+  movie.render(7, f);
+  for (bool invert : {false, true})
+    for (auto method : {sv::ThresholdMethod::kOtsu, sv::ThresholdMethod::kFixed}) {
+      sv::SymmetryOptions o = options_for(s, s.shake_hz);
+      o.binarize.method = method;
+      o.binarize.level = 0.3;
+      o.binarize.invert = invert;
+      o.region = {10, 125};
+      sv::SymmetryAnalyzer a(o, s.width, s.height);
+      a.add(f.view(), 8);
+      sv::Image<std::uint8_t> bin;
+      sv::binarize(f.view().sub({0, 10, s.width, 115}), 8, o.binarize, bin);
+      for (int c = 0; c < a.columns(); ++c) {
+        double n = 0, m = 0;
+        for (int y = 0; y < bin.height(); ++y)
+          for (int x = 8 * c; x < 8 * c + 8; ++x)
+            if (bin(x, y)) n += 1, m += bin.height() - y - 0.5;
+        // float storage of a height of at most 115 px: 1e-4 px is float rounding.
+        EXPECT_NEAR(a.signals().com_px[c], n > 0 ? m / n : 0.0, 1e-4) << "column " << c << " invert " << invert;
+      }
+    }
 }
 
 TEST(Symmetry, OptionsAreValidatedNamingTheField) {

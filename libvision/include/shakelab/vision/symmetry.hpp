@@ -58,7 +58,7 @@ struct SymmetryOptions {
   int column_px = 8;     // column width, px (>= 1)
   int row_bin_px = 0;    // block height for the similarity, px; 0 = column_px
   Strip region{};        // rows analysed [begin, end); empty = all rows
-  Strip strip{};         // rows of the strip-intensity signal; empty = region
+  Strip strip{};         // rows of the strip-intensity signal, inside region; empty = region
   BinarizeOptions binarize{};  // for surface and centre-of-mass heights
   // Surface: the row above which this fraction of the column's solid pixels lies
   // (a quantile, so a few gas particles above the bed do not move it much).
@@ -158,8 +158,12 @@ class SymmetryAnalyzer {
 DriveEstimate estimate_drive_frequency(const ColumnSignals& signals, double fps,
                                        const SymmetryOptions& options);
 
-// Runs of equal class, after absorbing runs shorter than min_segment_columns that
-// lie between two runs of one class (a node of a standing wave, a stray column).
+// Runs of equal class, after absorbing (1) runs shorter than min_segment_columns
+// that lie between two runs of one class (a stray column), and (2) period-1 or
+// static runs between two period-2 runs and narrower than the wider of them: the
+// nodes of a standing wave, which move with the base only. (A genuinely period-1
+// cluster between two wave segments, narrower than one of them, would be absorbed
+// too: a stated limitation.)
 // Updates cls in `columns` and returns the segments.
 std::vector<Segment> segment_columns(std::vector<ColumnMeasures>& columns, int min_segment_columns);
 
