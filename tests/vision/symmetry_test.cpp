@@ -182,7 +182,11 @@ TEST(Symmetry, StandingWaveBesideGasIsPeriod2BesideAsynchronous) {
   EXPECT_GT(wave.similarity_2, 0.9);
   EXPECT_LT(wave.similarity_1, 0.3);
   EXPECT_GT(wave.power_half, 0.5);
-  EXPECT_GT(r.columns.front().broadband, 0.5);
+  // Broadband: the gas's power lies mostly outside the lines, the wave's inside.
+  // (The lines are +-2 bins wide, so with few periods they cover much of a flat
+  // spectrum too: compare the two parts rather than fix a level.)
+  EXPECT_LT(wave.broadband, 0.05);
+  EXPECT_GT(r.columns.front().broadband, 4 * wave.broadband + 0.1);
   EXPECT_EQ(r.frequency_hz.size() * r.columns.size(), r.spectrum.size());
 }
 
