@@ -158,7 +158,7 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
 
 void write_h5(vision::H5Writer& h5, const vision::SymmetryResult& r, const vision::ColumnSignals& sig,
               const std::vector<std::int64_t>& frame_index, const SymmetryOpts& o, const vision::SymmetryOptions& so,
-              double d_px, const std::string& summary, bool complete, std::int64_t frames_lost) {
+              double d_px, const std::string& summary, bool complete, std::int64_t frames_lost, int row_bin_px) {
   using vision::Attrs;
   const std::string g = "/symmetry";
   // H5Writer::write checks nameExists(name), which fails when the parent group is
@@ -274,7 +274,7 @@ void write_h5(vision::H5Writer& h5, const vision::SymmetryResult& r, const visio
           {"determined", std::int64_t{r.determined ? 1 : 0}},
           {"complete", std::int64_t{complete ? 1 : 0}},
           {"column_px", std::int64_t{so.column_px}},
-          {"row_bin_px", std::int64_t{so.row_bin_px > 0 ? so.row_bin_px : so.column_px}},
+          {"row_bin_px", std::int64_t{row_bin_px}},
           {"region_rows", std::vector<double>{double(so.region.row_begin), double(so.region.row_end)}},
           {"strip_rows", std::vector<double>{double(so.strip.row_begin), double(so.strip.row_end)}},
           {"threshold", std::string(vision::to_string(so.binarize.method))},
@@ -374,7 +374,8 @@ void run_symmetry(const SymmetryOpts& o) {
   {
     vision::H5Writer h5(out.temp_path().string());
     h5.write_provenance(provenance_for(*src));
-    write_h5(h5, r, analyzer->signals(), frame_index, o, so, d_px, summary, complete, src->frames_lost());
+    write_h5(h5, r, analyzer->signals(), frame_index, o, so, d_px, summary, complete, src->frames_lost(),
+             analyzer->row_bin_px());
     h5.close();
   }
   if (!complete) {
@@ -412,7 +413,7 @@ void add_symmetry_command(CLI::App& app) {
       ->check(CLI::PositiveNumber);
   cmd->add_option("--particle-diameter-px", o->diameter_px, "Particle diameter in px (gives extents in diameters)")
       ->check(CLI::PositiveNumber);
-  cmd->add_option("--row-bin-px", o->sym.row_bin_px, "Block height for the similarity in px (0 = column width)")
+  cmd->add_option("--row-bin-px", o->sym.row_bin_px, "Block height for the similarity in px (0 = column width, taller if the ring buffer would exceed 64 MiB)")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
   cmd->add_option("--rows", o->rows, "Rows A:B analysed (B exclusive, rows grow downward); default: all");
   cmd->add_option("--strip-y", o->strip_y, "Rows A:B of the strip-intensity signal; default: --rows");

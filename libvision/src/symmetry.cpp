@@ -192,13 +192,22 @@ SymmetryAnalyzer::SymmetryAnalyzer(const SymmetryOptions& options, int width, in
   if (width - m.ncol * options.column_px >= (options.column_px + 1) / 2) ++m.ncol;
   for (int c = 0; c < m.ncol; ++c) m.col_begin.push_back(c * options.column_px);
   m.col_begin.push_back(width);
-  m.row_bin = options.row_bin_px > 0 ? options.row_bin_px : options.column_px;
-  m.nrb = (m.region.rows() + m.row_bin - 1) / m.row_bin;
-  m.sig.columns = m.ncol;
   if (options.shake_hz > 0) {
     m.tau = options.fps / options.shake_hz;
     m.ring_size = static_cast<int>(std::floor(2 * m.tau)) + 2;
   }
+  m.row_bin = options.row_bin_px > 0 ? options.row_bin_px : options.column_px;
+  if (options.row_bin_px == 0) {
+    // Automatic block height: square blocks, made taller while the ring buffer
+    // would exceed kMaxRingBytes (narrow columns at a high frame rate).
+    constexpr double kMaxRingBytes = 64.0 * 1024 * 1024;
+    while (m.row_bin < m.region.rows() &&
+           static_cast<double>(m.ring_size) * m.ncol * ((m.region.rows() + m.row_bin - 1) / m.row_bin) * sizeof(float) >
+               kMaxRingBytes)
+      m.row_bin *= 2;
+  }
+  m.nrb = (m.region.rows() + m.row_bin - 1) / m.row_bin;
+  m.sig.columns = m.ncol;
   const std::size_t nb = static_cast<std::size_t>(m.ncol) * m.nrb;
   m.ring.assign(static_cast<std::size_t>(m.ring_size) * nb, 0.0f);
   m.mean.assign(nb, 0.0);
@@ -213,6 +222,7 @@ SymmetryAnalyzer::SymmetryAnalyzer(const SymmetryOptions& options, int width, in
 
 SymmetryAnalyzer::~SymmetryAnalyzer() = default;
 std::int64_t SymmetryAnalyzer::frames() const { return impl_->sig.frames; }
+int SymmetryAnalyzer::row_bin_px() const { return impl_->row_bin; }
 int SymmetryAnalyzer::columns() const { return impl_->ncol; }
 const ColumnSignals& SymmetryAnalyzer::signals() const { return impl_->sig; }
 

@@ -56,7 +56,8 @@ struct SymmetryOptions {
                          // are gathered (estimate f with estimate_drive_frequency and
                          // run again with it)
   int column_px = 8;     // column width, px (>= 1)
-  int row_bin_px = 0;    // block height for the similarity, px; 0 = column_px
+  int row_bin_px = 0;    // block height for the similarity, px; 0 = column_px, doubled
+                         // while the ring buffer would exceed 64 MiB
   Strip region{};        // rows analysed [begin, end); empty = all rows
   Strip strip{};         // rows of the strip-intensity signal, inside region; empty = region
   BinarizeOptions binarize{};  // for surface and centre-of-mass heights
@@ -141,6 +142,7 @@ class SymmetryAnalyzer {
   void add(ImageView<std::uint16_t> frame, int bit_depth);
   std::int64_t frames() const;
   int columns() const;
+  int row_bin_px() const;  // block height used
   const ColumnSignals& signals() const;
   // Classification of the frames so far (may be called more than once).
   SymmetryResult finish() const;
