@@ -93,6 +93,35 @@ double band_power(const std::vector<double>& p, double hz, double bin_hz, double
   return s;
 }
 
+// The same counts as vision::histogram, in four interleaved sub-histograms: large
+// uniform areas (background, base plate) hit one bin over and over, and a single
+// histogram then serialises on that bin's store-to-load dependency (this was half
+// of the analysis time per frame).
+std::vector<std::uint64_t> fast_histogram(ImageView<std::uint16_t> image, int bit_depth) {
+  const std::uint32_t bins = 1u << bit_depth;
+  std::vector<std::uint32_t> h(4 * static_cast<std::size_t>(bins), 0);
+  std::uint32_t* h0 = h.data();
+  std::uint32_t* h1 = h0 + bins;
+  std::uint32_t* h2 = h1 + bins;
+  std::uint32_t* h3 = h2 + bins;
+  const std::uint32_t top = bins - 1;
+  for (int y = 0; y < image.height(); ++y) {
+    const auto* r = image.row(y);
+    const int w = image.width();
+    int x = 0;
+    for (; x + 4 <= w; x += 4) {
+      ++h0[std::min<std::uint32_t>(r[x], top)];
+      ++h1[std::min<std::uint32_t>(r[x + 1], top)];
+      ++h2[std::min<std::uint32_t>(r[x + 2], top)];
+      ++h3[std::min<std::uint32_t>(r[x + 3], top)];
+    }
+    for (; x < w; ++x) ++h0[std::min<std::uint32_t>(r[x], top)];
+  }
+  std::vector<std::uint64_t> out(bins);
+  for (std::uint32_t b = 0; b < bins; ++b) out[b] = std::uint64_t{h0[b]} + h1[b] + h2[b] + h3[b];
+  return out;
+}
+
 }  // namespace detail
 
 const char* to_string(TemporalClass c) {
@@ -243,7 +272,7 @@ void SymmetryAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth) {
   std::uint32_t level = 0;
   if (inline_threshold) {
     const double lv = bo.method == ThresholdMethod::kFixed ? bo.level * full
-                                                           : static_cast<double>(otsu_level(histogram(reg, bit_depth)));
+                                                           : static_cast<double>(otsu_level(detail::fast_histogram(reg, bit_depth)));
     // binarize: particle where value > level (or, inverted, where value <= level).
     level = static_cast<std::uint32_t>(std::clamp(std::floor(lv), -1.0, 65535.0) + 1);  // value >= level
   } else {

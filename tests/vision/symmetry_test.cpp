@@ -342,6 +342,15 @@ TEST(Symmetry, InlineThresholdMatchesBinarize) {
     }
 }
 
+TEST(Symmetry, FastHistogramEqualsTheReference) {
+  std::mt19937_64 rng(test_seed(5));
+  std::uniform_int_distribution<int> u(0, 5000);
+  sv::Image<std::uint16_t> img(37, 11);  // width not a multiple of 4
+  for (std::size_t i = 0; i < img.size(); ++i) img.data()[i] = static_cast<std::uint16_t>(u(rng));
+  for (int bits : {8, 12, 16})
+    EXPECT_EQ(sv::detail::fast_histogram(img.view(), bits), sv::histogram(img.view(), bits)) << bits;
+}
+
 TEST(Symmetry, OptionsAreValidatedNamingTheField) {
   sv::SymmetryOptions o;
   try {

@@ -174,4 +174,9 @@ std::vector<Segment> segment_columns(std::vector<ColumnMeasures>& columns, int m
 // min_segment_columns are counted, not listed ("(and 1 narrower segment)").
 std::string summarize(const SymmetryResult& result, double diameter_px);
 
+namespace detail {
+// vision::histogram's counts, computed faster (exposed for its test).
+std::vector<std::uint64_t> fast_histogram(ImageView<std::uint16_t> image, int bit_depth);
+}  // namespace detail
+
 }  // namespace shakelab::vision
