@@ -408,15 +408,16 @@ void add_symmetry_command(CLI::App& app) {
   cmd->add_option("--shake-hz", o->sym.shake_hz,
                   "Drive frequency f in Hz; default: estimated from the cell-averaged signals (base motion)")
       ->check(CLI::PositiveNumber);
-  cmd->add_option("--column-px", o->sym.column_px, "Column width in px")->capture_default_str()->check(CLI::Range(1, 100000));
+  auto* col_px = cmd->add_option("--column-px", o->sym.column_px, "Column width in px")
+                     ->capture_default_str()->check(CLI::Range(1, 100000));
   cmd->add_option("--column-d", o->column_d, "Column width in particle diameters (needs --particle-diameter-px)")
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::PositiveNumber)->excludes(col_px);
   cmd->add_option("--particle-diameter-px", o->diameter_px, "Particle diameter in px (gives extents in diameters)")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--row-bin-px", o->sym.row_bin_px, "Block height for the similarity in px (0 = column width, taller if the ring buffer would exceed 64 MiB)")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
   cmd->add_option("--rows", o->rows, "Rows A:B analysed (B exclusive, rows grow downward); default: all");
-  cmd->add_option("--strip-y", o->strip_y, "Rows A:B of the strip-intensity signal; default: --rows");
+  cmd->add_option("--strip-y", o->strip_y, "Rows A:B of the strip-intensity signal, within --rows; default: --rows");
   cmd->add_option("--plot", o->plot, "Picture PNG (default: OUTPUT with .png)");
   cmd->add_flag("--no-pictures", o->no_pictures, "Write only the HDF5 file (and a --plot named explicitly)");
   add_binarize_options(cmd, o->sym.binarize, o->method);

@@ -13,4 +13,5 @@
 #include "shakelab/vision/plot.hpp"
 #include "shakelab/vision/profile.hpp"
 #include "shakelab/vision/progress.hpp"
+#include "shakelab/vision/symmetry.hpp"
 #include "shakelab/vision/synthetic.hpp"
