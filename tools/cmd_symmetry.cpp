@@ -94,18 +94,34 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
   st.rows = static_cast<int>(shown);
   st.cols = image_width;
   st.values.resize(static_cast<std::size_t>(shown) * image_width);
+  // Each column's height minus its mean, over its s.d. (over the frames shown): a
+  // gas's large excursions would otherwise swamp the colour scale of a bed's wave.
+  std::vector<double> mean(static_cast<std::size_t>(cols), 0.0), sd(static_cast<std::size_t>(cols), 0.0);
   for (std::int64_t t = 0; t < shown; ++t)
-    for (int x = 0; x < image_width; ++x)
-      st.values[static_cast<std::size_t>(t) * image_width + x] = sig.surface_px[static_cast<std::size_t>(t) * cols + col_of[x]];
+    for (int c = 0; c < cols; ++c) mean[c] += sig.surface_px[static_cast<std::size_t>(t) * cols + c] / double(shown);
+  for (std::int64_t t = 0; t < shown; ++t)
+    for (int c = 0; c < cols; ++c) {
+      const double d = sig.surface_px[static_cast<std::size_t>(t) * cols + c] - mean[c];
+      sd[c] += d * d / double(shown);
+    }
+  for (auto& v : sd) v = std::sqrt(v) > 1e-6 ? std::sqrt(v) : 1.0;
+  for (std::int64_t t = 0; t < shown; ++t)
+    for (int x = 0; x < image_width; ++x) {
+      const int c = col_of[x];
+      st.values[static_cast<std::size_t>(t) * image_width + x] =
+          static_cast<float>((sig.surface_px[static_cast<std::size_t>(t) * cols + c] - mean[c]) / sd[c]);
+    }
+  st.value_limits = std::make_pair(-2.0, 2.0);
+  st.colormap = cv::COLORMAP_TWILIGHT_SHIFTED;
   st.x_min = 0;
   st.x_max = image_width / xs;
   st.y_min = 0;
   st.y_max = r.fps > 0 ? shown / r.fps : static_cast<double>(shown);
   st.y_down = true;
-  st.title = "Bed-surface height, space-time (first " + std::to_string(shown) + " frames)";
+  st.title = "Bed-surface height per column, standardised, space-time (first " + std::to_string(shown) + " frames)";
   st.x_label = xl;
   st.y_label = "time (s), downward";
-  st.value_label = "surface height (px)";
+  st.value_label = "(height - mean) / s.d.";
   st.max_height_px = 700;
   stretch_rows(st, 80);
   cv::Mat top = vision::render(st);
