@@ -210,6 +210,14 @@ TEST(Symmetry, BouncingBedBesideStaticBedIsPeriod1BesideStatic) {
   EXPECT_GT(r.columns.front().similarity_1, 0.9);
 }
 
+TEST(Symmetry, BouncingBedBesideGasIsPeriod1BesideAsynchronous) {
+  Scene s;
+  s.right = Part::kBounce;
+  s.seed = test_seed(6);
+  const auto r = analyse(s, options_for(s, s.shake_hz));
+  expect_two_parts(r, s, TemporalClass::kAsynchronous, TemporalClass::kPeriod1);
+}
+
 TEST(Symmetry, DriftOfOnePercentAndNoiseStillRight) {
   // 1000 fps at 27.3 Hz (36.63 frames per period, not an integer), f drifting by
   // 1 % over the movie, noise sigma 12 grey levels (5 % of the bed contrast).
