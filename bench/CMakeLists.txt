@@ -12,3 +12,7 @@ target_link_libraries(piv_bench PRIVATE shakelab::piv)
 add_executable(sim_bench sim_bench.cpp)
 target_compile_options(sim_bench PRIVATE ${SHAKELAB_WARNINGS})
 target_link_libraries(sim_bench PRIVATE shakelab::sim benchmark::benchmark)
+# Temporal symmetry (libvision/src/symmetry.cpp) vs the profile pipeline.
+add_executable(symmetry_bench symmetry_bench.cpp)
+target_compile_options(symmetry_bench PRIVATE ${SHAKELAB_WARNINGS})
+target_link_libraries(symmetry_bench PRIVATE shakelab::vision)

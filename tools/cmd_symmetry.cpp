@@ -63,6 +63,19 @@ cv::Mat class_bar(const vision::SymmetryResult& r, int width_px, int image_width
   return img;
 }
 
+// Short maps (few frames or few frequency bins) are stretched by repeating rows, so
+// that the rendered map is tall enough for its axis labels.
+void stretch_rows(vision::Heatmap& m, int min_rows) {
+  if (m.rows <= 0 || m.rows >= min_rows) return;
+  const int k = (min_rows + m.rows - 1) / m.rows;
+  std::vector<float> v(static_cast<std::size_t>(m.rows) * k * m.cols);
+  for (int r = 0; r < m.rows * k; ++r)
+    std::copy_n(m.values.begin() + static_cast<std::ptrdiff_t>(r / k) * m.cols, m.cols,
+                v.begin() + static_cast<std::ptrdiff_t>(r) * m.cols);
+  m.values = std::move(v);
+  m.rows *= k;
+}
+
 void write_picture(const std::string& path, const vision::SymmetryResult& r, const vision::ColumnSignals& sig,
                    int image_width, double d_px, const std::string& summary) {
   const double xs = d_px > 0 ? d_px : 1.0;
@@ -81,19 +94,36 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
   st.rows = static_cast<int>(shown);
   st.cols = image_width;
   st.values.resize(static_cast<std::size_t>(shown) * image_width);
+  // Each column's height minus its mean, over its s.d. (over the frames shown): a
+  // gas's large excursions would otherwise swamp the colour scale of a bed's wave.
+  std::vector<double> mean(static_cast<std::size_t>(cols), 0.0), sd(static_cast<std::size_t>(cols), 0.0);
   for (std::int64_t t = 0; t < shown; ++t)
-    for (int x = 0; x < image_width; ++x)
-      st.values[static_cast<std::size_t>(t) * image_width + x] = sig.surface_px[static_cast<std::size_t>(t) * cols + col_of[x]];
+    for (int c = 0; c < cols; ++c) mean[c] += sig.surface_px[static_cast<std::size_t>(t) * cols + c] / double(shown);
+  for (std::int64_t t = 0; t < shown; ++t)
+    for (int c = 0; c < cols; ++c) {
+      const double d = sig.surface_px[static_cast<std::size_t>(t) * cols + c] - mean[c];
+      sd[c] += d * d / double(shown);
+    }
+  for (auto& v : sd) v = std::sqrt(v) > 1e-6 ? std::sqrt(v) : 1.0;
+  for (std::int64_t t = 0; t < shown; ++t)
+    for (int x = 0; x < image_width; ++x) {
+      const int c = col_of[x];
+      st.values[static_cast<std::size_t>(t) * image_width + x] =
+          static_cast<float>((sig.surface_px[static_cast<std::size_t>(t) * cols + c] - mean[c]) / sd[c]);
+    }
+  st.value_limits = std::make_pair(-2.0, 2.0);
+  st.colormap = cv::COLORMAP_TWILIGHT_SHIFTED;
   st.x_min = 0;
   st.x_max = image_width / xs;
   st.y_min = 0;
   st.y_max = r.fps > 0 ? shown / r.fps : static_cast<double>(shown);
   st.y_down = true;
-  st.title = "Bed-surface height, space-time (first " + std::to_string(shown) + " frames)";
+  st.title = "Bed-surface height per column, standardised, space-time (first " + std::to_string(shown) + " frames)";
   st.x_label = xl;
   st.y_label = "time (s), downward";
-  st.value_label = "surface height (px)";
+  st.value_label = "(height - mean) / s.d.";
   st.max_height_px = 700;
+  stretch_rows(st, 80);
   cv::Mat top = vision::render(st);
   cv::Mat bar = class_bar(r, top.cols, image_width, vision::heatmap_data_box(st));
   std::vector<cv::Mat> parts{top, bar};
@@ -120,6 +150,7 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
     sp.value_label = "log10 power fraction";
     sp.colormap = cv::COLORMAP_INFERNO;
     sp.max_height_px = 600;
+    stretch_rows(sp, 80);
     sp.y_markers = {{0.5 * r.shake_hz, "f/2"}, {r.shake_hz, "f"}};
     if (2 * r.shake_hz <= r.frequency_hz.back()) sp.y_markers.push_back({2 * r.shake_hz, "2f"});
     cv::Mat m = vision::render(sp);
@@ -143,7 +174,7 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
 
 void write_h5(vision::H5Writer& h5, const vision::SymmetryResult& r, const vision::ColumnSignals& sig,
               const std::vector<std::int64_t>& frame_index, const SymmetryOpts& o, const vision::SymmetryOptions& so,
-              double d_px, const std::string& summary, bool complete, std::int64_t frames_lost) {
+              double d_px, const std::string& summary, bool complete, std::int64_t frames_lost, int row_bin_px) {
   using vision::Attrs;
   const std::string g = "/symmetry";
   // H5Writer::write checks nameExists(name), which fails when the parent group is
@@ -259,7 +290,7 @@ void write_h5(vision::H5Writer& h5, const vision::SymmetryResult& r, const visio
           {"determined", std::int64_t{r.determined ? 1 : 0}},
           {"complete", std::int64_t{complete ? 1 : 0}},
           {"column_px", std::int64_t{so.column_px}},
-          {"row_bin_px", std::int64_t{so.row_bin_px > 0 ? so.row_bin_px : so.column_px}},
+          {"row_bin_px", std::int64_t{row_bin_px}},
           {"region_rows", std::vector<double>{double(so.region.row_begin), double(so.region.row_end)}},
           {"strip_rows", std::vector<double>{double(so.strip.row_begin), double(so.strip.row_end)}},
           {"threshold", std::string(vision::to_string(so.binarize.method))},
@@ -359,7 +390,8 @@ void run_symmetry(const SymmetryOpts& o) {
   {
     vision::H5Writer h5(out.temp_path().string());
     h5.write_provenance(provenance_for(*src));
-    write_h5(h5, r, analyzer->signals(), frame_index, o, so, d_px, summary, complete, src->frames_lost());
+    write_h5(h5, r, analyzer->signals(), frame_index, o, so, d_px, summary, complete, src->frames_lost(),
+             analyzer->row_bin_px());
     h5.close();
   }
   if (!complete) {
@@ -392,15 +424,16 @@ void add_symmetry_command(CLI::App& app) {
   cmd->add_option("--shake-hz", o->sym.shake_hz,
                   "Drive frequency f in Hz; default: estimated from the cell-averaged signals (base motion)")
       ->check(CLI::PositiveNumber);
-  cmd->add_option("--column-px", o->sym.column_px, "Column width in px")->capture_default_str()->check(CLI::Range(1, 100000));
+  auto* col_px = cmd->add_option("--column-px", o->sym.column_px, "Column width in px")
+                     ->capture_default_str()->check(CLI::Range(1, 100000));
   cmd->add_option("--column-d", o->column_d, "Column width in particle diameters (needs --particle-diameter-px)")
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::PositiveNumber)->excludes(col_px);
   cmd->add_option("--particle-diameter-px", o->diameter_px, "Particle diameter in px (gives extents in diameters)")
       ->check(CLI::PositiveNumber);
-  cmd->add_option("--row-bin-px", o->sym.row_bin_px, "Block height for the similarity in px (0 = column width)")
+  cmd->add_option("--row-bin-px", o->sym.row_bin_px, "Block height for the similarity in px (0 = column width, taller if the ring buffer would exceed 64 MiB)")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
   cmd->add_option("--rows", o->rows, "Rows A:B analysed (B exclusive, rows grow downward); default: all");
-  cmd->add_option("--strip-y", o->strip_y, "Rows A:B of the strip-intensity signal; default: --rows");
+  cmd->add_option("--strip-y", o->strip_y, "Rows A:B of the strip-intensity signal, within --rows; default: --rows");
   cmd->add_option("--plot", o->plot, "Picture PNG (default: OUTPUT with .png)");
   cmd->add_flag("--no-pictures", o->no_pictures, "Write only the HDF5 file (and a --plot named explicitly)");
   add_binarize_options(cmd, o->sym.binarize, o->method);

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <numbers>
 #include <random>
@@ -34,7 +35,9 @@ struct Scene {
   Part left = Part::kGas, right = Part::kWave;
   double fps = 1000, shake_hz = 27.3;
   double drift = 0;        // f grows linearly by this fraction over the movie
-  double periods = 30;     // length of the movie in nominal periods
+  // Length in nominal periods: 30 (12 under the sanitizer preset's scale 0.25,
+  // still above the 10 the method needs).
+  double periods = std::max(12.0, 30 * shakelab::test::test_scale());
   double noise = 4;        // grey levels (8-bit), Gaussian
   int gas_disks = 25;
   std::uint64_t seed = 1;
@@ -179,7 +182,11 @@ TEST(Symmetry, StandingWaveBesideGasIsPeriod2BesideAsynchronous) {
   EXPECT_GT(wave.similarity_2, 0.9);
   EXPECT_LT(wave.similarity_1, 0.3);
   EXPECT_GT(wave.power_half, 0.5);
-  EXPECT_GT(r.columns.front().broadband, 0.5);
+  // Broadband: the gas's power lies mostly outside the lines, the wave's inside.
+  // (The lines are +-2 bins wide, so with few periods they cover much of a flat
+  // spectrum too: compare the two parts rather than fix a level.)
+  EXPECT_LT(wave.broadband, 0.05);
+  EXPECT_GT(r.columns.front().broadband, 4 * wave.broadband + 0.1);
   EXPECT_EQ(r.frequency_hz.size() * r.columns.size(), r.spectrum.size());
 }
 
@@ -203,6 +210,14 @@ TEST(Symmetry, BouncingBedBesideStaticBedIsPeriod1BesideStatic) {
   EXPECT_GT(r.columns.front().similarity_1, 0.9);
 }
 
+TEST(Symmetry, BouncingBedBesideGasIsPeriod1BesideAsynchronous) {
+  Scene s;
+  s.right = Part::kBounce;
+  s.seed = test_seed(6);
+  const auto r = analyse(s, options_for(s, s.shake_hz));
+  expect_two_parts(r, s, TemporalClass::kAsynchronous, TemporalClass::kPeriod1);
+}
+
 TEST(Symmetry, DriftOfOnePercentAndNoiseStillRight) {
   // 1000 fps at 27.3 Hz (36.63 frames per period, not an integer), f drifting by
   // 1 % over the movie, noise sigma 12 grey levels (5 % of the bed contrast).
@@ -218,6 +233,7 @@ TEST(Symmetry, DriveFrequencyIsEstimatedFromTheDominantLine) {
   Scene s;
   s.left = Part::kBounce;
   s.right = Part::kBounce;
+  s.periods = 30;  // the frequency tolerance below is stated for 30 periods
   s.seed = test_seed(4);
   sv::ColumnSignals sig;
   const auto first = analyse(s, options_for(s, 0), &sig);
@@ -285,6 +301,64 @@ TEST(Symmetry, ShortRunsBetweenEqualRunsAreAbsorbed) {
   EXPECT_EQ(seg[2].cls, C::kPeriod1);
 }
 
+TEST(Symmetry, WaveNodesMovingWithTheBaseJoinTheWave) {
+  using C = TemporalClass;
+  // 5 period-2, 4 period-1 (a node, wider than min_segment_columns), 6 period-2,
+  // then a period-1 run at the edge: a real period-1 bed, not a node.
+  std::vector<C> seq;
+  for (auto [c, n] : {std::pair{C::kPeriod2, 5}, {C::kPeriod1, 4}, {C::kPeriod2, 6}, {C::kPeriod1, 7}})
+    seq.insert(seq.end(), n, c);
+  std::vector<sv::ColumnMeasures> cols(seq.size());
+  for (std::size_t i = 0; i < seq.size(); ++i) {
+    cols[i].begin_px = static_cast<int>(i) * 4;
+    cols[i].end_px = cols[i].begin_px + 4;
+    cols[i].cls = cols[i].raw_cls = seq[i];
+  }
+  const auto seg = sv::segment_columns(cols, 3);
+  ASSERT_EQ(seg.size(), 2u);
+  EXPECT_EQ(seg[0].cls, C::kPeriod2);
+  EXPECT_EQ(seg[0].last_column, 14);
+  EXPECT_EQ(seg[1].cls, C::kPeriod1);
+}
+
+// The analyser thresholds inline for Otsu/fixed levels; the heights must equal
+// those from vision::binarize's image (the reference), with and without --invert.
+TEST(Symmetry, InlineThresholdMatchesBinarize) {
+  Scene s;
+  SceneMovie movie(s);
+  sv::Image<std::uint16_t> f;
+  movie.render(7, f);
+  for (bool invert : {false, true})
+    for (auto method : {sv::ThresholdMethod::kOtsu, sv::ThresholdMethod::kFixed}) {
+      sv::SymmetryOptions o = options_for(s, s.shake_hz);
+      o.binarize.method = method;
+      o.binarize.level = 0.3;
+      o.binarize.invert = invert;
+      o.region = {10, 125};
+      sv::SymmetryAnalyzer a(o, s.width, s.height);
+      a.add(f.view(), 8);
+      sv::Image<std::uint8_t> bin;
+      sv::binarize(f.view().sub({0, 10, s.width, 115}), 8, o.binarize, bin);
+      for (int c = 0; c < a.columns(); ++c) {
+        double n = 0, m = 0;
+        for (int y = 0; y < bin.height(); ++y)
+          for (int x = 8 * c; x < 8 * c + 8; ++x)
+            if (bin(x, y)) n += 1, m += bin.height() - y - 0.5;
+        // float storage of a height of at most 115 px: 1e-4 px is float rounding.
+        EXPECT_NEAR(a.signals().com_px[c], n > 0 ? m / n : 0.0, 1e-4) << "column " << c << " invert " << invert;
+      }
+    }
+}
+
+TEST(Symmetry, FastHistogramEqualsTheReference) {
+  std::mt19937_64 rng(test_seed(5));
+  std::uniform_int_distribution<int> u(0, 5000);
+  sv::Image<std::uint16_t> img(37, 11);  // width not a multiple of 4
+  for (std::size_t i = 0; i < img.size(); ++i) img.data()[i] = static_cast<std::uint16_t>(u(rng));
+  for (int bits : {8, 12, 16})
+    EXPECT_EQ(sv::detail::fast_histogram(img.view(), bits), sv::histogram(img.view(), bits)) << bits;
+}
+
 TEST(Symmetry, OptionsAreValidatedNamingTheField) {
   sv::SymmetryOptions o;
   try {
@@ -304,4 +378,64 @@ TEST(Symmetry, OptionsAreValidatedNamingTheField) {
   o.column_px = 8;
   o.region = {100, 200};
   EXPECT_THROW(sv::SymmetryAnalyzer(o, 64, 150), shakelab::Error);
+}
+
+// End to end: shakelab synth-bed (period-2 wave right, gas left, moving base) then
+// shakelab symmetry, with and without --shake-hz.
+TEST(SymmetryCli, SyntheticBedGivesWaveBesideGasAndAPicture) {
+  using shakelab::test::run_cli;
+  const auto dir = shakelab::test::scratch_dir();
+  const std::string movie = (dir / "bed.h5").string();
+  // 450 frames at 1000 fps, 27.3 Hz: 12.3 periods, just above the 10 required.
+  auto mk = run_cli({"synth-bed", "-o", movie, "--frames", "450", "--width", "256", "--height", "256", "--gas", "60",
+                     "-q"});
+  ASSERT_EQ(mk.exit_code, 0) << mk.output;
+  const std::string out = (dir / "sym.h5").string();
+  auto r = run_cli({"symmetry", movie, "--shake-hz", "27.3", "--particle-diameter-px", "5", "--column-d", "2", "-o",
+                    out, "-q"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("period-2 wave for x in"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("asynchronous gas for x in 0"), std::string::npos) << r.output;
+  EXPECT_TRUE(std::filesystem::exists(dir / "sym.png"));
+  sv::H5Reader h5(out);
+  const auto cls = h5.read<std::int8_t>("/symmetry/class");
+  ASSERT_EQ(cls.size(), 26u);  // 256 px in 10 px columns, the 6 px remainder its own column
+  EXPECT_EQ(cls.front(), static_cast<std::int8_t>(TemporalClass::kAsynchronous));
+  // (The last few px hold no wave disks, only the moving base: period 1 there.)
+  EXPECT_EQ(cls[19], static_cast<std::int8_t>(TemporalClass::kPeriod2));
+  EXPECT_EQ(h5.attr_int("/symmetry", "complete"), 1);
+  EXPECT_EQ(h5.attr_string("/symmetry", "shake_hz_source"), "given");
+  EXPECT_EQ(h5.dims("/symmetry/signals/surface_height_px"), (std::vector<hsize_t>{450, 26}));
+  for (const auto& name : shakelab::test::list_dir(dir)) EXPECT_EQ(name.find(".partial"), std::string::npos) << name;
+
+  // Without --shake-hz: the base's line gives f, reported, and the same answer.
+  const std::string est = (dir / "est.h5").string();
+  auto e = run_cli({"symmetry", movie, "--particle-diameter-px", "5", "--column-d", "2", "-o", est, "--no-pictures",
+                    "-q"});
+  ASSERT_EQ(e.exit_code, 0) << e.output;
+  EXPECT_NE(e.output.find("drive frequency estimated as 27."), std::string::npos) << e.output;
+  EXPECT_NE(e.output.find("period-2 wave for x in"), std::string::npos) << e.output;
+  sv::H5Reader h5e(est);
+  EXPECT_EQ(h5e.attr_string("/symmetry", "shake_hz_source"), "estimated");
+  // 12 periods: one bin is f/12 (8 %); interpolation gets within a tenth of a bin.
+  EXPECT_NEAR(h5e.attr_double("/symmetry", "shake_hz"), 27.3, 0.01 * 27.3);
+  EXPECT_FALSE(std::filesystem::exists(dir / "est.png"));
+}
+
+TEST(SymmetryCli, BadOptionsFailWithOneLineAndNoOutput) {
+  using shakelab::test::run_cli;
+  const auto dir = shakelab::test::scratch_dir();
+  const std::string movie = (dir / "bed.h5").string();
+  ASSERT_EQ(run_cli({"synth-bed", "-o", movie, "--frames", "20", "--width", "64", "--height", "256", "-q"}).exit_code, 0);
+  const std::string out = (dir / "sym.h5").string();
+  auto r = run_cli({"symmetry", movie, "--shake-hz", "27.3", "--column-d", "2", "-o", out});
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("--column-d"), std::string::npos) << r.output;
+  r = run_cli({"symmetry", movie, "--shake-hz", "27.3", "--rows", "0:999", "-o", out});
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("--rows"), std::string::npos) << r.output;
+  r = run_cli({"symmetry", (dir / "missing.h5").string(), "--shake-hz", "27.3", "-o", out});
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("missing.h5"), std::string::npos) << r.output;
+  EXPECT_EQ(shakelab::test::list_dir(dir), std::vector<std::string>{"bed.h5"});
 }
