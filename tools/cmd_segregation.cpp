@@ -59,7 +59,7 @@ void run_segregation(const SegregationOpts& o) {
   bottom.title = "Energy partition";
   bottom.x_label = "time (drive periods)";
   bottom.y_label = "E_s / E_g";
-  bottom.series.push_back({x, er, "E_s / E_g = <m_s C_s^2> / <m_g C_g^2>"});
+  bottom.series.push_back({x, er, "E_s / E_g"});
   top.height_px = bottom.height_px = 420;
   cv::Mat a = vision::render(top), b = vision::render(bottom), out;
   cv::vconcat(a, b, out);
