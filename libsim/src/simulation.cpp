@@ -131,11 +131,6 @@ void Simulation::start(double t0) {
   SHAKELAB_ASSERT(!started_);
   now_ = t0;
   for (auto& p : p_) p.t = t0;
-  const StateCheck chk = check_state(t0, 1e-9 * sigma_);
-  if (chk.overlapping_pairs > 0 || chk.wall_violations > 0)
-    throw Error("initial configuration: " + std::to_string(chk.overlapping_pairs) + " overlapping pairs, " +
-                std::to_string(chk.wall_violations) + " particles outside the box (deepest " +
-                num(chk.max_overlap_m) + " m)");
   head_.assign(static_cast<std::size_t>(ncell_[0]) * ncell_[1] * ncell_[2], -1);
   next_.assign(p_.size(), -1);
   prev_.assign(p_.size(), -1);
@@ -143,6 +138,32 @@ void Simulation::start(double t0) {
     p_[static_cast<std::size_t>(i)].cell = cell_of(p_[static_cast<std::size_t>(i)].r);
     link(i);
   }
+  // Overlaps through the cell lists (O(N); check_state is the brute-force O(N^2) one).
+  const double tol = 1e-9 * sigma_;
+  int overlaps = 0, outside = check_walls(t0, tol);
+  for (int i = 0; i < size() && cfg_.search == NeighborSearch::kCells; ++i) {
+    Event none;
+    const Particle& p = p_[static_cast<std::size_t>(i)];
+    std::array<int, 3> lo{}, hi{};
+    for (int k = 0; k < 3; ++k) {
+      const auto kk = static_cast<std::size_t>(k);
+      lo[kk] = cfg_.periodic[kk] ? p.cell[kk] - 1 : std::max(0, p.cell[kk] - 1);
+      hi[kk] = cfg_.periodic[kk] ? p.cell[kk] + 1 : std::min(ncell_[kk] - 1, p.cell[kk] + 1);
+    }
+    for (int cz = lo[2]; cz <= hi[2]; ++cz)
+      for (int cy = lo[1]; cy <= hi[1]; ++cy)
+        for (int cx = lo[0]; cx <= hi[0]; ++cx) {
+          const std::array<int, 3> c{(cx + ncell_[0]) % ncell_[0], (cy + ncell_[1]) % ncell_[1],
+                                     (cz + ncell_[2]) % ncell_[2]};
+          for (int j = head_[cell_index(c)]; j >= 0; j = next_[static_cast<std::size_t>(j)])
+            if (j > i && norm2(min_image(p.r - p_[static_cast<std::size_t>(j)].r)) < (sigma_ - tol) * (sigma_ - tol))
+              ++overlaps;
+        }
+  }
+  if (cfg_.search != NeighborSearch::kCells) overlaps = check_state(t0, tol).overlapping_pairs;
+  if (overlaps > 0 || outside > 0)
+    throw Error("initial configuration: " + std::to_string(overlaps) + " overlapping pairs, " +
+                std::to_string(outside) + " particles outside the box");
   ev_.assign(p_.size(), Event{});
   cross_.assign(p_.size(), Event{});
   queue_->reset(size());
@@ -471,6 +492,22 @@ void Simulation::rescale_velocities(double t, double factor) {
     ++a.count;
   }
   for (int i = 0; i < size(); ++i) predict(i);
+}
+
+int Simulation::check_walls(double t, double tol_m) const {
+  int bad = 0;
+  for (int i = 0; i < size(); ++i) {
+    const Vec3 r = position(i, t);
+    for (int k = 0; k < 2; ++k) {
+      if (cfg_.periodic[static_cast<std::size_t>(k)]) continue;
+      if (radius_ - r[k] > tol_m || r[k] + radius_ - box_len_[static_cast<std::size_t>(k)] > tol_m) ++bad;
+    }
+    if (!cfg_.periodic[2]) {
+      const double zb = drive_.z(t);
+      if (zb + radius_ - r.z > tol_m || r.z + radius_ - zb - cfg_.height_m > tol_m) ++bad;
+    }
+  }
+  return bad;
 }
 
 StateCheck Simulation::check_state(double t, double tol_m) const {

@@ -173,6 +173,7 @@ class Simulation {
   void unlink(int i);
   void advance(int i, double t);  // moves the stored state to time t
   Vec3 min_image(Vec3 d) const;
+  int check_walls(double t, double tol_m) const;  // particles outside the box
   double pair_time(int i, int j, double t) const;
   void predict(int i);            // all events of i at now_; updates the queue
   // Pair events of i with the particles in cells [lo, hi] (wrapped where periodic).
