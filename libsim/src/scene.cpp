@@ -104,6 +104,7 @@ std::string suggestion(const std::string& name) {
 
 std::string render(const toml::node& n) {
   std::ostringstream s;
+  s.precision(12);  // enough to tell scenes apart in scene_difference
   if (auto v = n.as_string()) s << '"' << v->get() << '"';
   else if (auto i = n.as_integer()) s << i->get();
   else if (auto f = n.as_floating_point()) s << f->get();
