@@ -27,6 +27,8 @@ TEST(Scene, DefaultsAndOverrides) {
   EXPECT_EQ(s.n_glass(), 945);  // 1.5 layers * 0.6 * 100 * 5.5 * 6 / pi
   EXPECT_NEAR(s.shake_hz(), 31.527, 0.001);  // sqrt(12 g / (4 pi^2 3 mm))
   EXPECT_NE(canon.find("steel_layers = 2"), std::string::npos);
+  // A bare word is a string value.
+  EXPECT_TRUE(parse_scene("", "t.toml", {"drive.match=acceleration"}).match_acceleration);
   // The canonical scene parses back to itself.
   std::string again;
   parse_scene(canon, "canon", {}, &again);
