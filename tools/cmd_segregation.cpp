@@ -17,6 +17,14 @@ struct SegregationOpts {
   std::string input, plot, series = "period", title;
 };
 
+vision::Series series(const std::vector<double>& x, const std::vector<double>& y, const char* label) {
+  vision::Series s;
+  s.x = x;
+  s.y = y;
+  s.label = label;
+  return s;
+}
+
 double mean_last_half(const std::vector<double>& v) {
   double s = 0;
   int n = 0;
@@ -54,12 +62,12 @@ void run_segregation(const SegregationOpts& o) {
   top.x_label = "time (drive periods)";
   top.y_label = "segregation index";
   top.y_limits = std::make_pair(0.0, 1.0);
-  top.series.push_back({x, dx, "delta_x (along the cell)"});
-  top.series.push_back({x, dz, "delta_z (vertical)"});
+  top.series.push_back(series(x, dx, "delta_x (along the cell)"));
+  top.series.push_back(series(x, dz, "delta_z (vertical)"));
   bottom.title = "Energy partition";
   bottom.x_label = "time (drive periods)";
   bottom.y_label = "E_s / E_g";
-  bottom.series.push_back({x, er, "E_s / E_g"});
+  bottom.series.push_back(series(x, er, "E_s / E_g"));
   top.height_px = bottom.height_px = 420;
   cv::Mat a = vision::render(top), b = vision::render(bottom), out;
   cv::vconcat(a, b, out);
