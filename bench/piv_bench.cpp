@@ -8,7 +8,7 @@
 // overlap, deformation (B-spline), 3-point Gaussian. "FFT only" runs, in the same
 // process and thread count, the forward transforms of both windows, the spectrum
 // product and the inverse transform for every window of every pass actually run
-// (same repeats of the last pass), and nothing else. Times are medians of N runs.
+// (same repeats of the last pass), and nothing else. Times are the best of N runs.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -25,8 +25,10 @@ namespace sp = shakelab::piv;
 
 namespace {
 
+// Best of `reps` runs after a warm-up: on a shared machine the minimum is the
+// least disturbed estimate of the cost (other engineers' builds share the cores).
 template <class F>
-double median_ms(int reps, const F& f) {
+double best_ms(int reps, const F& f) {
   std::vector<double> t;
   f();  // warm-up (page faults, caches)
   for (int r = 0; r < reps; ++r) {
@@ -34,8 +36,7 @@ double median_ms(int reps, const F& f) {
     f();
     t.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
-  std::sort(t.begin(), t.end());
-  return t[t.size() / 2];
+  return *std::min_element(t.begin(), t.end());
 }
 
 struct Pair {
@@ -79,7 +80,7 @@ int main(int argc, char** argv) {
   rolls.roll_amplitude_px = 4.0;
   const Pair speed_pair = make_pair(rolls, size, 1);
 
-  std::printf("## speed: %dx%d pair, 64-32-16 px, overlap 0.5, deformation, median of %d\n\n", size, size, reps);
+  std::printf("## speed: %dx%d pair, 64-32-16 px, overlap 0.5, deformation, best of %d\n\n", size, size, reps);
   std::printf("| threads | analysis ms/pair | FFT only ms | analysis / FFT | passes run |\n|---|---|---|---|---|\n");
   double t_one = 0;
   for (int threads : {1, 2}) {
@@ -88,9 +89,9 @@ int main(int argc, char** argv) {
     const sp::PivAnalyzer piv(o);
     sp::PivSummary s;
     sp::PivWorkspace ws;  // reused from pair to pair, as the CLI does
-    const double t = median_ms(reps, [&] { piv.analyze(speed_pair.a, speed_pair.b, nullptr, &s, &ws); });
+    const double t = best_ms(reps, [&] { piv.analyze(speed_pair.a, speed_pair.b, nullptr, &s, &ws); });
     const int repeats = s.passes_run - static_cast<int>(o.windows_px.size());
-    const double f = median_ms(reps, [&] { piv.fft_only(size, size, repeats); });
+    const double f = best_ms(reps, [&] { piv.fft_only(size, size, repeats); });
     if (threads == 1) t_one = t;
     std::printf("| %d | %.1f | %.1f | %.2f | %d |\n", threads, t, f, t / f, s.passes_run);
     if (threads == 2) std::printf("\nspeed-up 2 threads vs 1: %.2fx\n", t_one / t);
@@ -106,7 +107,7 @@ int main(int argc, char** argv) {
   uni.v_px = -1.7;
   const Pair pv = make_pair(vortex, size, 2), pu = make_pair(uni, size, 3);
   struct Setting {
-    std::string name;
+    std::string name, short_name;
     sp::PivOptions opt;
   };
   std::vector<Setting> settings;
@@ -114,48 +115,54 @@ int main(int argc, char** argv) {
     sp::PivOptions o;
     o.windows_px = {32};
     o.final_iterations = 0;
-    settings.push_back({"single pass 32", o});
+    settings.push_back({"single pass 32", "single pass 32", o});
     o = {};
     o.deform = false;
-    settings.push_back({"64-32-16, window offset, no deformation", o});
+    settings.push_back({"64-32-16, window offset, no deformation", "64-32-16 offset", o});
     o = {};
     o.interpolation = sp::Interpolation::kBicubic;
-    settings.push_back({"64-32-16, deformation (bicubic), gauss3", o});
+    settings.push_back({"64-32-16, deformation (bicubic), gauss3", "deform bicubic", o});
     for (auto m : {sp::SubpixelMethod::kGauss3, sp::SubpixelMethod::kGauss2d, sp::SubpixelMethod::kParabolic,
                    sp::SubpixelMethod::kCentroid}) {
       o = {};
       o.subpixel = m;
       settings.push_back({std::string("64-32-16, deformation (B-spline), ") + sp::to_string(m) +
                               (m == sp::SubpixelMethod::kGauss3 ? " (default)" : ""),
-                          o});
+                          std::string("deform B-spline ") + sp::to_string(m), o});
     }
   }
-  std::printf("\n## speed vs accuracy: %dx%d pairs, noise 1 %%, 2 threads, border 32 px excluded\n\n", size, size);
+  std::printf("\n## speed vs accuracy: %dx%d pairs, noise 1 %%, 1 thread, border 32 px excluded\n\n", size, size);
   std::printf("| setting | ms/pair (vortex) | vortex RMS px | vortex >0.5 px | uniform bias u px | uniform RMS px |\n");
   std::printf("|---|---|---|---|---|---|\n");
   shakelab::vision::LinePlot plot;
-  plot.title = "PIV speed vs accuracy (" + std::to_string(size) + " px pair, Lamb-Oseen vortex, 2 threads)";
-  plot.x_label = "time per pair (ms)";
-  plot.y_label = "RMS error (px), log10";
+  plot.title = "PIV speed vs accuracy (" + std::to_string(size) + " px pair, Lamb-Oseen vortex, 1 thread)";
+  plot.x_label = "time per pair (ms, best of runs)";
+  plot.y_label = "RMS error of the vector (px)";
+  plot.width_px = 1100;
+  double tmax = 0, emax = 0;
   for (const auto& st : settings) {
     auto o = st.opt;
-    o.threads = 2;
+    o.threads = 1;
     const sp::PivAnalyzer piv(o);
     sp::VectorField fv;
     sp::PivWorkspace ws;
-    const double t = median_ms(std::max(1, reps / 2), [&] { fv = piv.analyze(pv.a, pv.b, nullptr, nullptr, &ws); });
+    const double t = best_ms(std::max(1, reps / 2), [&] { fv = piv.analyze(pv.a, pv.b, nullptr, nullptr, &ws); });
     const auto ev = sp::compare_to_flow(fv, vortex, size, size, 32);
     const auto eu = sp::compare_to_flow(piv.analyze(pu.a, pu.b), uni, size, size, 32);
     std::printf("| %s | %.1f | %.4f | %.4f | %+.4f | %.4f |\n", st.name.c_str(), t, ev.rms, ev.fraction_bad, eu.bias_u,
                 eu.rms);
     shakelab::vision::Series s;
-    s.label = st.name;
+    s.label = st.short_name;
     s.x = {t};
-    s.y = {std::log10(ev.rms)};
+    s.y = {ev.rms};
+    tmax = std::max(tmax, t);
+    emax = std::max(emax, ev.rms);
     s.markers = true;
     s.thickness = 1;
     plot.series.push_back(s);
   }
+  plot.x_limits = std::make_pair(0.0, 1.1 * tmax);
+  plot.y_limits = std::make_pair(0.0, 1.15 * emax);
   if (!chart.empty()) {
     shakelab::vision::write_png(chart, shakelab::vision::render(plot));
     std::printf("\nchart: %s\n", chart.c_str());

@@ -189,10 +189,11 @@ void subpixel_offset(const float* plane, int n, int ix, int iy, SubpixelMethod m
 Peak find_peak(float* plane, int n, SubpixelMethod method) {
   Peak p;
   const int nn = n * n;
+  // Maximum first (a plain reduction the compiler vectorises), then its index.
+  float top = plane[0];
+  for (int k = 1; k < nn; ++k) top = std::max(top, plane[k]);
   int best = 0;
-  for (int k = 1; k < nn; ++k)
-    if (plane[k] > plane[best]) best = k;
-  const float top = plane[best];
+  while (best < nn - 1 && plane[best] != top) ++best;
   if (!(top > 0) || !std::isfinite(top)) return p;
   const int ix = best % n, iy = best / n;
   // Second peak: highest value outside the 5x5 box around the first (the first
