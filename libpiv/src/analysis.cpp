@@ -32,22 +32,10 @@ int resolve_threads(int threads) {
 // Bilinear interpolation of a field's grid at (x, y), clamped; only usable
 // (valid/replaced) nodes carry weight. Returns false when none does.
 bool interpolate_usable(const VectorField& f, double x, double y, double& u, double& v) {
-  const auto coord = [](const std::vector<double>& c, double p, int& i0, double& t) {
-    const int n = static_cast<int>(c.size());
-    if (n == 1) {
-      i0 = 0;
-      t = 0;
-      return;
-    }
-    const double step = c[1] - c[0];
-    double g = std::clamp((p - c[0]) / step, 0.0, static_cast<double>(n - 1));
-    i0 = std::min(static_cast<int>(g), n - 2);
-    t = g - i0;
-  };
   int ix, iy;
   double tx, ty;
-  coord(f.x_px, x, ix, tx);
-  coord(f.y_px, y, iy, ty);
+  grid_position(f.x_px, x, ix, tx);
+  grid_position(f.y_px, y, iy, ty);
   double su = 0, sv = 0, sw = 0;
   for (int dy = 0; dy <= 1; ++dy)
     for (int dx = 0; dx <= 1; ++dx) {
@@ -391,29 +379,23 @@ inline void cubic_weights(float t, float* c) {
 template <bool kBSpline>
 void deform_rows(const FloatImage& img, const VectorField& pred, float s, FloatImage& out, int threads) {
   const int w = img.width(), h = img.height();
-  // Column and row positions in grid units (clamped), precomputed.
-  const auto grid_pos = [](const std::vector<double>& c, double p, int& i0, float& t) {
-    const int n = static_cast<int>(c.size());
-    if (n == 1) {
-      i0 = 0;
-      t = 0;
-      return;
-    }
-    const double g = std::clamp((p - c[0]) / (c[1] - c[0]), 0.0, static_cast<double>(n - 1));
-    i0 = std::min(static_cast<int>(g), n - 2);
-    t = static_cast<float>(g - i0);
-  };
+  // Column positions in grid units (clamped), precomputed.
   std::vector<int> cx(static_cast<std::size_t>(w));
   std::vector<float> tx(static_cast<std::size_t>(w));
-  for (int x = 0; x < w; ++x) grid_pos(pred.x_px, x + 0.5, cx[x], tx[x]);
+  for (int x = 0; x < w; ++x) {
+    double t;
+    grid_position(pred.x_px, x + 0.5, cx[x], t);
+    tx[x] = static_cast<float>(t);
+  }
   const int nxm = pred.nx - 1;
   std::atomic<int> next{0};
   run_workers(threads, [&](int) {
     std::vector<float> ur(static_cast<std::size_t>(pred.nx)), vr(static_cast<std::size_t>(pred.nx));
     for (int y; (y = next.fetch_add(1)) < h;) {
       int iy;
-      float ty;
-      grid_pos(pred.y_px, y + 0.5, iy, ty);
+      double tyd;
+      grid_position(pred.y_px, y + 0.5, iy, tyd);
+      const float ty = static_cast<float>(tyd);
       const int iy1 = std::min(iy + 1, pred.ny - 1);
       for (int k = 0; k < pred.nx; ++k) {
         ur[k] = s * ((1 - ty) * pred.u[pred.at(k, iy)] + ty * pred.u[pred.at(k, iy1)]);

@@ -28,6 +28,18 @@ void VectorField::resize(int nx_, int ny_) {
   flag.assign(n, Flag::kValid);
 }
 
+void grid_position(const std::vector<double>& c, double p, int& i0, double& t) {
+  const int n = static_cast<int>(c.size());
+  if (n < 2) {
+    i0 = 0;
+    t = 0;
+    return;
+  }
+  const double g = std::clamp((p - c[0]) / (c[1] - c[0]), 0.0, static_cast<double>(n - 1));
+  i0 = std::min(static_cast<int>(g), n - 2);
+  t = g - i0;
+}
+
 std::size_t VectorField::count(Flag f) const {
   return static_cast<std::size_t>(std::count(flag.begin(), flag.end(), f));
 }
@@ -170,29 +182,25 @@ bool derivative(const VectorField& f, const std::vector<float>& c, int ix, int i
   out = (c[idx(hi)] - c[idx(lo)]) / h;
   return true;
 }
+
+// A combination of two first derivatives at every node, 0 where one is missing:
+// first = d(c1)/d(x1), second = d(c2)/d(x2).
+std::vector<float> combine_derivatives(const VectorField& f, const std::vector<float>& c1, bool x1,
+                                       const std::vector<float>& c2, bool x2, double sign2) {
+  std::vector<float> out(f.size(), 0.0f);
+  for (int iy = 0; iy < f.ny; ++iy)
+    for (int ix = 0; ix < f.nx; ++ix) {
+      double d1, d2;
+      if (derivative(f, c1, ix, iy, x1, d1) && derivative(f, c2, ix, iy, x2, d2))
+        out[f.at(ix, iy)] = static_cast<float>(d1 + sign2 * d2);
+    }
+  return out;
+}
 }  // namespace
 
-std::vector<float> vorticity(const VectorField& f) {
-  std::vector<float> w(f.size(), 0.0f);
-  for (int iy = 0; iy < f.ny; ++iy)
-    for (int ix = 0; ix < f.nx; ++ix) {
-      double dvdx, dudy;
-      if (derivative(f, f.v, ix, iy, true, dvdx) && derivative(f, f.u, ix, iy, false, dudy))
-        w[f.at(ix, iy)] = static_cast<float>(dvdx - dudy);
-    }
-  return w;
-}
+std::vector<float> vorticity(const VectorField& f) { return combine_derivatives(f, f.v, true, f.u, false, -1.0); }
 
-std::vector<float> divergence(const VectorField& f) {
-  std::vector<float> d(f.size(), 0.0f);
-  for (int iy = 0; iy < f.ny; ++iy)
-    for (int ix = 0; ix < f.nx; ++ix) {
-      double dudx, dvdy;
-      if (derivative(f, f.u, ix, iy, true, dudx) && derivative(f, f.v, ix, iy, false, dvdy))
-        d[f.at(ix, iy)] = static_cast<float>(dudx + dvdy);
-    }
-  return d;
-}
+std::vector<float> divergence(const VectorField& f) { return combine_derivatives(f, f.u, true, f.v, false, +1.0); }
 
 std::vector<float> speed(const VectorField& f) {
   std::vector<float> s(f.size());

@@ -37,6 +37,12 @@ struct VectorField {
   std::size_t count(Flag f) const;
 };
 
+// Position of coordinate p on a regular axis of centres c (ascending, uniform
+// spacing), clamped to [c.front(), c.back()]: p lies between c[i0] and c[i0 + 1] at
+// fraction t in [0, 1] (i0 = 0, t = 0 for a one-point axis). For bilinear
+// interpolation on field grids.
+void grid_position(const std::vector<double>& c, double p, int& i0, double& t);
+
 // Outlier tests applied between passes and at the end.
 struct ValidationOptions {
   // Normalised median test (Westerweel & Scarano, Exp. Fluids 39:1096, 2005) over the
