@@ -382,3 +382,24 @@ TEST(PivSynthetic, GranularFramesAndFlows) {
   const auto tr = sp::truth_field(rot, 128, 128, 8);
   EXPECT_NEAR(sp::vorticity(tr)[tr.at(8, 8)], 0.04, 1e-5);
 }
+
+// Odd window sizes and odd, rectangular image sizes must not shift the result (a
+// 1 px peak shift from fftshift-style indexing is the classic bug).
+TEST(PivGeometry, OddWindowsAndRectangularImages) {
+  auto po = clean_particles(31);
+  po.width_px = 301;
+  po.height_px = 187;
+  sp::PivOptions o;
+  o.windows_px = {47, 33, 17};
+  const auto flow = uniform(2.4, -3.1);
+  const auto r = run_flow(flow, po, o, 24);
+  std::printf("odd windows 47-33-17 on 301x187: bias %.4f %.4f px, RMS %.4f px\n", r.err.bias_u, r.err.bias_v,
+              r.err.rms);
+  EXPECT_LT(std::abs(r.err.bias_u), 0.02);  // the clean-image bias bound
+  EXPECT_LT(std::abs(r.err.bias_v), 0.02);
+  EXPECT_LT(r.err.rms, 0.07);  // 17 px windows: as 16 px, vector RMS (sqrt 2 x 0.05)
+  // window centres lie inside the image and are centred
+  EXPECT_GT(r.field.x_px.front(), 0.0);
+  EXPECT_LT(r.field.x_px.back(), 301.0);
+  EXPECT_NEAR(r.field.x_px.front() + r.field.x_px.back(), 301.0, 1.0);
+}
