@@ -11,6 +11,7 @@
 // (same repeats of the last pass), and nothing else. Times are the best of N runs.
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
@@ -27,16 +28,28 @@ namespace {
 
 // Best of `reps` runs after a warm-up: on a shared machine the minimum is the
 // least disturbed estimate of the cost (other engineers' builds share the cores).
+struct Timing {
+  double wall_ms = 1e300, cpu_ms = 1e300;  // best wall time; best process CPU time (all threads)
+};
+
 template <class F>
-double best_ms(int reps, const F& f) {
-  std::vector<double> t;
+Timing best_of(int reps, const F& f) {
+  Timing best;
   f();  // warm-up (page faults, caches)
   for (int r = 0; r < reps; ++r) {
     const auto t0 = std::chrono::steady_clock::now();
+    const std::clock_t c0 = std::clock();
     f();
-    t.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    const double cpu = 1e3 * static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
+    best.wall_ms = std::min(best.wall_ms, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    best.cpu_ms = std::min(best.cpu_ms, cpu);
   }
-  return *std::min_element(t.begin(), t.end());
+  return best;
+}
+
+template <class F>
+double best_ms(int reps, const F& f) {
+  return best_of(reps, f).wall_ms;
 }
 
 struct Pair {
@@ -81,7 +94,8 @@ int main(int argc, char** argv) {
   const Pair speed_pair = make_pair(rolls, size, 1);
 
   std::printf("## speed: %dx%d pair, 64-32-16 px, overlap 0.5, deformation, best of %d\n\n", size, size, reps);
-  std::printf("| threads | analysis ms/pair | FFT only ms | analysis / FFT | passes run |\n|---|---|---|---|---|\n");
+  std::printf("| threads | analysis ms/pair (wall) | FFT only ms (wall) | analysis / FFT (wall) | analysis CPU ms | FFT only CPU ms | "
+              "analysis / FFT (CPU) | passes run |\n|---|---|---|---|---|---|---|---|\n");
   double t_one = 0;
   for (int threads : {1, 2}) {
     sp::PivOptions o;
@@ -89,12 +103,13 @@ int main(int argc, char** argv) {
     const sp::PivAnalyzer piv(o);
     sp::PivSummary s;
     sp::PivWorkspace ws;  // reused from pair to pair, as the CLI does
-    const double t = best_ms(reps, [&] { piv.analyze(speed_pair.a, speed_pair.b, nullptr, &s, &ws); });
+    const Timing t = best_of(reps, [&] { piv.analyze(speed_pair.a, speed_pair.b, nullptr, &s, &ws); });
     const int repeats = s.passes_run - static_cast<int>(o.windows_px.size());
-    const double f = best_ms(reps, [&] { piv.fft_only(size, size, repeats); });
-    if (threads == 1) t_one = t;
-    std::printf("| %d | %.1f | %.1f | %.2f | %d |\n", threads, t, f, t / f, s.passes_run);
-    if (threads == 2) std::printf("\nspeed-up 2 threads vs 1: %.2fx\n", t_one / t);
+    const Timing f = best_of(reps, [&] { piv.fft_only(size, size, repeats); });
+    if (threads == 1) t_one = t.wall_ms;
+    std::printf("| %d | %.1f | %.1f | %.2f | %.1f | %.1f | %.2f | %d |\n", threads, t.wall_ms, f.wall_ms,
+                t.wall_ms / f.wall_ms, t.cpu_ms, f.cpu_ms, t.cpu_ms / f.cpu_ms, s.passes_run);
+    if (threads == 2) std::printf("\nspeed-up 2 threads vs 1 (wall): %.2fx\n", t_one / t.wall_ms);
   }
 
   // Speed vs accuracy: a Lamb-Oseen vortex (peak 6 px) and a uniform 3.3, -1.7 px shift.

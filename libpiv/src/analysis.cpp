@@ -391,6 +391,9 @@ void deform_rows(const FloatImage& img, const VectorField& pred, float s, FloatI
   std::atomic<int> next{0};
   run_workers(threads, [&](int) {
     std::vector<float> ur(static_cast<std::size_t>(pred.nx)), vr(static_cast<std::size_t>(pred.nx));
+    std::vector<float> px(static_cast<std::size_t>(w)), py(px.size());
+    std::vector<int> ix(px.size()), iy0(px.size());
+    std::vector<std::vector<float>> wxs(4, std::vector<float>(px.size())), wys(4, std::vector<float>(px.size()));
     for (int y; (y = next.fetch_add(1)) < h;) {
       int iy;
       double tyd;
@@ -401,17 +404,29 @@ void deform_rows(const FloatImage& img, const VectorField& pred, float s, FloatI
         ur[k] = s * ((1 - ty) * pred.u[pred.at(k, iy)] + ty * pred.u[pred.at(k, iy1)]);
         vr[k] = s * ((1 - ty) * pred.v[pred.at(k, iy)] + ty * pred.v[pred.at(k, iy1)]);
       }
-      float* o = out.row(y);
+      // Structure of arrays per row: positions and weights in loops the compiler
+      // vectorises, then the 4x4 taps (gathers) in a scalar loop.
       for (int x = 0; x < w; ++x) {
         const int k0 = cx[x], k1 = std::min(k0 + 1, nxm);
         const float t = tx[x];
-        const float sx = x - ((1 - t) * ur[k0] + t * ur[k1]);
-        const float sy = y - ((1 - t) * vr[k0] + t * vr[k1]);
-        const int fx = floor_int(sx), fy = floor_int(sy);
-        float wx[4], wy[4];
-        cubic_weights<kBSpline>(sx - fx, wx);
-        cubic_weights<kBSpline>(sy - fy, wy);
-        const int x0 = fx - 1, y0 = fy - 1;
+        px[x] = x - ((1 - t) * ur[k0] + t * ur[k1]);
+        py[x] = y - ((1 - t) * vr[k0] + t * vr[k1]);
+      }
+      for (int x = 0; x < w; ++x) {
+        const int fx = floor_int(px[x]), fy = floor_int(py[x]);
+        ix[x] = fx - 1;
+        iy0[x] = fy - 1;
+        float c[4];
+        cubic_weights<kBSpline>(px[x] - fx, c);
+        for (int q = 0; q < 4; ++q) wxs[q][x] = c[q];
+        cubic_weights<kBSpline>(py[x] - fy, c);
+        for (int q = 0; q < 4; ++q) wys[q][x] = c[q];
+      }
+      float* o = out.row(y);
+      for (int x = 0; x < w; ++x) {
+        const int x0 = ix[x], y0 = iy0[x];
+        const float wx[4] = {wxs[0][x], wxs[1][x], wxs[2][x], wxs[3][x]};
+        const float wy[4] = {wys[0][x], wys[1][x], wys[2][x], wys[3][x]};
         float acc = 0;
         if (x0 >= 0 && y0 >= 0 && x0 + 3 < w && y0 + 3 < h) {
           for (int j = 0; j < 4; ++j) {
