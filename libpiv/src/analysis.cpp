@@ -549,8 +549,10 @@ VectorField assemble(const PassSetup& ps, const VectorField& base, bool deform, 
   return f;
 }
 
-}  // namespace
-
+// The pass schedule shared by single-pair and ensemble analysis: grids, masks,
+// predictor, offsets or deformation flag, repeats of the last pass until the change
+// is below tolerance. `run_pass(run, setup, predictor, deform)` correlates and
+// returns the validated field of one pass.
 template <class RunPass>
 VectorField run_passes(const PivOptions& opt, int w, int h, const MaskImage* mask, const FloatImage* texture_image,
                        PivSummary& sum, const RunPass& run_pass) {
@@ -579,6 +581,8 @@ VectorField run_passes(const PivOptions& opt, int w, int h, const MaskImage* mas
   }
   return prev;
 }
+
+}  // namespace
 
 VectorField PivAnalyzer::analyze(const FloatImage& a, const FloatImage& b, const MaskImage* mask,
                                  PivSummary* summary, PivWorkspace* workspace) const {
