@@ -379,6 +379,8 @@ void run_piv(PivCliOpts& o) {
   int w, h;
   double fps = o.in.fps;
   if (two_images) {
+    if (!o.in.roi.empty() || !o.in.frames.empty())
+      throw Error("--roi and --frames apply to a MOVIE, not to an image pair A B");
     fa = read_image(o.in.path, o.in.bit_depth);
     fb = read_image(o.image_b, o.in.bit_depth);
     if (fa.width() != fb.width() || fa.height() != fb.height())
