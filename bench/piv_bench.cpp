@@ -1,7 +1,7 @@
 // piv_bench: speed of the PIV analysis against the FFT work it needs, on 1 and 2
 // threads, and a speed-vs-accuracy table over settings (docs/benchmarks.md, PIV).
 //
-//   piv_bench [--reps N] [--size PX] [--chart docs/images/piv_speed_accuracy.png]
+//   piv_bench [--reps N] [--size PX] [--chart docs/images/piv_speed_accuracy.png] [--speed-only]
 //
 // Speed: one 1024x1024 synthetic pair (Gaussian particles 2.8 px, 0.05 /px^2,
 // noise 1 % of full scale, convection rolls of 4 px), 64 -> 32 -> 16 px, 50 %
@@ -77,13 +77,15 @@ Pair make_pair(const sp::FlowOptions& flow, int size, std::uint64_t seed) {
 int main(int argc, char** argv) {
   int reps = 5, size = 1024;
   std::string chart;
+  bool speed_only = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--reps" && i + 1 < argc) reps = std::atoi(argv[++i]);
     else if (a == "--size" && i + 1 < argc) size = std::atoi(argv[++i]);
     else if (a == "--chart" && i + 1 < argc) chart = argv[++i];
+    else if (a == "--speed-only") speed_only = true;
     else {
-      std::fprintf(stderr, "usage: piv_bench [--reps N] [--size PX] [--chart FILE.png]\n");
+      std::fprintf(stderr, "usage: piv_bench [--reps N] [--size PX] [--chart FILE.png] [--speed-only]\n");
       return 2;
     }
   }
@@ -111,6 +113,8 @@ int main(int argc, char** argv) {
                 t.wall_ms / f.wall_ms, t.cpu_ms, f.cpu_ms, t.cpu_ms / f.cpu_ms, s.passes_run);
     if (threads == 2) std::printf("\nspeed-up 2 threads vs 1 (wall): %.2fx\n", t_one / t.wall_ms);
   }
+
+  if (speed_only) return 0;
 
   // Speed vs accuracy: a Lamb-Oseen vortex (peak 6 px) and a uniform 3.3, -1.7 px shift.
   sp::FlowOptions vortex;

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstring>
 #include <thread>
 
 #include "shakelab/vision/error.hpp"
@@ -23,6 +24,8 @@ void run_workers(int threads, const Work& work) {
   work(0);
   for (auto& th : pool) th.join();
 }
+
+constexpr int kChunk = 32;  // windows per work item
 
 int resolve_threads(int threads) {
   if (threads > 0) return threads;
@@ -81,9 +84,10 @@ VectorField smooth(const VectorField& f) {
   return s;
 }
 
-// Per-window mask: 1 when masked (static mask or no texture).
-std::vector<std::uint8_t> window_mask(const WindowGrid& g, const FloatImage& a, const MaskImage* mask,
-                                      double min_texture, double max_masked_fraction) {
+// Per-window static mask: 1 where more than max_masked_fraction of the window is
+// masked. (The no-texture mask is decided in correlate_windows, from the window
+// energy it computes anyway.)
+std::vector<std::uint8_t> window_mask(const WindowGrid& g, const MaskImage* mask, double max_masked_fraction) {
   std::vector<std::uint8_t> out(static_cast<std::size_t>(g.nx) * g.ny, 0);
   for (int iy = 0; iy < g.ny; ++iy)
     for (int ix = 0; ix < g.nx; ++ix) {
@@ -96,19 +100,6 @@ std::vector<std::uint8_t> window_mask(const WindowGrid& g, const FloatImage& a, 
           for (int x = x0; x < x0 + g.n; ++x) count += r[x] != 0;
         }
         masked = static_cast<double>(count) > max_masked_fraction * g.n * g.n;
-      }
-      if (!masked && min_texture > 0) {
-        double s = 0, ss = 0;
-        for (int y = y0; y < y0 + g.n; ++y) {
-          const float* r = a.row(y);
-          for (int x = x0; x < x0 + g.n; ++x) {
-            s += r[x];
-            ss += static_cast<double>(r[x]) * r[x];
-          }
-        }
-        const double nn = static_cast<double>(g.n) * g.n;
-        const double var = std::max(0.0, ss / nn - (s / nn) * (s / nn));
-        masked = std::sqrt(var) < min_texture;
       }
       out[static_cast<std::size_t>(iy) * g.nx + ix] = masked ? 1 : 0;
     }
@@ -163,7 +154,7 @@ struct PassSetup {
 // particles weigh more), and leaves `peaks` alone; otherwise finds the
 // peak of each. `eff_x/eff_y` receive the integer offsets actually used (after
 // clamping windows into the image).
-void correlate_windows(const FloatImage& a, const FloatImage& b, const PassSetup& ps,
+void correlate_windows(const FloatImage& a, const FloatImage& b, PassSetup& ps, double min_texture,
                        const std::shared_ptr<const FftPlans>& plans, SubpixelMethod method, int threads, std::vector<Peak>* peaks,
                        std::vector<int>& eff_x, std::vector<int>& eff_y, float* sum_planes,
                        double* sum_energy = nullptr) {
@@ -177,37 +168,46 @@ void correlate_windows(const FloatImage& a, const FloatImage& b, const PassSetup
   run_workers(threads, [&](int) {
     FftCorrelator corr(plans);
     std::vector<float> wa(nn), wb(nn), plane(nn);
-    for (int i; (i = next.fetch_add(1)) < count;) {
-      if (ps.masked[static_cast<std::size_t>(i)]) continue;
-      const int ix = i % g.nx, iy = i / g.nx;
-      int xa = g.x0(ix), ya = g.y0(iy), xb = xa, yb = ya;
-      if (!ps.sx.empty()) {
-        const int sx = ps.sx[static_cast<std::size_t>(i)], sy = ps.sy[static_cast<std::size_t>(i)];
-        // Symmetric offset: a moves back by half, b forward by the rest.
-        const int hx = static_cast<int>(std::floor(sx / 2.0)), hy = static_cast<int>(std::floor(sy / 2.0));
-        xa = std::clamp(xa - hx, 0, a.width() - n);
-        ya = std::clamp(ya - hy, 0, a.height() - n);
-        xb = std::clamp(g.x0(ix) + sx - hx, 0, b.width() - n);
-        yb = std::clamp(g.y0(iy) + sy - hy, 0, b.height() - n);
+    // Windows are taken in chunks of kChunk consecutive ones: fewer atomic
+    // operations and no two threads writing the same cache lines of the outputs.
+    for (int c; (c = next.fetch_add(kChunk)) < count;)
+      for (int i = c; i < std::min(c + kChunk, count); ++i) {
+        if (ps.masked[static_cast<std::size_t>(i)]) continue;
+        const int ix = i % g.nx, iy = i / g.nx;
+        int xa = g.x0(ix), ya = g.y0(iy), xb = xa, yb = ya;
+        if (!ps.sx.empty()) {
+          const int sx = ps.sx[static_cast<std::size_t>(i)], sy = ps.sy[static_cast<std::size_t>(i)];
+          // Symmetric offset: a moves back by half, b forward by the rest.
+          const int hx = static_cast<int>(std::floor(sx / 2.0)), hy = static_cast<int>(std::floor(sy / 2.0));
+          xa = std::clamp(xa - hx, 0, a.width() - n);
+          ya = std::clamp(ya - hy, 0, a.height() - n);
+          xb = std::clamp(g.x0(ix) + sx - hx, 0, b.width() - n);
+          yb = std::clamp(g.y0(iy) + sy - hy, 0, b.height() - n);
+        }
+        eff_x[static_cast<std::size_t>(i)] = xb - xa;
+        eff_y[static_cast<std::size_t>(i)] = yb - ya;
+        const double ea = extract(a, xa, ya, n, wa.data());
+        // No texture (s.d. of window a below min_texture): masked, not invalid. Each
+        // window's byte is written by one thread only.
+        if (min_texture > 0 && ea < min_texture * min_texture * static_cast<double>(nn)) {
+          ps.masked[static_cast<std::size_t>(i)] = 1;
+          continue;
+        }
+        const double eb = extract(b, xb, yb, n, wb.data());
+        // Flat windows (blank, saturated) have no peak: leave Peak{} (found = false).
+        if (!(ea > 1e-10 * static_cast<double>(nn)) || !(eb > 1e-10 * static_cast<double>(nn))) continue;
+        corr.correlate(wa.data(), wb.data(), plane.data());
+        if (sum_planes) {
+          float* dst = sum_planes + static_cast<std::size_t>(i) * nn;
+          for (std::size_t k = 0; k < nn; ++k) dst[k] += plane[k];
+          sum_energy[2 * i] += ea;
+          sum_energy[2 * i + 1] += eb;
+        } else {
+          const float norm = static_cast<float>(1.0 / std::sqrt(ea * eb));
+          for (auto& q : plane) q *= norm;
+          (*peaks)[static_cast<std::size_t>(i)] = find_peak(plane.data(), n, method);
+        }
       }
-      eff_x[static_cast<std::size_t>(i)] = xb - xa;
-      eff_y[static_cast<std::size_t>(i)] = yb - ya;
-      const double ea = extract(a, xa, ya, n, wa.data());
-      const double eb = extract(b, xb, yb, n, wb.data());
-      // Flat windows (blank, saturated) have no peak: leave Peak{} (found = false).
-      if (!(ea > 1e-10 * static_cast<double>(nn)) || !(eb > 1e-10 * static_cast<double>(nn))) continue;
-      corr.correlate(wa.data(), wb.data(), plane.data());
-      if (sum_planes) {
-        float* dst = sum_planes + static_cast<std::size_t>(i) * nn;
-        for (std::size_t k = 0; k < nn; ++k) dst[k] += plane[k];
-        sum_energy[2 * i] += ea;
-        sum_energy[2 * i + 1] += eb;
-      } else {
-        const float norm = static_cast<float>(1.0 / std::sqrt(ea * eb));
-        for (auto& q : plane) q *= norm;
-        (*peaks)[static_cast<std::size_t>(i)] = find_peak(plane.data(), n, method);
-      }
-    }
   });
 }
 
@@ -354,6 +354,14 @@ void bspline_prefilter(const FloatImage& img, FloatImage& coeffs) {
 
 namespace {
 
+// Four floats in one SSE register (GCC/Clang vector extension; baseline x86-64).
+typedef float V4 __attribute__((vector_size(16)));
+inline V4 load4(const float* p) {
+  V4 v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+
 inline int floor_int(float v) {
   const int i = static_cast<int>(v);  // std::floor is a libm call without SSE4.1
   return v < static_cast<float>(i) ? i - 1 : i;
@@ -429,10 +437,12 @@ void deform_rows(const FloatImage& img, const VectorField& pred, float s, FloatI
         const float wy[4] = {wys[0][x], wys[1][x], wys[2][x], wys[3][x]};
         float acc = 0;
         if (x0 >= 0 && y0 >= 0 && x0 + 3 < w && y0 + 3 < h) {
-          for (int j = 0; j < 4; ++j) {
-            const float* r = img.row(y0 + j) + x0;
-            acc += wy[j] * (wx[0] * r[0] + wx[1] * r[1] + wx[2] * r[2] + wx[3] * r[3]);
-          }
+          // 4-wide: column sums over the 4 rows, then the dot product with wx.
+          const float* r = img.row(y0) + x0;
+          const std::ptrdiff_t st = img.stride();
+          const V4 col = wy[0] * load4(r) + wy[1] * load4(r + st) + wy[2] * load4(r + 2 * st) + wy[3] * load4(r + 3 * st);
+          const V4 prod = col * V4{wx[0], wx[1], wx[2], wx[3]};
+          acc = (prod[0] + prod[1]) + (prod[2] + prod[3]);
         } else {  // borders replicated
           for (int j = 0; j < 4; ++j) {
             const float* r = img.row(std::clamp(y0 + j, 0, h - 1));
@@ -554,8 +564,8 @@ VectorField assemble(const PassSetup& ps, const VectorField& base, bool deform, 
 // is below tolerance. `run_pass(run, setup, predictor, deform)` correlates and
 // returns the validated field of one pass.
 template <class RunPass>
-VectorField run_passes(const PivOptions& opt, int w, int h, const MaskImage* mask, const FloatImage* texture_image,
-                       PivSummary& sum, const RunPass& run_pass) {
+VectorField run_passes(const PivOptions& opt, int w, int h, const MaskImage* mask, PivSummary& sum,
+                       const RunPass& run_pass) {
   sum = PivSummary{};
   const int passes = static_cast<int>(opt.windows_px.size());
   VectorField prev, pred;
@@ -564,8 +574,7 @@ VectorField run_passes(const PivOptions& opt, int w, int h, const MaskImage* mas
     const int p = std::min(run, passes - 1);
     PassSetup ps;
     ps.g = make_grid(w, h, opt.windows_px[static_cast<std::size_t>(p)], opt.step_px(p));
-    ps.masked = texture_image ? window_mask(ps.g, *texture_image, mask, opt.min_texture, opt.max_masked_fraction)
-                              : window_mask(ps.g, FloatImage(), mask, 0.0, opt.max_masked_fraction);
+    ps.masked = window_mask(ps.g, mask, opt.max_masked_fraction);
     const VectorField base = predictor_on(ps.g, run > 0 ? &pred : nullptr);
     const bool deform = run > 0 && opt.deform;
     if (run > 0 && !deform) set_offsets(ps, base);
@@ -604,7 +613,7 @@ VectorField PivAnalyzer::analyze(const FloatImage& a, const FloatImage& b, const
     bspline_prefilter(a, ca);
     bspline_prefilter(b, cb);
   }
-  return run_passes(opt_, w, h, mask, &a, sum, [&](int run, const PassSetup& ps, const VectorField& base, bool deform) {
+  return run_passes(opt_, w, h, mask, sum, [&](int run, PassSetup& ps, const VectorField& base, bool deform) {
     const FloatImage* ia = &a;
     const FloatImage* ib = &b;
     if (deform) {
@@ -613,7 +622,7 @@ VectorField PivAnalyzer::analyze(const FloatImage& a, const FloatImage& b, const
       ia = &da;
       ib = &db;
     }
-    correlate_windows(*ia, *ib, ps, plans_ptr(ps.g.n), opt_.subpixel, threads, &peaks, ex, ey, nullptr);
+    correlate_windows(*ia, *ib, ps, opt_.min_texture, plans_ptr(ps.g.n), opt_.subpixel, threads, &peaks, ex, ey, nullptr);
     return assemble(ps, base, deform, peaks, ex, ey, opt_, run, sum);
   });
 }
@@ -631,7 +640,7 @@ VectorField PivAnalyzer::analyze_ensemble(const PairSource& pairs, int w, int h,
   std::vector<float> planes;
   std::vector<double> energy;
   std::int64_t used = 0;
-  VectorField out = run_passes(opt_, w, h, mask, nullptr, sum, [&](int run, const PassSetup& ps, const VectorField& base,
+  VectorField out = run_passes(opt_, w, h, mask, sum, [&](int run, PassSetup& ps, const VectorField& base,
                                                                  bool deform) {
     const int n = ps.g.n;
     const std::size_t nn = static_cast<std::size_t>(n) * n;
@@ -653,7 +662,7 @@ VectorField PivAnalyzer::analyze_ensemble(const PairSource& pairs, int w, int h,
         ia = &da;
         ib = &db;
       }
-      correlate_windows(*ia, *ib, ps, plans_ptr(n), opt_.subpixel, threads, nullptr, ex, ey, planes.data(),
+      correlate_windows(*ia, *ib, ps, 0.0, plans_ptr(n), opt_.subpixel, threads, nullptr, ex, ey, planes.data(),
                         energy.data());
     }
     if (k == 0) throw Error("ensemble: no image pairs");
@@ -690,7 +699,8 @@ void PivAnalyzer::fft_only(int w, int h, int last_pass_repeats) const {
         wa[k] = static_cast<float>((k * 7 + static_cast<std::size_t>(t)) % 13);
         wb[k] = static_cast<float>((k * 5) % 11);
       }
-      for (int i; (i = next.fetch_add(1)) < count;) corr.correlate(wa.data(), wb.data(), plane.data());
+      for (int c; (c = next.fetch_add(kChunk)) < count;)
+        for (int i = c; i < std::min(c + kChunk, count); ++i) corr.correlate(wa.data(), wb.data(), plane.data());
     });
   }
 }

@@ -189,9 +189,17 @@ void subpixel_offset(const float* plane, int n, int ix, int iy, SubpixelMethod m
 Peak find_peak(float* plane, int n, SubpixelMethod method) {
   Peak p;
   const int nn = n * n;
-  // Maximum first (a plain reduction the compiler vectorises), then its index.
+  // Maximum first, then its index. Eight partial maxima make the reduction
+  // vectorisable without relaxed floating-point flags.
+  constexpr int kLanes = 8;
+  float lane[kLanes];
+  for (int l = 0; l < kLanes; ++l) lane[l] = plane[0];
+  int k0 = 0;
+  for (; k0 + kLanes <= nn; k0 += kLanes)
+    for (int l = 0; l < kLanes; ++l) lane[l] = lane[l] > plane[k0 + l] ? lane[l] : plane[k0 + l];
   float top = plane[0];
-  for (int k = 1; k < nn; ++k) top = std::max(top, plane[k]);
+  for (; k0 < nn; ++k0) top = std::max(top, plane[k0]);
+  for (float q : lane) top = std::max(top, q);
   int best = 0;
   while (best < nn - 1 && plane[best] != top) ++best;
   if (!(top > 0) || !std::isfinite(top)) return p;
@@ -212,8 +220,13 @@ Peak find_peak(float* plane, int n, SubpixelMethod method) {
       saved[nbox++] = plane[k];
     }
   for (int q = 0; q < nbox; ++q) plane[box[q]] = -std::numeric_limits<float>::infinity();
+  for (int l = 0; l < kLanes; ++l) lane[l] = 0;
+  int k1 = 0;
+  for (; k1 + kLanes <= nn; k1 += kLanes)
+    for (int l = 0; l < kLanes; ++l) lane[l] = lane[l] > plane[k1 + l] ? lane[l] : plane[k1 + l];
   float second = 0;
-  for (int k = 0; k < nn; ++k) second = std::max(second, plane[k]);
+  for (; k1 < nn; ++k1) second = std::max(second, plane[k1]);
+  for (float q : lane) second = std::max(second, q);
   for (int q = 0; q < nbox; ++q) plane[box[q]] = saved[q];
   p.found = true;
   p.height = top;

@@ -43,8 +43,9 @@ struct PivOptions {
   SubpixelMethod subpixel = SubpixelMethod::kGauss3;
   ValidationOptions validation;
   bool smooth_predictor = true;             // 3x3 [1 2 1] smoothing of the predictor
-  // Automatic mask: windows whose standard deviation (image A, fraction of full
-  // scale) is below this have no texture and are masked. 0 = off. The default
+  // Automatic mask: windows whose standard deviation (image A as correlated in
+  // each pass, i.e. after deformation; fraction of full scale) is below this have
+  // no texture and are masked. 0 = off; not applied in ensemble mode. The default
   // (0.002, half a grey level at 8 bits) catches only flat (blank or saturated)
   // windows; sensor noise alone exceeds it.
   double min_texture = 0.002;
