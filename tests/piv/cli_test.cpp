@@ -69,6 +69,23 @@ TEST(PivCli, MovieStreamingAndCalibration) {
   EXPECT_NEAR(ud[mid], u[mid] * 5.0, 1e-5);
   EXPECT_NEAR(u[mid], 1.0, 0.05);
   EXPECT_EQ(h5.attr_int("/piv", "complete"), 1);
+  // Pairs (i, i+2): still px per recording frame; one picture per pair with --plot.
+  r = run_cli({"piv", P(dir / "m_%04d.png"), "-o", P(dir / "g.h5"), "-q", "--gap", "2", "--windows", "32,16", "--plot"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto g = sp::read_field(P(dir / "g.h5"), 1);
+  EXPECT_NEAR(g.u[g.at(g.nx / 2, g.ny / 2)], 1.0, 0.05);
+  const auto names = shakelab::test::list_dir(dir);
+  for (const char* n : {"g_pair000000.png", "g_pair000002.png", "g_mean.png"}) EXPECT_TRUE(has(names, n)) << n;
+  // Ensemble over the 3 pairs (i, i+2): one field.
+  r = run_cli({"piv", P(dir / "m_%04d.png"), "-o", P(dir / "e.h5"), "-q", "--gap", "2", "--windows", "32,16",
+               "--ensemble", "--no-pictures"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(sp::field_pairs(P(dir / "e.h5")), 1);
+  const auto e = sp::read_field(P(dir / "e.h5"));
+  EXPECT_NEAR(e.u[e.at(e.nx / 2, e.ny / 2)], 1.0, 0.05);
+  EXPECT_NEAR(e.v[e.at(e.nx / 2, e.ny / 2)], 0.5, 0.05);
+  shakelab::vision::H5Reader eh(P(dir / "e.h5"));
+  EXPECT_EQ(eh.attr_int("/piv", "ensemble_pairs"), 3);
 }
 
 // Bad input: one line naming the option or file, non-zero exit, nothing written.
