@@ -124,8 +124,9 @@ cv::Mat render_field(const piv::FloatImage& frame, const piv::VectorField& f, co
   cv::Mat panel(img.rows + 60, img.cols, CV_8UC3, cv::Scalar(255, 255, 255));
   img.copyTo(panel(cv::Rect(0, 60, img.cols, img.rows)));
   char note[200];
-  std::snprintf(note, sizeof note, "every %d. vector, length x%.3g; colour: speed 0 .. %.3g px/frame; red x: invalid",
-                thin, scale, smax);
+  const std::string which = thin == 1 ? "all vectors" : "every " + std::to_string(thin) + "th vector";
+  std::snprintf(note, sizeof note, "%s, length x%.3g; colour: speed 0 .. %.3g px/frame; red x: invalid", which.c_str(),
+                scale, smax);
   cv::putText(panel, title, {8, 22}, cv::FONT_HERSHEY_SIMPLEX, 0.6, {0, 0, 0}, 1, cv::LINE_AA);
   cv::putText(panel, note, {8, 48}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {0, 0, 0}, 1, cv::LINE_AA);
   vision::Heatmap m;
