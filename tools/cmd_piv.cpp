@@ -90,8 +90,8 @@ cv::Mat render_field(const piv::FloatImage& frame, const piv::VectorField& f, co
       smax = std::max(smax, static_cast<double>(sp[i]));
       usable.push_back(sp[i]);
     }
-  // Draw every `thin`-th vector so that arrows are at least 14 screen px apart.
-  const int thin = std::max(1, static_cast<int>(std::ceil(14.0 / (std::max(1, f.step_px) * zoom))));
+  // Draw every `thin`-th vector so that arrows are at least 20 screen px apart.
+  const int thin = std::max(1, static_cast<int>(std::ceil(20.0 / (std::max(1, f.step_px) * zoom))));
   double scale = arrow_scale;
   if (!(scale > 0)) {
     // Auto: the 90th-percentile arrow is 1.5 grid steps long.
