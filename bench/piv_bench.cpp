@@ -1,16 +1,17 @@
 // piv_bench: speed of the PIV analysis against the FFT work it needs, on 1 and 2
 // threads, and a speed-vs-accuracy table over settings (docs/benchmarks.md, PIV).
 //
-//   piv_bench [--reps N] [--size PX] [--chart docs/images/piv_speed_accuracy.png]
+//   piv_bench [--reps N] [--size PX] [--chart docs/images/piv_speed_accuracy.png] [--speed-only]
 //
 // Speed: one 1024x1024 synthetic pair (Gaussian particles 2.8 px, 0.05 /px^2,
 // noise 1 % of full scale, convection rolls of 4 px), 64 -> 32 -> 16 px, 50 %
 // overlap, deformation (B-spline), 3-point Gaussian. "FFT only" runs, in the same
 // process and thread count, the forward transforms of both windows, the spectrum
 // product and the inverse transform for every window of every pass actually run
-// (same repeats of the last pass), and nothing else. Times are medians of N runs.
+// (same repeats of the last pass), and nothing else. Times are the best of N runs.
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
@@ -25,17 +26,30 @@ namespace sp = shakelab::piv;
 
 namespace {
 
+// Best of `reps` runs after a warm-up: on a shared machine the minimum is the
+// least disturbed estimate of the cost (other engineers' builds share the cores).
+struct Timing {
+  double wall_ms = 1e300, cpu_ms = 1e300;  // best wall time; best process CPU time (all threads)
+};
+
 template <class F>
-double median_ms(int reps, const F& f) {
-  std::vector<double> t;
+Timing best_of(int reps, const F& f) {
+  Timing best;
   f();  // warm-up (page faults, caches)
   for (int r = 0; r < reps; ++r) {
     const auto t0 = std::chrono::steady_clock::now();
+    const std::clock_t c0 = std::clock();
     f();
-    t.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    const double cpu = 1e3 * static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
+    best.wall_ms = std::min(best.wall_ms, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    best.cpu_ms = std::min(best.cpu_ms, cpu);
   }
-  std::sort(t.begin(), t.end());
-  return t[t.size() / 2];
+  return best;
+}
+
+template <class F>
+double best_ms(int reps, const F& f) {
+  return best_of(reps, f).wall_ms;
 }
 
 struct Pair {
@@ -63,13 +77,15 @@ Pair make_pair(const sp::FlowOptions& flow, int size, std::uint64_t seed) {
 int main(int argc, char** argv) {
   int reps = 5, size = 1024;
   std::string chart;
+  bool speed_only = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--reps" && i + 1 < argc) reps = std::atoi(argv[++i]);
     else if (a == "--size" && i + 1 < argc) size = std::atoi(argv[++i]);
     else if (a == "--chart" && i + 1 < argc) chart = argv[++i];
+    else if (a == "--speed-only") speed_only = true;
     else {
-      std::fprintf(stderr, "usage: piv_bench [--reps N] [--size PX] [--chart FILE.png]\n");
+      std::fprintf(stderr, "usage: piv_bench [--reps N] [--size PX] [--chart FILE.png] [--speed-only]\n");
       return 2;
     }
   }
@@ -79,8 +95,9 @@ int main(int argc, char** argv) {
   rolls.roll_amplitude_px = 4.0;
   const Pair speed_pair = make_pair(rolls, size, 1);
 
-  std::printf("## speed: %dx%d pair, 64-32-16 px, overlap 0.5, deformation, median of %d\n\n", size, size, reps);
-  std::printf("| threads | analysis ms/pair | FFT only ms | analysis / FFT | passes run |\n|---|---|---|---|---|\n");
+  std::printf("## speed: %dx%d pair, 64-32-16 px, overlap 0.5, deformation, best of %d\n\n", size, size, reps);
+  std::printf("| threads | analysis ms/pair (wall) | FFT only ms (wall) | analysis / FFT (wall) | analysis CPU ms | FFT only CPU ms | "
+              "analysis / FFT (CPU) | passes run |\n|---|---|---|---|---|---|---|---|\n");
   double t_one = 0;
   for (int threads : {1, 2}) {
     sp::PivOptions o;
@@ -88,13 +105,16 @@ int main(int argc, char** argv) {
     const sp::PivAnalyzer piv(o);
     sp::PivSummary s;
     sp::PivWorkspace ws;  // reused from pair to pair, as the CLI does
-    const double t = median_ms(reps, [&] { piv.analyze(speed_pair.a, speed_pair.b, nullptr, &s, &ws); });
+    const Timing t = best_of(reps, [&] { piv.analyze(speed_pair.a, speed_pair.b, nullptr, &s, &ws); });
     const int repeats = s.passes_run - static_cast<int>(o.windows_px.size());
-    const double f = median_ms(reps, [&] { piv.fft_only(size, size, repeats); });
-    if (threads == 1) t_one = t;
-    std::printf("| %d | %.1f | %.1f | %.2f | %d |\n", threads, t, f, t / f, s.passes_run);
-    if (threads == 2) std::printf("\nspeed-up 2 threads vs 1: %.2fx\n", t_one / t);
+    const Timing f = best_of(reps, [&] { piv.fft_only(size, size, repeats); });
+    if (threads == 1) t_one = t.wall_ms;
+    std::printf("| %d | %.1f | %.1f | %.2f | %.1f | %.1f | %.2f | %d |\n", threads, t.wall_ms, f.wall_ms,
+                t.wall_ms / f.wall_ms, t.cpu_ms, f.cpu_ms, t.cpu_ms / f.cpu_ms, s.passes_run);
+    if (threads == 2) std::printf("\nspeed-up 2 threads vs 1 (wall): %.2fx\n", t_one / t.wall_ms);
   }
+
+  if (speed_only) return 0;
 
   // Speed vs accuracy: a Lamb-Oseen vortex (peak 6 px) and a uniform 3.3, -1.7 px shift.
   sp::FlowOptions vortex;
@@ -106,7 +126,7 @@ int main(int argc, char** argv) {
   uni.v_px = -1.7;
   const Pair pv = make_pair(vortex, size, 2), pu = make_pair(uni, size, 3);
   struct Setting {
-    std::string name;
+    std::string name, short_name;
     sp::PivOptions opt;
   };
   std::vector<Setting> settings;
@@ -114,48 +134,54 @@ int main(int argc, char** argv) {
     sp::PivOptions o;
     o.windows_px = {32};
     o.final_iterations = 0;
-    settings.push_back({"single pass 32", o});
+    settings.push_back({"single pass 32", "single pass 32", o});
     o = {};
     o.deform = false;
-    settings.push_back({"64-32-16, window offset, no deformation", o});
+    settings.push_back({"64-32-16, window offset, no deformation", "64-32-16 offset", o});
     o = {};
     o.interpolation = sp::Interpolation::kBicubic;
-    settings.push_back({"64-32-16, deformation (bicubic), gauss3", o});
+    settings.push_back({"64-32-16, deformation (bicubic), gauss3", "deform bicubic", o});
     for (auto m : {sp::SubpixelMethod::kGauss3, sp::SubpixelMethod::kGauss2d, sp::SubpixelMethod::kParabolic,
                    sp::SubpixelMethod::kCentroid}) {
       o = {};
       o.subpixel = m;
       settings.push_back({std::string("64-32-16, deformation (B-spline), ") + sp::to_string(m) +
                               (m == sp::SubpixelMethod::kGauss3 ? " (default)" : ""),
-                          o});
+                          std::string("deform B-spline ") + sp::to_string(m), o});
     }
   }
-  std::printf("\n## speed vs accuracy: %dx%d pairs, noise 1 %%, 2 threads, border 32 px excluded\n\n", size, size);
+  std::printf("\n## speed vs accuracy: %dx%d pairs, noise 1 %%, 1 thread, border 32 px excluded\n\n", size, size);
   std::printf("| setting | ms/pair (vortex) | vortex RMS px | vortex >0.5 px | uniform bias u px | uniform RMS px |\n");
   std::printf("|---|---|---|---|---|---|\n");
   shakelab::vision::LinePlot plot;
-  plot.title = "PIV speed vs accuracy (" + std::to_string(size) + " px pair, Lamb-Oseen vortex, 2 threads)";
-  plot.x_label = "time per pair (ms)";
-  plot.y_label = "RMS error (px), log10";
+  plot.title = "PIV speed vs accuracy (" + std::to_string(size) + " px pair, Lamb-Oseen vortex, 1 thread)";
+  plot.x_label = "time per pair (ms, best of runs)";
+  plot.y_label = "RMS error of the vector (px)";
+  plot.width_px = 1100;
+  double tmax = 0, emax = 0;
   for (const auto& st : settings) {
     auto o = st.opt;
-    o.threads = 2;
+    o.threads = 1;
     const sp::PivAnalyzer piv(o);
     sp::VectorField fv;
     sp::PivWorkspace ws;
-    const double t = median_ms(std::max(1, reps / 2), [&] { fv = piv.analyze(pv.a, pv.b, nullptr, nullptr, &ws); });
+    const double t = best_ms(std::max(1, reps / 2), [&] { fv = piv.analyze(pv.a, pv.b, nullptr, nullptr, &ws); });
     const auto ev = sp::compare_to_flow(fv, vortex, size, size, 32);
     const auto eu = sp::compare_to_flow(piv.analyze(pu.a, pu.b), uni, size, size, 32);
     std::printf("| %s | %.1f | %.4f | %.4f | %+.4f | %.4f |\n", st.name.c_str(), t, ev.rms, ev.fraction_bad, eu.bias_u,
                 eu.rms);
     shakelab::vision::Series s;
-    s.label = st.name;
+    s.label = st.short_name;
     s.x = {t};
-    s.y = {std::log10(ev.rms)};
+    s.y = {ev.rms};
+    tmax = std::max(tmax, t);
+    emax = std::max(emax, ev.rms);
     s.markers = true;
     s.thickness = 1;
     plot.series.push_back(s);
   }
+  plot.x_limits = std::make_pair(0.0, 1.1 * tmax);
+  plot.y_limits = std::make_pair(0.0, 1.15 * emax);
   if (!chart.empty()) {
     shakelab::vision::write_png(chart, shakelab::vision::render(plot));
     std::printf("\nchart: %s\n", chart.c_str());

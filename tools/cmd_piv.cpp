@@ -90,8 +90,8 @@ cv::Mat render_field(const piv::FloatImage& frame, const piv::VectorField& f, co
       smax = std::max(smax, static_cast<double>(sp[i]));
       usable.push_back(sp[i]);
     }
-  // Draw every `thin`-th vector so that arrows are at least 14 screen px apart.
-  const int thin = std::max(1, static_cast<int>(std::ceil(14.0 / (std::max(1, f.step_px) * zoom))));
+  // Draw every `thin`-th vector so that arrows are at least 20 screen px apart.
+  const int thin = std::max(1, static_cast<int>(std::ceil(20.0 / (std::max(1, f.step_px) * zoom))));
   double scale = arrow_scale;
   if (!(scale > 0)) {
     // Auto: the 90th-percentile arrow is 1.5 grid steps long.
@@ -124,8 +124,9 @@ cv::Mat render_field(const piv::FloatImage& frame, const piv::VectorField& f, co
   cv::Mat panel(img.rows + 60, img.cols, CV_8UC3, cv::Scalar(255, 255, 255));
   img.copyTo(panel(cv::Rect(0, 60, img.cols, img.rows)));
   char note[200];
-  std::snprintf(note, sizeof note, "every %d. vector, length x%.3g; colour: speed 0 .. %.3g px/frame; red x: invalid",
-                thin, scale, smax);
+  const std::string which = thin == 1 ? "all vectors" : "every " + std::to_string(thin) + "th vector";
+  std::snprintf(note, sizeof note, "%s, length x%.3g; colour: speed 0 .. %.3g px/frame; red x: invalid", which.c_str(),
+                scale, smax);
   cv::putText(panel, title, {8, 22}, cv::FONT_HERSHEY_SIMPLEX, 0.6, {0, 0, 0}, 1, cv::LINE_AA);
   cv::putText(panel, note, {8, 48}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {0, 0, 0}, 1, cv::LINE_AA);
   vision::Heatmap m;
@@ -379,6 +380,8 @@ void run_piv(PivCliOpts& o) {
   int w, h;
   double fps = o.in.fps;
   if (two_images) {
+    if (!o.in.roi.empty() || !o.in.frames.empty())
+      throw Error("--roi and --frames apply to a MOVIE, not to an image pair A B");
     fa = read_image(o.in.path, o.in.bit_depth);
     fb = read_image(o.image_b, o.in.bit_depth);
     if (fa.width() != fb.width() || fa.height() != fb.height())
