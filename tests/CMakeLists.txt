@@ -28,3 +28,4 @@ function(shakelab_add_test name)
 endfunction()
 
 add_subdirectory(vision)
+add_subdirectory(sim)

@@ -27,7 +27,8 @@ vision::SourceOptions InputOptions::to_source_options() const {
 void add_input_options(CLI::App* cmd, InputOptions& opt, bool positional_optional) {
   auto* p = cmd->add_option("MOVIE", opt.path,
                             "Input: video (AVI/MP4/MKV), image directory or printf pattern "
-                            "(frames/img_%05d.tif), or HDF5 stack (file.h5[:/dataset])");
+                            "(frames/img_%05d.tif), HDF5 stack (file.h5[:/dataset]), or a "
+                            "simulation file (rendered on the fly, see --render-...)");
   if (!positional_optional) p->required();
   cmd->add_option("--frames", opt.frames, "Frame range START:STOP[:STEP] (STOP exclusive), e.g. 100:2000:2");
   cmd->add_option("--roi", opt.roi, "Region of interest x,y,w,h in pixels of the full frame");
@@ -39,6 +40,37 @@ void add_input_options(CLI::App* cmd, InputOptions& opt, bool positional_optiona
   cmd->add_flag("--allow-truncated", opt.allow_truncated,
                 "Process the readable frames of a truncated video instead of failing");
   cmd->add_flag("-q,--quiet", opt.quiet, "No progress bar");
+  add_render_options(cmd, opt.render);
+}
+
+void add_render_options(CLI::App* cmd, sim::RenderOptions& o) {
+  auto* g = cmd->add_option_group("Rendering", "Camera settings used when the input is a simulation file");
+  g->add_option("--render-width", o.width_px, "Rendered frame width in px")->capture_default_str();
+  g->add_option("--render-height", o.height_px, "Rendered frame height in px (0: from the box height)")
+      ->capture_default_str();
+  g->add_option("--render-px-per-d", o.px_per_diameter,
+                "Pixels per particle diameter (0: the cell length fills the width less the margins)")
+      ->capture_default_str();
+  g->add_option("--render-margin", o.margin_px, "Frame edge to left wall (and top margin), px")->capture_default_str();
+  g->add_option("--render-base-row", o.base_row_px,
+                "Image row of the base surface at rest (default: lowest that keeps the base plate in frame)");
+  g->add_option("--render-base-px", o.base_thickness_px, "Base plate thickness in px")->capture_default_str();
+  g->add_option("--render-wall-px", o.wall_px, "Side wall and lid thickness in px")->capture_default_str();
+  g->add_option("--render-background", o.background, "Background grey level (0..255)")->capture_default_str();
+  g->add_option("--render-glass", o.glass, "Glass sphere grey level (0..255)")->capture_default_str();
+  g->add_option("--render-steel", o.steel, "Steel sphere grey level (0..255)")->capture_default_str();
+  g->add_option("--render-container", o.container, "Walls, base and lid grey level (0..255)")->capture_default_str();
+  g->add_option("--render-edge", o.edge_px, "Soft edge: ramp width of disk outlines in px (0: hard)")
+      ->capture_default_str();
+  g->add_option("--render-noise", o.noise_sigma, "Sensor noise s.d. in grey levels (0: none)")->capture_default_str();
+  g->add_option("--render-gradient-x", o.gradient_x, "Lighting: relative brightness change left to right (0.1 = 10%)")
+      ->capture_default_str();
+  g->add_option("--render-gradient-z", o.gradient_z, "Lighting: relative brightness change bottom to top")
+      ->capture_default_str();
+  g->add_option("--render-seed", o.seed, "Noise seed")->capture_default_str();
+  g->add_flag("--render-binary", o.binary, "Exact binary disks (particles and container 255, background 0)");
+  g->add_flag_function("--render-no-container", [&o](std::int64_t) { o.draw_container = false; },
+              "Do not draw the walls, base and lid");
 }
 
 void add_binarize_options(CLI::App* cmd, vision::BinarizeOptions& opt, std::string& method) {
@@ -87,7 +119,11 @@ class BitDepthOverride : public vision::FrameSource {
 
 std::unique_ptr<vision::FrameSource> open_input(const InputOptions& opt) {
   if (opt.path.empty()) throw Error("no input movie given (MOVIE)");
-  auto src = vision::open_movie(opt.path, opt.to_source_options());
+  std::unique_ptr<vision::FrameSource> src;
+  if (sim::is_simulation_file(opt.path))
+    src = std::make_unique<sim::RenderedSource>(opt.path, opt.to_source_options(), opt.render);
+  else
+    src = vision::open_movie(opt.path, opt.to_source_options());
   if (opt.bit_depth > 0 && opt.bit_depth != src->info().bit_depth) {
     if (opt.bit_depth > src->info().bit_depth)
       throw Error("--bit-depth " + std::to_string(opt.bit_depth) + ": '" + opt.path +

@@ -5,6 +5,7 @@
 #include <memory>
 #include <string>
 
+#include "shakelab/sim/render.hpp"
 #include "shakelab/vision/binarize.hpp"
 #include "shakelab/vision/frame_source.hpp"
 #include "shakelab/vision/hdf5_io.hpp"
@@ -23,15 +24,19 @@ struct InputOptions {
   int bit_depth = 0;   // override of the stored depth (e.g. 12 for 12-bit in 16-bit TIFF)
   bool allow_truncated = false;
   bool quiet = false;
+  sim::RenderOptions render;  // used when the input is a simulation file (--render-...)
   vision::SourceOptions to_source_options() const;
 };
 
 // Registers MOVIE (positional, required unless `positional_optional`) and the
 // shared options on a subcommand.
 void add_input_options(CLI::App* cmd, InputOptions& opt, bool positional_optional = false);
+// The renderer's settings as --render-... options, in their own help group.
+void add_render_options(CLI::App* cmd, sim::RenderOptions& opt);
 void add_binarize_options(CLI::App* cmd, vision::BinarizeOptions& opt, std::string& method);
 
-// Opens the input. Movies, image sequences and HDF5 stacks are read directly;
+// Opens the input. Movies, image sequences and HDF5 stacks are read directly, and a
+// simulation file (HDF5 with /sim/species) is rendered on the fly (sim::RenderedSource);
 // the analysis code downstream sees only a FrameSource.
 std::unique_ptr<vision::FrameSource> open_input(const InputOptions& opt);
 
@@ -48,5 +53,8 @@ void add_info_command(CLI::App& app);
 void add_binarize_command(CLI::App& app);
 void add_profile_command(CLI::App& app);
 void add_synth_bed_command(CLI::App& app);
+// renderer commands (issue 5)
+void add_render_command(CLI::App& app);
+void add_compare_command(CLI::App& app);
 
 }  // namespace shakelab::tools

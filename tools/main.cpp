@@ -21,6 +21,9 @@ int main(int argc, char** argv) {
   tools::add_binarize_command(app);
   tools::add_profile_command(app);
   tools::add_synth_bed_command(app);
+  // renderer commands (issue 5)
+  tools::add_render_command(app);
+  tools::add_compare_command(app);
   vision::install_interrupt_handler();
   try {
     app.parse(argc, argv);

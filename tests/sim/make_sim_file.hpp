@@ -1,0 +1,122 @@
+#pragma once
+// Small simulation files in the layout of the simulator contract (docs/formats.md,
+// "Simulation"), written with vision::H5Writer, for the renderer's tests and
+// benchmark. The particles are not physical: random positions at fixed heights above
+// the moving base, jittered sideways from frame to frame. That is all the renderer
+// needs: known positions and a known base.
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <numbers>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "shakelab/vision/hdf5_io.hpp"
+
+namespace shakelab::test {
+
+struct SimSpec {
+  double diameter_m = 1e-3;
+  double length_d = 100;  // L in diameters
+  double depth_d = 1.2;   // D
+  double height_d = 30;   // H
+  double shake_hz = 30;
+  double gamma = 9;       // A = gamma g / (2 pi f)^2
+  double fps = 1000;
+  int frames = 10;
+  int particles = 300;
+  double steel_fraction = 0.5;
+  double min_height_d = 1.5, max_height_d = 12;  // centre heights above the base
+  double jitter_d = 0.05;                         // sideways step per frame (s.d.)
+  std::uint64_t seed = 1;
+  bool snapshots = true;
+  double amplitude_m() const {
+    return gamma * 9.81 / std::pow(2 * std::numbers::pi * shake_hz, 2);
+  }
+};
+
+struct SimData {
+  std::vector<std::uint8_t> species;
+  std::vector<double> time_s, box_z_m;
+  std::vector<float> position_m;  // [frames, n, 3]
+};
+
+inline SimData make_sim_data(const SimSpec& s) {
+  SimData out;
+  std::mt19937_64 rng(s.seed);
+  const double d = s.diameter_m, r = 0.5 * d, L = s.length_d * d, D = s.depth_d * d;
+  std::uniform_real_distribution<double> ux(r, L - r), uy(r, std::max(r, D - r)),
+      uh(s.min_height_d * d, s.max_height_d * d), u01(0, 1);
+  std::normal_distribution<double> step(0.0, s.jitter_d * d);
+  const auto n = static_cast<std::size_t>(s.particles);
+  std::vector<double> x(n), y(n), h(n);
+  out.species.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    x[i] = ux(rng), y[i] = uy(rng), h[i] = uh(rng);
+    out.species[i] = u01(rng) < s.steel_fraction ? 1 : 0;
+  }
+  const double A = s.amplitude_m();
+  for (int f = 0; f < s.frames; ++f) {
+    const double t = f / s.fps;
+    const double zb = A * std::sin(2 * std::numbers::pi * s.shake_hz * t);
+    out.time_s.push_back(t);
+    out.box_z_m.push_back(zb);
+    for (std::size_t i = 0; i < n; ++i) {
+      if (f > 0) x[i] = std::clamp(x[i] + step(rng), r, L - r);
+      out.position_m.push_back(static_cast<float>(x[i]));
+      out.position_m.push_back(static_cast<float>(y[i]));
+      out.position_m.push_back(static_cast<float>(zb + h[i]));
+    }
+  }
+  return out;
+}
+
+inline void write_sim_file(const std::string& path, const SimSpec& s, const SimData& data) {
+  vision::H5Writer w(path);
+  w.write_provenance({"test: make_sim_file.hpp", "", 0.0});
+  // H5Writer::write does not create a missing parent group before its existence
+  // check (libvision), so make the groups here.
+  w.file().createGroup("/sim");
+  if (s.snapshots) w.file().createGroup("/sim/snapshots");
+  w.write("/sim/species", data.species, {{"units", std::string("0 = glass, 1 = steel")}});
+  std::int64_t steel = 0;
+  for (auto v : data.species) steel += v;
+  const auto n = static_cast<std::int64_t>(data.species.size());
+  w.set_attrs("/sim", {{"particle_diameter_m", s.diameter_m},
+                       {"box_length_m", s.length_d * s.diameter_m},
+                       {"box_depth_m", s.depth_d * s.diameter_m},
+                       {"box_height_m", s.height_d * s.diameter_m},
+                       {"shake_hz", s.shake_hz},
+                       {"amplitude_m", s.amplitude_m()},
+                       {"gamma", s.gamma},
+                       {"gravity_m_s2", 9.81},
+                       {"periodic_y", std::int64_t{0}},
+                       {"seed", static_cast<std::int64_t>(s.seed)},
+                       {"n_particles", n},
+                       {"n_glass", n - steel},
+                       {"n_steel", steel},
+                       {"scene_toml", std::string("# hand-made test file\n")}});
+  if (s.snapshots) {
+    const auto frames = static_cast<hsize_t>(data.time_s.size());
+    w.write("/sim/snapshots/time_s", data.time_s, {{"units", std::string("s")}});
+    w.write("/sim/snapshots/box_z_m", data.box_z_m, {{"units", std::string("m")}});
+    w.write("/sim/snapshots/position_m", data.position_m.data(), {frames, static_cast<hsize_t>(n), 3},
+            {{"units", std::string("m")}});
+    const std::vector<float> zeros(data.position_m.size(), 0.0f);
+    w.write("/sim/snapshots/velocity_m_s", zeros.data(), {frames, static_cast<hsize_t>(n), 3},
+            {{"units", std::string("m/s")}});
+    w.write("/sim/snapshots/angular_velocity_rad_s", zeros.data(), {frames, static_cast<hsize_t>(n), 3},
+            {{"units", std::string("rad/s")}});
+    w.set_attrs("/sim/snapshots", {{"fps", s.fps}});
+  }
+  w.close();
+}
+
+inline SimData write_sim_file(const std::string& path, const SimSpec& s) {
+  SimData d = make_sim_data(s);
+  write_sim_file(path, s, d);
+  return d;
+}
+
+}  // namespace shakelab::test

@@ -1,0 +1,427 @@
+// shakelab compare EXPERIMENT SIM.h5 -o side_by_side.mkv: the experiment's movie and
+// the rendered simulation next to each other at the same scale, paired frame by frame
+// in shaking phase, with optional overlays (binary image, profile strip and curve),
+// labels, and a PNG of both time-averaged strip profiles on one plot.
+// PIV overlays and mean PIV fields are not drawn yet (libpiv is on another branch).
+#include <cmath>
+#include <cstdio>
+#include <numbers>
+#include <opencv2/imgproc.hpp>
+
+#include "common.hpp"
+#include "shakelab/sim/render.hpp"
+#include "shakelab/vision/binarize.hpp"
+#include "shakelab/vision/frame_sink.hpp"
+#include "shakelab/vision/interrupt.hpp"
+#include "shakelab/vision/plot.hpp"
+#include "shakelab/vision/profile.hpp"
+#include "shakelab/vision/progress.hpp"
+
+namespace shakelab::tools {
+namespace {
+
+constexpr double kTwoPi = 2 * std::numbers::pi;
+constexpr int kLabelRows = 28;
+
+struct CompareOpts {
+  InputOptions exp;  // the experiment: path, --frames, --fps, --roi, --bit-depth
+  std::string sim_path;
+  sim::RenderOptions render;
+  std::string output, profiles_png, exp_label;
+  bool no_pictures = false;
+  double shake_hz = 0;                  // experiment's drive frequency; 0 = the simulation's
+  double phase_offset = std::nan("");   // experiment's base phase at t = 0 (rad)
+  bool detect_phase = false;
+  int shift_periods = 0;
+  double diameter_px = 0;               // experiment's scale; 0 = the rendered scale
+  double base_y = std::nan("");         // experiment's base row at rest
+  double exp_x0_px = std::nan("");      // experiment's column of the left wall (x = 0)
+  double strip_center_d = 1.0, strip_height_d = 2.0;
+  std::vector<std::string> overlays;
+  bool profile_raw = false;
+  bool exp_invert = false;
+  int gap_px = 8;
+  std::int64_t max_frames = 0;
+};
+
+// Phase of the base motion in a movie, from the vertical shift of the row-mean
+// intensity profile (the base, walls and bed move with the box) relative to the
+// first frame, fitted by s(t) = a sin(wt) + b cos(wt) + c at the known frequency.
+// Image rows grow downward, so z(t) = -s(t) = R sin(wt + phase).
+struct PhaseEstimate {
+  double phase_rad = 0;
+  double amplitude_px = 0;
+  double rms_residual_px = 0;
+  std::int64_t frames = 0;
+};
+
+PhaseEstimate detect_base_phase(const InputOptions& in, double shake_hz, std::int64_t max_frames) {
+  auto src = open_input(in);
+  const int h = src->height(), w = src->width();
+  const int max_shift = std::max(4, h / 6);
+  std::vector<double> ref, cur(static_cast<std::size_t>(h));
+  std::vector<double> t, s;
+  vision::Frame f;
+  while (static_cast<std::int64_t>(t.size()) < max_frames && src->next(f)) {
+    for (int y = 0; y < h; ++y) {
+      const auto* r = f.pixels.row(y);
+      double sum = 0;
+      for (int x = 0; x < w; ++x) sum += r[x];
+      cur[static_cast<std::size_t>(y)] = sum / w;
+    }
+    if (ref.empty()) ref = cur;
+    // Integer shift minimising the mean squared difference, refined by a parabola.
+    std::vector<double> cost(static_cast<std::size_t>(2 * max_shift + 1));
+    for (int k = -max_shift; k <= max_shift; ++k) {
+      double c = 0;
+      int n = 0;
+      for (int y = std::max(0, -k); y < std::min(h, h - k); ++y) {
+        const double d = cur[static_cast<std::size_t>(y + k)] - ref[static_cast<std::size_t>(y)];
+        c += d * d;
+        ++n;
+      }
+      cost[static_cast<std::size_t>(k + max_shift)] = n ? c / n : 1e300;
+    }
+    const auto best = std::min_element(cost.begin(), cost.end()) - cost.begin();
+    double shift = static_cast<double>(best - max_shift);
+    if (best > 0 && best + 1 < static_cast<std::ptrdiff_t>(cost.size())) {
+      const double cm = cost[static_cast<std::size_t>(best - 1)], c0 = cost[static_cast<std::size_t>(best)],
+                   cp = cost[static_cast<std::size_t>(best + 1)];
+      const double den = cm - 2 * c0 + cp;
+      if (den > 0) shift += 0.5 * (cm - cp) / den;
+    }
+    t.push_back(f.time_s);
+    s.push_back(shift);
+  }
+  PhaseEstimate e;
+  e.frames = static_cast<std::int64_t>(t.size());
+  if (e.frames < 8) throw Error("--detect-phase: '" + in.path + "' gives only " + std::to_string(e.frames) +
+                                " frames; need at least 8 (two per period or more)");
+  // Least squares for (a, b, c): normal equations, 3 x 3.
+  double m[3][3] = {}, v[3] = {};
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    const double phi[3] = {std::sin(kTwoPi * shake_hz * t[i]), std::cos(kTwoPi * shake_hz * t[i]), 1.0};
+    for (int a = 0; a < 3; ++a) {
+      v[a] += phi[a] * s[i];
+      for (int b = 0; b < 3; ++b) m[a][b] += phi[a] * phi[b];
+    }
+  }
+  // Cramer's rule.
+  auto det3 = [](const double q[3][3]) {
+    return q[0][0] * (q[1][1] * q[2][2] - q[1][2] * q[2][1]) - q[0][1] * (q[1][0] * q[2][2] - q[1][2] * q[2][0]) +
+           q[0][2] * (q[1][0] * q[2][1] - q[1][1] * q[2][0]);
+  };
+  const double d = det3(m);
+  if (!(std::fabs(d) > 1e-12)) throw Error("--detect-phase: frame times do not sample the drive period (check --fps and --shake-hz)");
+  double coef[3];
+  for (int c = 0; c < 3; ++c) {
+    double q[3][3];
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) q[a][b] = b == c ? v[a] : m[a][b];
+    coef[c] = det3(q) / d;
+  }
+  e.amplitude_px = std::hypot(coef[0], coef[1]);
+  e.phase_rad = std::atan2(-coef[1], -coef[0]);
+  double ss = 0;
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    const double fit = coef[0] * std::sin(kTwoPi * shake_hz * t[i]) + coef[1] * std::cos(kTwoPi * shake_hz * t[i]) + coef[2];
+    ss += (s[i] - fit) * (s[i] - fit);
+  }
+  e.rms_residual_px = std::sqrt(ss / static_cast<double>(t.size()));
+  return e;
+}
+
+// Frames of the experiment per output frame (1, or k when it runs k times faster
+// than the snapshots). Throws when the rates are not equal or integer multiples.
+int reconcile_rates(double exp_fps, double sim_fps, const std::string& exp_path, const std::string& sim_path) {
+  if (!(exp_fps > 0))
+    throw Error("compare: the experiment '" + exp_path + "' has no frame rate; give its recording rate with --fps");
+  const double ratio = exp_fps / sim_fps;
+  const double k = std::round(ratio);
+  if (k >= 1 && std::fabs(ratio - k) <= 1e-3 * k) return static_cast<int>(k);
+  const double inv = sim_fps / exp_fps, ki = std::round(inv);
+  if (ki >= 2 && std::fabs(inv - ki) <= 1e-3 * ki) return 1;  // every ki-th snapshot (phase pairing picks them)
+  char buf[512];
+  std::snprintf(buf, sizeof buf,
+                "compare: cannot reconcile frame rates: the experiment '%s' runs at %.6g frames/s and the simulation "
+                "'%s' at %.6g frames/s, which are not equal or integer multiples; give the experiment's true "
+                "recording rate with --fps, or re-run the simulation with --frames-fps %.6g",
+                exp_path.c_str(), exp_fps, sim_path.c_str(), sim_fps, exp_fps);
+  throw Error(buf);
+}
+
+void to_gray8(const vision::Frame& f, vision::Image<std::uint8_t>& out) {
+  out.resize(f.width(), f.height());
+  const double k = 255.0 / f.max_level();
+  for (int y = 0; y < f.height(); ++y) {
+    const auto* s = f.pixels.row(y);
+    auto* d = out.row(y);
+    for (int x = 0; x < f.width(); ++x) d[x] = static_cast<std::uint8_t>(std::min(255.0, s[x] * k + 0.5));
+  }
+}
+
+cv::Mat as_mat(vision::Image<std::uint8_t>& img) { return cv::Mat(img.height(), img.width(), CV_8U, img.data()); }
+
+// One panel's analysis and overlay: binarize, strip profile, draw.
+struct Panel {
+  vision::Strip strip;
+  vision::BinarizeOptions bin;
+  bool overlay_binary = false, overlay_profile = false, raw = false;
+  vision::Image<std::uint8_t> gray, binary;
+  std::vector<float> profile;
+
+  void process(const vision::Frame& f) {
+    to_gray8(f, gray);
+    profile.resize(static_cast<std::size_t>(f.width()));
+    if (!raw || overlay_binary) vision::binarize(f.pixels.view(), f.bit_depth, bin, binary);
+    if (raw)
+      vision::strip_profile(f.pixels.view(), strip, static_cast<float>(1.0 / f.max_level()), profile.data());
+    else
+      vision::strip_profile(binary.view(), strip, 1.0f / 255.0f, profile.data());
+    if (overlay_binary)
+      for (std::size_t i = 0; i < gray.size(); ++i)
+        gray.data()[i] = static_cast<std::uint8_t>((gray.data()[i] + binary.data()[i] + 1) / 2);
+    if (overlay_profile) draw_profile();
+  }
+
+  void draw_profile() {
+    cv::Mat m = as_mat(gray);
+    for (int y : {strip.row_begin, strip.row_end - 1})
+      for (int x = 0; x < m.cols; x += 6) cv::line(m, {x, y}, {std::min(x + 2, m.cols - 1), y}, 255, 1);
+    // The curve above the strip: 0 at the strip's top edge, 1 a quarter of the frame higher.
+    const double scale = std::max(10.0, 0.25 * strip.row_begin);
+    std::vector<cv::Point> pts;
+    for (int x = 0; x < m.cols; ++x)
+      pts.emplace_back(x, static_cast<int>(std::lround(strip.row_begin - 2 - profile[static_cast<std::size_t>(x)] * scale)));
+    cv::polylines(m, pts, false, 0, 3, cv::LINE_AA);
+    cv::polylines(m, pts, false, 255, 1, cv::LINE_AA);
+  }
+};
+
+void put_label(cv::Mat& m, int x, const std::string& text) {
+  cv::putText(m, text, {x + 4, kLabelRows - 9}, cv::FONT_HERSHEY_SIMPLEX, 0.45, 255, 1, cv::LINE_AA);
+}
+
+std::string fmt(const char* f, double a) {
+  char b[64];
+  std::snprintf(b, sizeof b, f, a);
+  return b;
+}
+
+vision::Series profile_series(const vision::ProfileStatistics& st, double x0_px, double d_px, std::string label) {
+  const auto mean = st.mean(), sd = st.std_dev();
+  vision::Series s;
+  s.label = std::move(label);
+  for (std::size_t i = 0; i < mean.size(); ++i) {
+    s.x.push_back((static_cast<double>(i) + 0.5 - x0_px) / d_px);
+    s.y.push_back(mean[i]);
+    s.band_low.push_back(mean[i] - sd[i]);
+    s.band_high.push_back(mean[i] + sd[i]);
+  }
+  return s;
+}
+
+void run_compare(CompareOpts& o, const CLI::App& cmd) {
+  for (const auto& ov : o.overlays)
+    if (ov != "binary" && ov != "profile")
+      throw Error("--overlay '" + ov + "': expected binary or profile (PIV arrows are not available yet)");
+  if (o.gap_px < 0 || o.gap_px > 200) throw Error("--gap " + std::to_string(o.gap_px) + ": expected 0..200 px");
+  if (!sim::is_simulation_file(o.sim_path))
+    throw Error("compare: '" + o.sim_path + "' is not a simulation file (expected HDF5 with /sim/species)");
+  auto exp_src = open_input(o.exp);
+  const int we = exp_src->width(), he = exp_src->height();
+
+  // The simulation is rendered at the experiment's frame size and scale.
+  sim::RenderOptions ro = o.render;
+  if (cmd.count("--render-width") && ro.width_px != we)
+    throw Error("compare: cannot reconcile frame sizes: --render-width " + std::to_string(ro.width_px) +
+                " differs from the experiment's " + std::to_string(we) +
+                " px; side-by-side frames are rendered at the experiment's size (leave --render-width out)");
+  if (cmd.count("--render-height") && ro.height_px != he)
+    throw Error("compare: cannot reconcile frame sizes: --render-height " + std::to_string(ro.height_px) +
+                " differs from the experiment's " + std::to_string(he) + " px (leave --render-height out)");
+  ro.width_px = we;
+  ro.height_px = he;
+  if (o.diameter_px > 0) {
+    if (cmd.count("--render-px-per-d") && std::fabs(ro.px_per_diameter - o.diameter_px) > 1e-9)
+      throw Error("compare: --render-px-per-d " + std::to_string(ro.px_per_diameter) + " differs from --particle-diameter-px " +
+                  std::to_string(o.diameter_px) + "; both panels must have the same scale");
+    ro.px_per_diameter = o.diameter_px;
+  }
+  if (!std::isnan(o.base_y) && !cmd.count("--render-base-row")) ro.base_row_px = o.base_y;
+  std::unique_ptr<sim::SimRenderer> sim;
+  try {
+    sim = std::make_unique<sim::SimRenderer>(o.sim_path, ro);
+  } catch (const Error& e) {
+    throw Error(std::string("compare: cannot reconcile frame sizes: rendering '") + o.sim_path + "' at the experiment's " +
+                std::to_string(we) + "x" + std::to_string(he) + " px: " + e.what());
+  }
+  const sim::Camera cam = sim->camera();
+  const sim::SimHeader hdr = sim->file().header();
+  const double sim_fps = sim->fps();
+  const int step_e = reconcile_rates(exp_src->fps(), sim_fps, o.exp.path, o.sim_path);
+  const double f_e = o.shake_hz > 0 ? o.shake_hz : hdr.shake_hz;
+  const double f_s = hdr.shake_hz;
+  if (!(f_e > 0) || !(f_s > 0)) throw Error("compare: the drive frequency is unknown; give --shake-hz");
+
+  double phase = std::isnan(o.phase_offset) ? 0.0 : o.phase_offset;
+  if (o.detect_phase) {
+    if (!std::isnan(o.phase_offset)) throw Error("give either --phase-offset or --detect-phase, not both");
+    const auto per_period = exp_src->fps() / f_e;
+    const auto e = detect_base_phase(o.exp, f_e, static_cast<std::int64_t>(std::ceil(8 * per_period)) + 8);
+    if (e.amplitude_px < 0.5)
+      throw Error("--detect-phase: no base motion found in '" + o.exp.path + "' (fitted amplitude " +
+                  fmt("%.3g", e.amplitude_px) + " px); give --phase-offset");
+    phase = e.phase_rad;
+    std::fprintf(stderr, "compare: base motion in '%s': amplitude %.2f px, phase %.1f deg (rms residual %.2f px, %lld frames)\n",
+                 o.exp.path.c_str(), e.amplitude_px, phase * 180 / std::numbers::pi, e.rms_residual_px,
+                 static_cast<long long>(e.frames));
+  }
+
+  // Strips in each panel's rows (fixed in the lab, as `shakelab profile` uses them).
+  const double d_e = o.diameter_px > 0 ? o.diameter_px : cam.diameter_px;
+  const double base_e = std::isnan(o.base_y) ? cam.base_row_px : o.base_y;
+  Panel pe, ps;
+  pe.strip = vision::to_pixels({d_e, base_e, o.strip_center_d, o.strip_height_d});
+  ps.strip = vision::to_pixels({cam.diameter_px, cam.base_row_px, o.strip_center_d, o.strip_height_d});
+  vision::check_strip(pe.strip, he, "--strip-center-d/--strip-height-d (experiment)");
+  vision::check_strip(ps.strip, cam.height_px, "--strip-center-d/--strip-height-d (simulation)");
+  for (Panel* p : {&pe, &ps}) {
+    p->overlay_binary = std::find(o.overlays.begin(), o.overlays.end(), "binary") != o.overlays.end();
+    p->overlay_profile = std::find(o.overlays.begin(), o.overlays.end(), "profile") != o.overlays.end();
+    p->raw = o.profile_raw;
+  }
+  pe.bin.invert = o.exp_invert;
+
+  const int out_w = we + o.gap_px + cam.width_px, out_h = kLabelRows + std::max(he, cam.height_px);
+  const double out_fps = exp_src->fps() / step_e;
+  auto src = vision::prefetch(std::move(exp_src));
+  auto sink = vision::open_frame_sink(o.output, out_w, out_h, out_fps, {command_line(), o.exp.path, src->fps()});
+  std::int64_t expected = (src->selected_count() + step_e - 1) / step_e;
+  if (o.max_frames > 0) expected = std::min(expected, o.max_frames);
+  vision::Progress bar("compare", expected, "frames", o.exp.quiet);
+  vision::ProfileStatistics stat_e(we), stat_s(cam.width_px);
+  vision::Image<std::uint8_t> composite(out_w, out_h), sim_img;
+  vision::Frame fe, fs;
+  const double t_s0 = sim->file().time_s().front();
+  std::int64_t n = 0, read = 0, last_j = -1;
+  bool have_shift = false;
+  double shift_s = 0;
+  try {
+    while (src->next(fe)) {
+      if ((read++) % step_e != 0) continue;
+      // Periods of the experiment's base motion since its phase 0, mapped onto the
+      // simulation's time axis (its base is at A sin(2 pi f t)).
+      const double periods = f_e * fe.time_s + phase / kTwoPi;
+      const double t_target = periods / f_s;
+      if (!have_shift) {
+        // Move the first target by whole periods to at most half a snapshot after the
+        // simulation's start: the simulation is used from its beginning, and leading
+        // experiment frames (less than a period) are skipped if need be.
+        shift_s = (-std::ceil((t_target - t_s0) * f_s - 0.5 * f_s / sim_fps) + o.shift_periods) / f_s;
+        have_shift = true;
+      }
+      const std::int64_t j = std::llround((t_target + shift_s - t_s0) * sim_fps);
+      if (j < 0) continue;
+      if (j >= sim->frame_count()) break;
+      if (j != last_j) {
+        sim->render(j, sim_img);
+        last_j = j;
+      }
+      fs.index = j;
+      fs.time_s = sim->file().time_s()[static_cast<std::size_t>(j)];
+      fs.bit_depth = 8;
+      fs.pixels.resize(sim_img.width(), sim_img.height());
+      std::copy(sim_img.data(), sim_img.data() + sim_img.size(), fs.pixels.data());
+      pe.process(fe);
+      ps.process(fs);
+      stat_e.add(pe.profile.data());
+      stat_s.add(ps.profile.data());
+      composite.fill(0);
+      for (int y = 0; y < he; ++y) std::copy(pe.gray.row(y), pe.gray.row(y) + we, composite.row(kLabelRows + y));
+      for (int y = 0; y < cam.height_px; ++y)
+        std::copy(ps.gray.row(y), ps.gray.row(y) + cam.width_px, composite.row(kLabelRows + y) + we + o.gap_px);
+      cv::Mat m = as_mat(composite);
+      put_label(m, 0, (o.exp_label.empty() ? std::string("experiment") : o.exp_label) + "  t = " +
+                          fmt("%.4f s", fe.time_s) + "  frame " + std::to_string(fe.index) + "  f = " + fmt("%.4g Hz", f_e));
+      put_label(m, we + o.gap_px,
+                "simulation  Gamma = " + fmt("%.3g", hdr.gamma) + "  F_g = " + fmt("%.3g", hdr.layers(hdr.n_glass)) +
+                    "  F_s = " + fmt("%.3g", hdr.layers(hdr.n_steel)) + "  t = " + fmt("%.4f s", fs.time_s) +
+                    "  frame " + std::to_string(j));
+      sink->write(composite.view());
+      bar.update(++n);
+      if (o.max_frames > 0 && n >= o.max_frames) break;
+      vision::throw_if_interrupted();
+    }
+  } catch (const Interrupted&) {
+    sink->keep_partial();
+    throw;
+  }
+  bar.finish();
+  if (n == 0)
+    throw Error("compare: no frame pairs: the experiment's frames map past the simulation's " +
+                std::to_string(sim->frame_count()) + " snapshots");
+  sink->commit();
+  const std::string png = !o.profiles_png.empty() ? o.profiles_png : (o.no_pictures ? "" : sibling(o.output, "_profiles.png"));
+  if (!png.empty()) {
+    vision::LinePlot p;
+    p.title = "Time-averaged strip profiles, " + fmt("%.3g", o.strip_center_d) + " d above the base, " +
+              fmt("%.3g", o.strip_height_d) + " d high (" + std::to_string(n) + " frame pairs; band +/- 1 s.d.)";
+    p.x_label = "x (particle diameters from the left wall)";
+    p.y_label = o.profile_raw ? "mean strip intensity (fraction of full scale)" : "solid fraction in strip (Otsu binary)";
+    const double x0_e = std::isnan(o.exp_x0_px) ? cam.x0_px : o.exp_x0_px;
+    p.series.push_back(profile_series(stat_e, x0_e, d_e, o.exp_label.empty() ? "experiment" : o.exp_label));
+    p.series.push_back(profile_series(stat_s, cam.x0_px, cam.diameter_px, "simulation (rendered)"));
+    vision::write_png(png, vision::render(p));
+  }
+  // Pairing picks the nearest snapshot: phase error at most half a snapshot interval.
+  std::fprintf(stderr, "compare: %lld frame pairs %dx%d at %.6g frames/s (phase error <= %.2g deg) -> %s%s%s\n",
+               static_cast<long long>(n), out_w, out_h, out_fps, 180.0 * f_s / sim_fps, o.output.c_str(),
+               png.empty() ? "" : ", ", png.c_str());
+}
+
+}  // namespace
+
+void add_compare_command(CLI::App& app) {
+  auto o = std::make_shared<CompareOpts>();
+  auto* cmd = app.add_subcommand(
+      "compare",
+      "Experiment and simulation side by side at the same scale, paired in shaking phase, with\n"
+      "optional overlays and labels, and a PNG of both time-averaged strip profiles.\n"
+      "The simulation is rendered at the experiment's frame size (and --particle-diameter-px)");
+  cmd->add_option("EXPERIMENT", o->exp.path, "The experiment's movie (any input shakelab reads)")->required();
+  cmd->add_option("SIMULATION", o->sim_path, "Simulation file (from 'shakelab simulate --frames-fps ...')")->required();
+  cmd->add_option("-o,--output", o->output, "Side-by-side movie: .mkv/.avi (FFV1), .h5 stack or PNG pattern")->required();
+  cmd->add_option("--frames", o->exp.frames, "Experiment frame range START:STOP[:STEP]");
+  cmd->add_option("--fps", o->exp.fps, "Experiment's recording frame rate (frames/s); default: stored rate");
+  cmd->add_option("--roi", o->exp.roi, "Experiment region x,y,w,h in px (the simulation is rendered at this size)");
+  cmd->add_option("--bit-depth", o->exp.bit_depth, "Experiment's significant bits per pixel")->check(CLI::Range(1, 16));
+  cmd->add_option("--shake-hz", o->shake_hz, "Experiment's drive frequency f in Hz (default: the simulation's)");
+  cmd->add_option("--phase-offset", o->phase_offset,
+                  "Experiment's base phase at t = 0 in radians: z_base = A sin(2 pi f t + offset) (default 0)");
+  cmd->add_flag("--detect-phase", o->detect_phase, "Estimate the experiment's phase from its base motion");
+  cmd->add_option("--shift-periods", o->shift_periods,
+                  "Pair with the simulation this many drive periods later (e.g. 1 to swap period-2 states)")
+      ->capture_default_str();
+  cmd->add_option("--particle-diameter-px", o->diameter_px,
+                  "Experiment's particle diameter in px: the simulation is rendered at this scale "
+                  "(default: the cell length fills the frame width less the margins)");
+  cmd->add_option("--base-y", o->base_y,
+                  "Experiment's base row at rest (px, rows down); the simulation's base is put there too");
+  cmd->add_option("--x0-px", o->exp_x0_px, "Experiment's column of the left wall's inner face (default: as rendered)");
+  cmd->add_option("--strip-center-d", o->strip_center_d, "Profile strip centre, diameters above the base")->capture_default_str();
+  cmd->add_option("--strip-height-d", o->strip_height_d, "Profile strip height in diameters")->capture_default_str();
+  cmd->add_option("--overlay", o->overlays, "Overlays on both panels: binary, profile (PIV arrows: not yet)");
+  cmd->add_flag("--profile-raw", o->profile_raw, "Profiles of raw intensity instead of Otsu-binarized frames");
+  cmd->add_flag("--invert", o->exp_invert, "Experiment's particles are dark on a bright background (binarization)");
+  cmd->add_option("--label", o->exp_label, "Label of the experiment's panel (e.g. \"exp Gamma=9 F=1.5\")");
+  cmd->add_option("--gap", o->gap_px, "Columns between the panels (px)")->capture_default_str();
+  cmd->add_option("--max-frames", o->max_frames, "Stop after this many frame pairs (0: all)")->capture_default_str();
+  cmd->add_option("--profiles", o->profiles_png, "Profile comparison PNG (default: OUTPUT_profiles.png)");
+  cmd->add_flag("--no-pictures", o->no_pictures, "No profile PNG unless --profiles names one");
+  cmd->add_flag("-q,--quiet", o->exp.quiet, "No progress bar");
+  add_render_options(cmd, o->render);
+  cmd->callback([o, cmd] { run_compare(*o, *cmd); });
+}
+
+}  // namespace shakelab::tools
