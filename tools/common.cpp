@@ -139,7 +139,19 @@ vision::Provenance provenance_for(const vision::FrameSource& src) {
 
 std::string sibling(const std::string& path, const std::string& suffix) {
   std::filesystem::path p(path);
-  return (p.parent_path() / (p.stem().string() + suffix)).string();
+  // A PNG sequence ("dir/f_%05d.png" or "dir/"): name the sibling after the pattern
+  // without its printf field ("dir/f_mean.csv"), or after the directory.
+  if (!path.empty() && path.back() == '/') return (p.parent_path().parent_path() / (p.parent_path().filename().string() + suffix)).string();
+  std::string stem = p.stem().string();
+  if (const auto pct = stem.find('%'); pct != std::string::npos) {
+    auto end = stem.find('d', pct);
+    end = end == std::string::npos ? stem.size() : end + 1;
+    auto begin = pct;
+    while (begin > 0 && (stem[begin - 1] == '_' || stem[begin - 1] == '-' || stem[begin - 1] == '.')) --begin;
+    stem.erase(begin, end - begin);
+    if (stem.empty()) stem = "frames";
+  }
+  return (p.parent_path() / (stem + suffix)).string();
 }
 
 }  // namespace shakelab::tools

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <numeric>
+#include <random>
 
 #include "shakelab/vision/error.hpp"
 
@@ -79,6 +80,15 @@ Renderer::Renderer(const SimHeader& header, std::vector<std::uint8_t> species, c
   for (int y = 0; y < camera_.height_px; ++y)
     row_gain_[static_cast<std::size_t>(y)] =
         static_cast<float>(opt_.gradient_z * (0.5 - (y + 0.5) / camera_.height_px));
+  if (opt_.noise_sigma > 0 && !opt_.binary) {
+    // 65536 normal samples (fixed seed: the table is the same in every run); each
+    // pixel adds one picked by the per-frame stream. Sampling a table is ~5x cheaper
+    // than drawing a fresh normal per pixel and indistinguishable for sensor noise.
+    std::mt19937_64 rng(0x5EED5EEDull);
+    std::normal_distribution<float> n(0.0f, static_cast<float>(opt_.noise_sigma));
+    noise_.resize(65536);
+    for (auto& v : noise_) v = n(rng);
+  }
 }
 
 namespace {
@@ -136,19 +146,18 @@ void Renderer::finish(std::int64_t frame, vision::Image<std::uint8_t>& out) cons
   const bool noise = opt_.noise_sigma > 0;
   if (opt_.binary || (!gradient && !noise)) return;
   std::uint64_t state = opt_.seed * 0xD1B54A32D192ED03ull ^ (static_cast<std::uint64_t>(frame) + 1) * 0x8CB92BA72F3D8DD7ull;
-  // Sum of four uniforms (Irwin-Hall, n = 4): mean 2, variance 1/3, scaled to unit
-  // variance. Close enough to Gaussian for sensor noise, and ~10x cheaper.
-  const float k = static_cast<float>(opt_.noise_sigma * std::sqrt(3.0) / 65535.0);
-  const float mean4 = 2.0f * 65535.0f;
+  const float* table = noise_.data();
   for (int y = 0; y < out.height(); ++y) {
     auto* row = out.row(y);
-    const float rg = row_gain_[static_cast<std::size_t>(y)];
+    const float rg = 1.0f + row_gain_[static_cast<std::size_t>(y)];
+    std::uint64_t bits = 0;
     for (int x = 0; x < out.width(); ++x) {
-      float v = row[x] * (1.0f + rg + col_gain_[static_cast<std::size_t>(x)]);
+      float v = gradient ? row[x] * (rg + col_gain_[static_cast<std::size_t>(x)]) : static_cast<float>(row[x]);
       if (noise) {
-        const std::uint64_t r = splitmix64(state);
-        const float s = static_cast<float>((r & 0xFFFF) + ((r >> 16) & 0xFFFF) + ((r >> 32) & 0xFFFF) + (r >> 48));
-        v += (s - mean4) * k;
+        // One 64-bit draw gives four 16-bit indices into the table of normal samples.
+        if ((x & 3) == 0) bits = splitmix64(state);
+        v += table[bits & 0xFFFF];
+        bits >>= 16;
       }
       row[x] = static_cast<std::uint8_t>(std::clamp(v + 0.5f, 0.0f, 255.0f));
     }

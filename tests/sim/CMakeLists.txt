@@ -2,4 +2,8 @@
 shakelab_add_test(sim_render_tests
   SOURCES render_test.cpp
   LIBS shakelab::sim_render)
+# Hand-made simulation files for the docs' pictures (not a test).
+add_executable(make_demo_sim make_demo_sim.cpp)
+target_compile_options(make_demo_sim PRIVATE ${SHAKELAB_WARNINGS})
+target_link_libraries(make_demo_sim PRIVATE shakelab::vision)
 # --- end renderer tests (issue 5) --------------------------------------------

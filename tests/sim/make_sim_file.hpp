@@ -72,6 +72,76 @@ inline SimData make_sim_data(const SimSpec& s) {
   return out;
 }
 
+// A bed-like kinematic state for pictures and benchmarks (still not physics): on the
+// right (wave_fraction of the cell), columns of bed_rows spheres sitting on the base
+// whose spacing follows a period-2 standing wave h(x, t) ~ cos(k x) cos(pi f t); on the
+// left, `gas` spheres flying ballistically, reflected by the walls, the lid and the
+// moving base. Species alternate at random (steel_fraction).
+struct BedSpec {
+  SimSpec box;              // geometry, drive, rate, frames, seed (particles ignored)
+  double wave_fraction = 0.5;
+  int bed_rows = 6;
+  double wave_length_d = 25;
+  int gas = 150;
+  double gas_speed_m_s = 0.3;
+};
+
+inline SimData make_bed_data(const BedSpec& b) {
+  const SimSpec& s = b.box;
+  SimData out;
+  std::mt19937_64 rng(s.seed);
+  std::uniform_real_distribution<double> u01(0, 1);
+  const double d = s.diameter_m, r = 0.5 * d, L = s.length_d * d, D = s.depth_d * d, H = s.height_d * d;
+  const double x_wave = L * (1 - b.wave_fraction);
+  const int columns = static_cast<int>(std::floor((L - x_wave) / d));
+  const int bed = columns * b.bed_rows;
+  const int n = bed + b.gas;
+  out.species.resize(static_cast<std::size_t>(n));
+  for (auto& sp : out.species) sp = u01(rng) < s.steel_fraction ? 1 : 0;
+  std::vector<double> y(static_cast<std::size_t>(n));
+  for (auto& v : y) v = r + u01(rng) * std::max(0.0, D - d);
+  struct Gas { double x, z, vx, vz; };
+  std::vector<Gas> gas(static_cast<std::size_t>(b.gas));
+  for (auto& g : gas) {
+    const double a = 2 * std::numbers::pi * u01(rng);
+    g = {r + u01(rng) * (x_wave - d), r + 2 * d + u01(rng) * (0.6 * H), b.gas_speed_m_s * std::cos(a),
+         b.gas_speed_m_s * std::sin(a)};
+  }
+  const double A = s.amplitude_m(), w = 2 * std::numbers::pi * s.shake_hz, k = 2 * std::numbers::pi / (b.wave_length_d * d);
+  const double dt = 1.0 / s.fps;
+  for (int f = 0; f < s.frames; ++f) {
+    const double t = f * dt, zb = A * std::sin(w * t);
+    out.time_s.push_back(t);
+    out.box_z_m.push_back(zb);
+    const double wave = std::cos(0.5 * w * t);
+    for (int c = 0; c < columns; ++c) {
+      const double x = x_wave + r + c * d;
+      const double spacing = 0.87 * d * (1.0 + 0.4 * (1.0 + std::cos(k * (x - x_wave)) * wave));
+      for (int j = 0; j < b.bed_rows; ++j) {
+        const std::size_t i = static_cast<std::size_t>(c * b.bed_rows + j);
+        out.position_m.push_back(static_cast<float>(std::min(L - r, x + ((j % 2) ? 0.5 * r : 0.0))));
+        out.position_m.push_back(static_cast<float>(y[i]));
+        out.position_m.push_back(static_cast<float>(zb + r + j * spacing));
+      }
+    }
+    for (std::size_t g = 0; g < gas.size(); ++g) {
+      auto& p = gas[g];
+      if (f > 0) {
+        p.x += p.vx * dt;
+        p.z += p.vz * dt;
+        if (p.x < r) p.x = 2 * r - p.x, p.vx = std::fabs(p.vx);
+        if (p.x > x_wave - r) p.x = 2 * (x_wave - r) - p.x, p.vx = -std::fabs(p.vx);
+        if (p.z > H - r) p.z = 2 * (H - r) - p.z, p.vz = -std::fabs(p.vz);
+        if (p.z < r) p.z = 2 * r - p.z, p.vz = std::fabs(p.vz);
+      }
+      out.position_m.push_back(static_cast<float>(p.x));
+      out.position_m.push_back(static_cast<float>(y[static_cast<std::size_t>(bed) + g]));
+      out.position_m.push_back(static_cast<float>(zb + p.z));
+    }
+  }
+  return out;
+}
+
 inline void write_sim_file(const std::string& path, const SimSpec& s, const SimData& data) {
   vision::H5Writer w(path);
   w.write_provenance({"test: make_sim_file.hpp", "", 0.0});

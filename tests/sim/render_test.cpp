@@ -280,8 +280,9 @@ TEST(Render, NoiseIsSeededAndReproducible) {
   SimRenderer d(path, o);
   d.render(2, ic);
   EXPECT_FALSE(std::equal(ia.data(), ia.data() + ia.size(), ic.data()));
-  // The background's spread is the noise sigma (Irwin-Hall approximation; 8-bit
-  // rounding adds 1/12 level^2): over ~1000 pixels the s.d. is within 10 %.
+  // The background's spread is the noise sigma (8-bit rounding adds 1/12 level^2,
+  // 0.8 % of 25): over 1000 pixels the sample s.d. is within 10 % (its standard
+  // error is sigma / sqrt(2000) = 2.2 %).
   double sum = 0, sum2 = 0;
   int n = 0;
   for (int x = 0; x < 5; ++x)

@@ -9,7 +9,7 @@
 // steel dark, glass light. The side walls, the base and the lid are opaque bars drawn
 // where the box is at that instant (the base at z = box_z_m). Optional: a soft disk
 // edge (linear ramp over edge_px), a linear lighting gradient, and seeded Gaussian-
-// like sensor noise. No perspective, no refraction, no shading of the spheres.
+// sensor noise. No perspective, no refraction, no shading of the spheres.
 //
 // Image coordinates as everywhere in shakelab: column x grows to the right, row y
 // grows downward; lab z grows upward, so row = base_row_px - z * px_per_m.
@@ -99,6 +99,7 @@ class Renderer {
   std::vector<std::uint32_t> order_;
   std::vector<vision::Disk> disks_;
   std::vector<float> col_gain_, row_gain_;
+  std::vector<float> noise_;  // table of normal samples, sigma = noise_sigma
 };
 
 // Frames of a simulation file, rendered one at a time in any order.
