@@ -5,6 +5,7 @@
 
 #include "common.hpp"
 #include "shakelab/sim/render.hpp"
+#include "shakelab/sim/sim_file.hpp"
 #include "shakelab/vision/frame_sink.hpp"
 #include "shakelab/vision/interrupt.hpp"
 #include "shakelab/vision/output_file.hpp"
@@ -40,8 +41,8 @@ void write_camera_sidecar(const std::string& path, const std::string& source, co
 void add_render_command(CLI::App& app) {
   struct Opts {
     InputOptions in;
-    std::string output;
-    bool no_sidecar = false;
+    std::string output, thin;
+    bool no_sidecar = false, thin_velocities = false;
   };
   auto o = std::make_shared<Opts>();
   auto* cmd = app.add_subcommand(
@@ -54,6 +55,10 @@ void add_render_command(CLI::App& app) {
                   "Output movie: .mkv/.avi (lossless FFV1), .h5 (HDF5 stack /frames) or PNG pattern")
       ->required();
   cmd->add_flag("--no-sidecar", o->no_sidecar, "Do not write OUTPUT_camera.txt (the camera geometry)");
+  cmd->add_option("--thin-copy", o->thin,
+                  "Also write a thin simulation file (.h5) holding only the rendered frames' snapshots "
+                  "(positions; for sample data)");
+  cmd->add_flag("--thin-velocities", o->thin_velocities, "Keep velocity_m_s in the thin copy too");
   cmd->callback([o] {
     if (!sim::is_simulation_file(o->in.path))
       throw Error("'" + o->in.path + "' is not a simulation file (expected HDF5 with /sim/species, "
@@ -86,6 +91,17 @@ void add_render_command(CLI::App& app) {
     bar.finish();
     if (n == 0) throw Error("'" + o->in.path + "': the frame range selects no frames");
     sink->commit();
+    if (!o->thin.empty()) {
+      const auto range = o->in.to_source_options().range;
+      if (range.step != 1) throw Error("--thin-copy needs a contiguous --frames range (STEP 1)");
+      vision::OutputFile thin(o->thin);
+      sim::SimFile file(o->in.path);
+      sim::write_thin_copy(file, thin.temp_path().string(), range.first, range.last, o->thin_velocities,
+                           {command_line(), o->in.path, file.fps()});
+      thin.commit();
+      std::fprintf(stderr, "render: thin copy of frames %lld:%lld -> %s\n", static_cast<long long>(range.first),
+                   static_cast<long long>(range.last < 0 ? file.frame_count() : range.last), o->thin.c_str());
+    }
     const std::string sidecar = o->no_sidecar ? "" : sibling(o->output, "_camera.txt");
     if (!sidecar.empty()) write_camera_sidecar(sidecar, o->in.path, camera, src->fps(), header, n);
     std::fprintf(stderr, "render: %lld frames %dx%d at %.6g frames/s, %.4g px/d, base row %.2f -> %s%s%s\n",

@@ -31,6 +31,7 @@ struct SimSpec {
   double jitter_d = 0.05;                         // sideways step per frame (s.d.)
   std::uint64_t seed = 1;
   bool snapshots = true;
+  std::string scene_toml = "# hand-made test file\n[fill]\npacking_fraction = 0.5\n";
   double amplitude_m() const {
     return gamma * 9.81 / std::pow(2 * std::numbers::pi * shake_hz, 2);
   }
@@ -166,7 +167,7 @@ inline void write_sim_file(const std::string& path, const SimSpec& s, const SimD
                        {"n_particles", n},
                        {"n_glass", n - steel},
                        {"n_steel", steel},
-                       {"scene_toml", std::string("# hand-made test file\n")}});
+                       {"scene_toml", s.scene_toml}});
   if (s.snapshots) {
     const auto frames = static_cast<hsize_t>(data.time_s.size());
     w.write("/sim/snapshots/time_s", data.time_s, {{"units", std::string("s")}});

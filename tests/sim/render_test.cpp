@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <regex>
 
 #include "make_sim_file.hpp"
@@ -67,6 +68,10 @@ TEST(SimFile, ReadsTheContractLayout) {
   EXPECT_DOUBLE_EQ(f.fps(), s.fps);
   EXPECT_DOUBLE_EQ(f.header().box_length_m, 0.1);
   EXPECT_EQ(f.header().n_glass + f.header().n_steel, s.particles);
+  // F = n pi d^2 / (6 phi L D) with phi = fill.packing_fraction from scene_toml
+  // (n spheres of volume pi d^3 / 6 fill a height F d of the L x D cell at phi).
+  EXPECT_DOUBLE_EQ(f.header().packing_fraction, 0.5);
+  EXPECT_NEAR(f.header().layers(300), 300 * std::numbers::pi * 1e-6 / (6 * 0.5 * 0.1 * 1.2e-3), 1e-9);
   std::vector<float> xyz;
   f.read_positions(3, xyz);
   ASSERT_EQ(xyz.size(), 3u * s.particles);
@@ -342,6 +347,21 @@ TEST(RenderCli, RendersAMovieThatReadsBackWithTheSnapshotRate) {
   vision::H5Reader rd(h5);
   EXPECT_EQ(rd.attr_string("/", "source_file"), path);
   EXPECT_EQ(rd.dims("/frames")[0], 2u);
+  // A thin copy of frames 2:5 is a simulation file of its own with those snapshots.
+  const auto thin = (dir / "thin.h5").string();
+  r = test::run_cli({"render", path, "-o", (dir / "part.mkv").string(), "-q", "--frames", "2:5", "--thin-copy", thin});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  {
+    SimFile full(path), part(thin);
+    ASSERT_EQ(part.frame_count(), 3);
+    EXPECT_EQ(part.species(), full.species());
+    EXPECT_DOUBLE_EQ(part.time_s()[0], full.time_s()[2]);
+    std::vector<float> a, b;
+    full.read_positions(4, a);
+    part.read_positions(2, b);
+    EXPECT_EQ(a, b);
+    EXPECT_FALSE(part.read_snapshot("velocity_m_s", 0, b)) << "velocities only with --thin-velocities";
+  }
   // Not a simulation: one clear line, no output.
   r = test::run_cli({"render", h5, "-o", (dir / "x.mkv").string(), "-q"});
   EXPECT_NE(r.exit_code, 0);

@@ -34,11 +34,13 @@ struct SimHeader {
   std::int64_t seed = 0;
   std::int64_t n_particles = 0, n_glass = 0, n_steel = 0;
   std::string scene_toml;
-  // Filling in layers of a one-particle-deep cell: n d / L (the F of the
-  // experiments, F_g for glass and F_s for steel).
-  double layers(std::int64_t n) const {
-    return box_length_m > 0 ? static_cast<double>(n) * particle_diameter_m / box_length_m : 0.0;
-  }
+  // fill.packing_fraction of the scene (from scene_toml; 0.6, the simulator's
+  // default, when absent).
+  double packing_fraction = 0.6;
+  // Filling height in layers, the F of the experiments (F_g for glass, F_s for
+  // steel), as the simulator's scenes define it: n spheres of volume pi d^3 / 6 fill
+  // a height F d of the L x D cell at packing fraction phi, F = n pi d^2 / (6 phi L D).
+  double layers(std::int64_t n) const;
 };
 
 // Species codes in /sim/species.
@@ -69,6 +71,9 @@ class SimFile {
   // Positions of all particles at snapshot `frame` (0-based), as N x 3 floats
   // (x, y, z in metres, lab frame). Throws shakelab::Error on a read failure.
   void read_positions(std::int64_t frame, std::vector<float>& xyz) const;
+  // Any [frames, N, 3] float dataset of /sim/snapshots (e.g. "velocity_m_s") at one
+  // frame; false if the file does not have it.
+  bool read_snapshot(const std::string& name, std::int64_t frame, std::vector<float>& out) const;
 
  private:
   std::string path_;
@@ -77,8 +82,17 @@ class SimFile {
   std::int64_t frame_count_ = 0;
   double fps_ = 0;
   std::vector<double> time_s_, box_z_m_;
+  void read_frame(const H5::DataSet& ds, const std::string& name, std::int64_t frame, std::vector<float>& out) const;
   std::unique_ptr<vision::H5Reader> reader_;
   mutable H5::DataSet positions_;
 };
+
+// A thin copy: the /sim attributes, /sim/species and the snapshots of frames
+// [first, last) (time_s, box_z_m, position_m, and velocity_m_s when `velocities`),
+// in the same layout, so it is itself a simulation file (for sample data). The
+// snapshots group gets `first_frame_index` = first + the source's own value.
+// Throws shakelab::Error naming the file; the caller handles the .partial name.
+void write_thin_copy(const SimFile& in, const std::string& out_path, std::int64_t first, std::int64_t last,
+                     bool velocities, const vision::Provenance& provenance);
 
 }  // namespace shakelab::sim
