@@ -328,7 +328,7 @@ TEST(RenderedSource, RangeRoiAndTimesLikeAMovie) {
 // --------------------------------------------------------------- command line
 TEST(RenderCli, RendersAMovieThatReadsBackWithTheSnapshotRate) {
   SimSpec s;
-  s.frames = scaled(8);
+  s.frames = std::max(6, scaled(8));  // the thin copy below takes frames 2:5
   const auto dir = test::scratch_dir();
   const auto path = (dir / "run.h5").string();
   test::write_sim_file(path, s);
