@@ -7,7 +7,6 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
-#include <regex>
 
 #include "make_sim_file.hpp"
 #include "shakelab/vision/frame_source.hpp"
@@ -459,9 +458,9 @@ TEST(CompareCli, SideBySideMovieProfilesAndDetectedPhase) {
   // synth-bed's base is at rest_row - A sin(2 pi f t): phase 0. The row-mean shift
   // tracker resolves ~0.1 px of a 20 px stroke; 10 degrees leaves room for the bed's
   // own motion (the standing wave) biasing the row means.
-  std::smatch m;
-  ASSERT_TRUE(std::regex_search(r.output, m, std::regex("phase (-?[0-9.]+) deg"))) << r.output;
-  double deg = std::stod(m[1]);
+  const auto at = r.output.find("phase ");
+  ASSERT_NE(at, std::string::npos) << r.output;
+  const double deg = std::stod(r.output.substr(at + 6));
   EXPECT_LT(std::fabs(deg), 10.0) << r.output;
 }
 
