@@ -26,7 +26,7 @@ void add_info_command(CLI::App& app) {
     }
     if (opt->fps > 0)
       std::printf("recording:    %.6g frames/s given, duration %.6g s\n", opt->fps, i.frame_count / opt->fps);
-    else if (i.stored_fps > 0)
+    else if (i.stored_fps > 0 && i.kind != "simulation")  // a simulation stores its true snapshot rate
       std::printf("note:         high-speed files usually store a playback rate; give --fps to the analysis commands\n");
   });
 }
