@@ -9,8 +9,7 @@
 # rendered frames' positions, itself a simulation file that renders the same movie).
 #
 # Usage: sample_data/make_samples.sh [BUILD_DIR]   (default build/release)
-# Environment: PERIODS (simulated drive periods, default 40), KEEP (rendered
-# periods at the end, default 4), WORK (scratch directory for the full simulation
+# Environment: PERIODS (simulated drive periods, default 40), WORK (scratch directory for the full simulation
 # files, default a temporary directory; they are ~100 MB each and not kept).
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -19,16 +18,17 @@ build="${1:-$root/build/release}"
 shakelab="$build/shakelab"
 [[ -x "$shakelab" ]] || { echo "make_samples.sh: no shakelab binary at $shakelab (build first)" >&2; exit 1; }
 periods="${PERIODS:-40}"
-keep="${KEEP:-4}"
 fps=1000
 work="${WORK:-$(mktemp -d)}"
 mkdir -p "$work"
 
-sample() {  # sample NAME SCENE SHAKE_HZ
-  local name="$1" scene="$2" shake_hz="$3"
+sample() {  # sample NAME SCENE SHAKE_HZ KEEP_PERIODS
+  local name="$1" scene="$2" shake_hz="$3" keep="$4"
   local run="$work/$name.h5"
   "$shakelab" simulate "$scene" -o "$run" --periods "$periods" --frames-fps "$fps"
-  # The last KEEP periods: the state has developed by then.
+  # The last KEEP_PERIODS periods: the state has developed by then. Sizes measured
+  # for wave_gas (1016 x 891 px, soft edges, no noise): ~67 kB per frame, so two
+  # periods (73 frames) make ~4.9 MB; sensor noise would make it 4x larger.
   local total first
   total="$("$shakelab" info "$run" | awk '/^frames:/ {print $2}')"
   first="$(awk -v t="$total" -v k="$keep" -v f="$fps" -v hz="$shake_hz" \
@@ -38,6 +38,6 @@ sample() {  # sample NAME SCENE SHAKE_HZ
   ls -l "$here/$name.mkv" "$here/$name.h5"
 }
 
-sample wave_gas "$here/scenes/wave_gas.toml" 27.3
-sample leidenfrost "$here/scenes/leidenfrost.toml" 64.4
+sample wave_gas "$here/scenes/wave_gas.toml" 27.3 2
+sample leidenfrost "$here/scenes/leidenfrost.toml" 64.4 4
 echo "make_samples.sh: done (full simulation files in $work)"
