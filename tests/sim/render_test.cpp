@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iostream>
 #include <numbers>
 
 #include "make_sim_file.hpp"
@@ -182,6 +183,9 @@ TEST(Render, BinaryStripProfileMatchesParticlePositions) {
   // far below the worst case, and the mean solid fraction agrees to 0.2 % of the strip
   // (about 10^5 chord ends, each off by a uniform +-0.5 px, over 40 rows: the
   // standard error of the mean is ~1e-4).
+  std::cout << "[ measured ] strip of " << strip.rows() << " rows, " << columns << " columns: mean |error| "
+            << sum_abs / columns << " (" << sum_abs / columns * strip.rows() << " rows), mean solid fraction "
+            << sum_mean_r / columns << " rendered vs " << sum_mean_a / columns << " from positions\n";
   EXPECT_LT(sum_abs / columns, 0.5 / strip.rows());
   EXPECT_NEAR(sum_mean_r / columns, sum_mean_a / columns, 2e-3);
   EXPECT_GT(sum_mean_a / columns, 0.05) << "the strip should hold particles";
@@ -203,7 +207,7 @@ TEST(Render, BaseIsWhereTheFileSaysAtEveryFrame) {
   const Camera& c = rb.camera();
   const int c0 = static_cast<int>(std::ceil(c.column(0))), c1 = static_cast<int>(std::floor(c.column(0.1)));
   vision::Image<std::uint8_t> img;
-  double moved = 0;
+  double moved = 0, worst_bin = 0, worst_grey = 0;
   for (int f = 0; f < s.frames; ++f) {
     const double expect_row = c.row(file.box_z_m()[static_cast<std::size_t>(f)]);
     moved = std::max(moved, std::fabs(expect_row - c.base_row_px));
@@ -234,7 +238,11 @@ TEST(Render, BaseIsWhereTheFileSaysAtEveryFrame) {
     }
     // 8-bit rounding of the edge row: +-0.5 level in 60 levels = 0.008 px.
     EXPECT_NEAR(est_sum / (c1 - c0), expect_row, 0.01) << "frame " << f;
+    worst_bin = std::max(worst_bin, std::fabs(top - expect_row));
+    worst_grey = std::max(worst_grey, std::fabs(est_sum / (c1 - c0) - expect_row));
   }
+  std::cout << "[ measured ] base over " << s.frames << " frames: binary edge within " << worst_bin
+            << " px, grey sub-pixel estimate within " << worst_grey << " px of the file's box_z_m\n";
   EXPECT_GT(moved, 20.0) << "the base should move by about A = 2.5 d = 25 px";
 }
 
