@@ -16,3 +16,9 @@ target_link_libraries(sim_bench PRIVATE shakelab::sim benchmark::benchmark)
 add_executable(symmetry_bench symmetry_bench.cpp)
 target_compile_options(symmetry_bench PRIVATE ${SHAKELAB_WARNINGS})
 target_link_libraries(symmetry_bench PRIVATE shakelab::vision)
+# --- renderer benchmark (issue 5) --------------------------------------------
+add_executable(render_bench render_bench.cpp)
+target_compile_options(render_bench PRIVATE ${SHAKELAB_WARNINGS})
+target_include_directories(render_bench PRIVATE ${CMAKE_SOURCE_DIR}/tests/sim)  # make_sim_file.hpp
+target_link_libraries(render_bench PRIVATE shakelab::sim benchmark::benchmark)
+# --- end renderer benchmark (issue 5) ----------------------------------------

@@ -1,8 +1,6 @@
 # libsim: event-driven simulation (issue 4) and rendering of synthetic frames (issue 5).
-# The simulator's sources and the renderer's sources are listed in separate blocks.
-
-# --- simulator (issue 4)
 add_library(shakelab_sim
+  # --- simulator (issue 4)
   src/collision.cpp
   src/dynamics.cpp
   src/event_queue.cpp
@@ -11,7 +9,9 @@ add_library(shakelab_sim
   src/scene.cpp
   src/simulation.cpp
   src/run.cpp
-  # --- renderer (issue 5)
+  # --- renderer (issue 5): reads simulation files, draws camera-like frames
+  src/render.cpp
+  src/sim_file.cpp
 )
 add_library(shakelab::sim ALIAS shakelab_sim)
 target_include_directories(shakelab_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -14,12 +14,11 @@ add_executable(shakelab
   # libsim commands
   cmd_simulate.cpp
   cmd_segregation.cpp
+  cmd_render.cpp
+  cmd_compare.cpp
 )
 target_compile_options(shakelab PRIVATE ${SHAKELAB_WARNINGS})
-target_link_libraries(shakelab PRIVATE shakelab::vision CLI11::CLI11 opencv_imgproc)
-# libpiv commands
-target_link_libraries(shakelab PRIVATE shakelab::piv opencv_imgcodecs)
+target_link_libraries(shakelab PRIVATE
+  shakelab::vision shakelab::piv shakelab::sim CLI11::CLI11 opencv_imgproc opencv_imgcodecs)
 # Put the binary at the top of the build tree: build/release/shakelab.
 set_target_properties(shakelab PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
-# libsim commands
-target_link_libraries(shakelab PRIVATE shakelab::sim)

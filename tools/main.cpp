@@ -28,6 +28,9 @@ int main(int argc, char** argv) {
   // libsim commands
   tools::add_simulate_command(app);
   tools::add_segregation_command(app);
+  // renderer commands (issue 5)
+  tools::add_render_command(app);
+  tools::add_compare_command(app);
   vision::install_interrupt_handler();
   try {
     app.parse(argc, argv);

@@ -2,3 +2,11 @@ shakelab_add_test(sim_unit_tests
   SOURCES collision_test.cpp drive_test.cpp observables_test.cpp queue_test.cpp ball_test.cpp physics_test.cpp run_test.cpp
           cli_test.cpp
   LIBS shakelab::sim)
+# --- renderer tests (issue 5)
+shakelab_add_test(sim_render_tests
+  SOURCES render_test.cpp
+  LIBS shakelab::sim)
+# Hand-made simulation files for the docs' pictures (not a test).
+add_executable(make_demo_sim make_demo_sim.cpp)
+target_compile_options(make_demo_sim PRIVATE ${SHAKELAB_WARNINGS})
+target_link_libraries(make_demo_sim PRIVATE shakelab::vision)
