@@ -360,6 +360,13 @@ void run_symmetry(const SymmetryOpts& o) {
   bool estimated = false;
   std::unique_ptr<vision::SymmetryAnalyzer> analyzer;
   bool complete = true;
+  bool from_file = false;
+  if (!(so.shake_hz > 0) && src->info().drive_hz > 0) {
+    // Simulation files record their drive frequency: no need to estimate it.
+    so.shake_hz = src->info().drive_hz;
+    from_file = true;
+    std::fprintf(stderr, "symmetry: drive frequency %.6g Hz, as recorded in '%s'\n", so.shake_hz, o.in.path.c_str());
+  }
   if (!(so.shake_hz > 0)) {
     // Pass 1: signals only, then the drive frequency from them. If it is not
     // detectable, this pass is the result (every column undetermined, with the
@@ -406,7 +413,7 @@ void run_symmetry(const SymmetryOpts& o) {
   for (const auto& w : r.warnings) std::fprintf(stderr, "symmetry: warning: %s\n", w.c_str());
   std::fprintf(stderr, "symmetry: %lld frames, f = %.5g Hz (%s), %.3g periods, %zu columns of %d px -> %s%s%s\n",
                static_cast<long long>(r.frames), r.shake_hz,
-               estimated ? "estimated" : (r.shake_hz > 0 ? "given" : "unknown"), r.periods, r.columns.size(),
+               estimated ? "estimated" : (from_file ? "from the file" : (r.shake_hz > 0 ? "given" : "unknown")), r.periods, r.columns.size(),
                so.column_px, o.output.c_str(), plot.empty() ? "" : ", ", plot.c_str());
   std::printf("%s\n", summary.c_str());
 }

@@ -210,6 +210,7 @@ RenderedSource::RenderedSource(const std::string& path, const vision::SourceOpti
   info_.height = renderer_->camera().height_px;
   info_.bit_depth = 8;
   info_.stored_fps = renderer_->fps();
+  info_.drive_hz = renderer_->file().header().shake_hz;
   opt_.validate(info_);
   next_ = opt_.range.first;
   stop_ = opt_.range.last < 0 ? info_.frame_count : std::min(opt_.range.last, info_.frame_count);

@@ -116,7 +116,7 @@ TEST(FrameSource, SixteenBitTiffSequenceAndPattern) {
     std::snprintf(name, sizeof name, "img_%03d.tif", k + 1);
     ASSERT_TRUE(cv::imwrite((dir / name).string(), m));
   }
-  for (const std::string path : {dir.string(), (dir / "img_%03d.tif").string()}) {
+  for (const std::string& path : {dir.string(), (dir / "img_%03d.tif").string()}) {
     SCOPED_TRACE(path);
     auto src = sv::open_movie(path);
     EXPECT_EQ(src->info().bit_depth, 16);

@@ -22,6 +22,7 @@ struct MovieInfo {
   int height = 0;
   int bit_depth = 8;
   double stored_fps = 0.0;  // rate stored in the file (often a playback rate); 0 if none
+  double drive_hz = 0.0;    // shaking frequency recorded in the file (simulations); 0 if unknown
 };
 
 struct SourceOptions {
