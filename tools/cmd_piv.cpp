@@ -124,7 +124,7 @@ cv::Mat render_field(const piv::FloatImage& frame, const piv::VectorField& f, co
   cv::Mat panel(img.rows + 60, img.cols, CV_8UC3, cv::Scalar(255, 255, 255));
   img.copyTo(panel(cv::Rect(0, 60, img.cols, img.rows)));
   char note[200];
-  const std::string which = thin == 1 ? "all vectors" : "every " + std::to_string(thin) + "th vector";
+  const std::string which = thin == 1 ? "all vectors" : "every " + std::to_string(thin) + "-th vector";
   std::snprintf(note, sizeof note, "%s, length x%.3g; colour: speed 0 .. %.3g px/frame; red x: invalid", which.c_str(),
                 scale, smax);
   cv::putText(panel, title, {8, 22}, cv::FONT_HERSHEY_SIMPLEX, 0.6, {0, 0, 0}, 1, cv::LINE_AA);

@@ -216,6 +216,12 @@ cv::Mat render(const Heatmap& map) {
     }
   cv::Mat colored;
   cv::applyColorMap(gray, colored, map.colormap < 0 ? cv::COLORMAP_VIRIDIS : map.colormap);
+  // Missing values (NaN: masked, invalid, no data) are drawn light grey, never as
+  // the lowest colour of the scale.
+  for (int r = 0; r < map.rows; ++r)
+    for (int c = 0; c < map.cols; ++c)
+      if (!std::isfinite(map.values[static_cast<std::size_t>(r) * map.cols + c]))
+        colored.at<cv::Vec3b>(map.y_down ? r : map.rows - 1 - r, c) = cv::Vec3b(215, 215, 215);
   // Fit the data into the allowed size (nearest-neighbour: pixels stay honest).
   const cv::Rect box = heatmap_data_box(map);
   const int w = box.width, h = box.height;
