@@ -60,20 +60,14 @@ void add_binarize_command(CLI::App& app) {
     if (o->background_frames > 0) background = median_background(o->in, o->background_frames, o->in.quiet);
     auto sink = vision::open_frame_sink(o->output, src->width(), src->height(), src->fps(), provenance_for(*src));
     vision::Progress bar("binarize", src->selected_count(), "frames", o->in.quiet);
+    vision::FrameBinarizer binarizer(o->bin, std::move(background));
     vision::Frame f;
-    vision::Image<std::uint16_t> diff;
-    vision::Image<std::uint8_t> bin;
     double level_sum = 0, fill_sum = 0;
     std::int64_t n = 0;
     try {
       while (src->next(f)) {
-        vision::ImageView<std::uint16_t> view = f.pixels.view();
-        if (background) {
-          vision::subtract_background(view, background->view(), diff);
-          view = diff.view();
-        }
         double level = 0;
-        vision::binarize(view, f.bit_depth, o->bin, bin, &level);
+        const auto& bin = binarizer.binarize(f, &level);
         sink->write(bin.view());
         std::uint64_t on = 0;
         for (std::size_t i = 0; i < bin.size(); ++i) on += bin.data()[i] != 0;

@@ -96,10 +96,8 @@ void run_overlay(const ProfileOpts& o) {
 
 void run_profile(ProfileOpts o) {
   if (o.output.empty()) throw Error("-o/--output is required (an .h5 file)");
-  if (o.binary) {
-    o.bin.method = vision::parse_threshold_method(o.method);
-    o.bin.validate();
-  }
+  o.bin.method = vision::parse_threshold_method(o.method);
+  o.bin.validate();
   auto src = vision::prefetch(open_input(o.in));
   // The strip: rows of the delivered (ROI) frames.
   vision::Strip strip;
@@ -145,24 +143,16 @@ void run_profile(ProfileOpts o) {
   std::vector<int> st_count(static_cast<std::size_t>(std::max(st_rows, 1)), 0);
 
   vision::Progress bar("profile", expected, "frames", o.in.quiet);
+  vision::FrameBinarizer binarizer(o.bin, std::move(background));
   vision::Frame f;
-  vision::Image<std::uint16_t> diff;
-  vision::Image<std::uint8_t> bin;
   bool interrupted = false;
   std::int64_t n = 0;
   try {
     while (src->next(f)) {
-      vision::ImageView<std::uint16_t> view = f.pixels.view();
-      if (background) {
-        vision::subtract_background(view, background->view(), diff);
-        view = diff.view();
-      }
-      if (o.binary) {
-        vision::binarize(view, f.bit_depth, o.bin, bin);
-        vision::strip_profile(bin.view(), strip, 1.0f / 255.0f, row.data());
-      } else {
-        vision::strip_profile(view, strip, static_cast<float>(1.0 / f.max_level()), row.data());
-      }
+      if (o.binary)
+        vision::strip_profile(binarizer.binarize(f).view(), strip, 1.0f / 255.0f, row.data());
+      else
+        vision::strip_profile(binarizer.prepare(f), strip, static_cast<float>(1.0 / f.max_level()), row.data());
       intensity.append(row.data());
       stats.add(row.data());
       frame_index.push_back(f.index);

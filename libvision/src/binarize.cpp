@@ -162,4 +162,21 @@ Image<std::uint16_t> median_image(const std::vector<Image<std::uint16_t>>& frame
   return out;
 }
 
+FrameBinarizer::FrameBinarizer(BinarizeOptions options, std::optional<Image<std::uint16_t>> background)
+    : options_(options), background_(std::move(background)) {
+  options_.validate();
+}
+
+ImageView<std::uint16_t> FrameBinarizer::prepare(const Frame& frame) {
+  if (!background_) return frame.pixels.view();
+  subtract_background(frame.pixels.view(), background_->view(), difference_);
+  return difference_.view();
+}
+
+const Image<std::uint8_t>& FrameBinarizer::binarize(const Frame& frame, double* level_used) {
+  const auto view = prepare(frame);
+  vision::binarize(view, frame.bit_depth, options_, binary_, level_used);
+  return binary_;
+}
+
 }  // namespace shakelab::vision

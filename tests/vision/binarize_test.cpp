@@ -141,3 +141,26 @@ TEST(Background, MovingDiskOverStaticSceneIsRecovered) {
   EXPECT_EQ(bin(60, 20), 255);
   EXPECT_EQ(bin(5, 5), 0);  // the static wall vanished
 }
+
+TEST(FrameBinarizer, SubtractsTheBackgroundThenThresholds) {
+  // Same frame through the helper and through the two free functions: identical.
+  sv::Image<std::uint16_t> bg(32, 8, 100);
+  sv::Frame f;
+  f.bit_depth = 8;
+  f.pixels = sv::Image<std::uint16_t>(32, 8, 100);
+  for (int x = 10; x < 14; ++x) f.pixels(x, 4) = 240;
+  sv::FrameBinarizer with_bg({}, bg);
+  const auto& a = with_bg.binarize(f);
+  sv::Image<std::uint16_t> diff;
+  sv::subtract_background(f.pixels.view(), bg.view(), diff);
+  sv::Image<std::uint8_t> b;
+  sv::binarize(diff.view(), 8, {}, b);
+  for (std::size_t i = 0; i < b.size(); ++i) ASSERT_EQ(a.data()[i], b.data()[i]);
+  EXPECT_EQ(a(11, 4), 255);
+  EXPECT_EQ(a(0, 0), 0);
+  sv::FrameBinarizer without_bg({});
+  EXPECT_EQ(without_bg.prepare(f).data(), f.pixels.data());  // no copy without a background
+  sv::BinarizeOptions bad;
+  bad.open_radius_px = -1;
+  EXPECT_THROW(sv::FrameBinarizer{bad}, shakelab::Error);
+}

@@ -4,6 +4,7 @@
 //
 // Output convention: 255 = particle (foreground), 0 = background.
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -52,5 +53,25 @@ void subtract_background(ImageView<std::uint16_t> image, ImageView<std::uint16_t
 
 // Per-pixel median of the given frames (all of one size).
 Image<std::uint16_t> median_image(const std::vector<Image<std::uint16_t>>& frames);
+
+// The per-frame preparation the commands share: optional background subtraction,
+// then thresholding, with buffers reused from frame to frame. Not thread-safe (one
+// per thread); views returned stay valid until the next call.
+class FrameBinarizer {
+ public:
+  explicit FrameBinarizer(BinarizeOptions options,
+                          std::optional<Image<std::uint16_t>> background = std::nullopt);
+  // The frame after background subtraction (the frame itself without a background).
+  ImageView<std::uint16_t> prepare(const Frame& frame);
+  // prepare() then binarize(); level_used as in binarize().
+  const Image<std::uint8_t>& binarize(const Frame& frame, double* level_used = nullptr);
+  const BinarizeOptions& options() const { return options_; }
+
+ private:
+  BinarizeOptions options_;
+  std::optional<Image<std::uint16_t>> background_;
+  Image<std::uint16_t> difference_;
+  Image<std::uint8_t> binary_;
+};
 
 }  // namespace shakelab::vision
