@@ -10,3 +10,7 @@ shakelab_add_test(sim_render_tests
 add_executable(make_demo_sim make_demo_sim.cpp)
 target_compile_options(make_demo_sim PRIVATE ${SHAKELAB_WARNINGS})
 target_link_libraries(make_demo_sim PRIVATE shakelab::vision)
+# --- PIV of rendered frames against the particles' velocity (issue 5)
+shakelab_add_test(sim_piv_render_tests
+  SOURCES piv_render_test.cpp
+  LIBS shakelab::sim shakelab::piv)
