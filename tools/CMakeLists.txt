@@ -11,6 +11,7 @@ add_executable(shakelab
   cmd_piv.cpp
   cmd_piv_synth.cpp
   cmd_piv_eval.cpp
+  piv_picture.cpp
   # libsim commands
   cmd_simulate.cpp
   cmd_segregation.cpp

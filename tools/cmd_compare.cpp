@@ -1,18 +1,21 @@
 // shakelab compare EXPERIMENT SIM.h5 -o side_by_side.mkv: the experiment's movie and
 // the rendered simulation next to each other at the same scale, paired frame by frame
-// in shaking phase, with optional overlays (binary image, profile strip and curve),
-// labels, and a PNG of both time-averaged strip profiles on one plot.
-// PIV overlays and mean PIV fields are not drawn yet (libpiv is on another branch).
+// in shaking phase, with optional overlays (binary image, profile strip and curve,
+// PIV arrows), labels, a PNG of both time-averaged strip profiles on one plot and,
+// with the PIV overlay, a PNG of both mean PIV fields side by side.
 #include <cmath>
 #include <cstdio>
 #include <numbers>
 #include <opencv2/imgproc.hpp>
 
 #include "common.hpp"
+#include "piv_picture.hpp"
+#include "shakelab/piv/analysis.hpp"
 #include "shakelab/sim/render.hpp"
 #include "shakelab/vision/binarize.hpp"
 #include "shakelab/vision/frame_sink.hpp"
 #include "shakelab/vision/interrupt.hpp"
+#include "shakelab/vision/parse.hpp"
 #include "shakelab/vision/plot.hpp"
 #include "shakelab/vision/profile.hpp"
 #include "shakelab/vision/progress.hpp"
@@ -27,7 +30,9 @@ struct CompareOpts {
   InputOptions exp;  // the experiment: path, --frames, --fps, --roi, --bit-depth
   std::string sim_path;
   sim::RenderOptions render;
-  std::string output, profiles_png, exp_label;
+  std::string output, profiles_png, piv_png, exp_label;
+  std::string piv_windows = "64,32,16";
+  double arrow_scale = 3.0;  // screen px per px/frame of the overlay arrows
   bool no_pictures = false;
   double shake_hz = 0;                  // experiment's drive frequency; 0 = the simulation's
   double phase_offset = std::nan("");   // experiment's base phase at t = 0 (rad)
@@ -162,15 +167,53 @@ void to_gray8(const vision::Frame& f, vision::Image<std::uint8_t>& out) {
 
 cv::Mat as_mat(vision::Image<std::uint8_t>& img) { return cv::Mat(img.height(), img.width(), CV_8U, img.data()); }
 
-// One panel's analysis and overlay: binarize, strip profile, draw.
+// Time average of PIV fields: the mean over pairs of valid and replaced vectors,
+// flagged invalid where no pair had one, masked where the last pair was masked
+// (as `shakelab piv` averages a movie).
+struct FieldMean {
+  piv::VectorField last;
+  std::vector<double> su, sv;
+  std::vector<int> count;
+  std::int64_t pairs = 0;
+  void add(const piv::VectorField& f) {
+    if (pairs == 0) su.assign(f.size(), 0.0), sv.assign(f.size(), 0.0), count.assign(f.size(), 0);
+    for (std::size_t i = 0; i < f.size(); ++i)
+      if (f.flag[i] == piv::Flag::kValid || f.flag[i] == piv::Flag::kReplaced) su[i] += f.u[i], sv[i] += f.v[i], ++count[i];
+    last = f;
+    ++pairs;
+  }
+  piv::VectorField mean() const {
+    piv::VectorField m = last;
+    for (std::size_t i = 0; i < m.size(); ++i) {
+      if (m.flag[i] == piv::Flag::kMasked) continue;
+      m.flag[i] = count[i] ? piv::Flag::kValid : piv::Flag::kInvalid;
+      m.u[i] = count[i] ? static_cast<float>(su[i] / count[i]) : 0.0f;
+      m.v[i] = count[i] ? static_cast<float>(sv[i] / count[i]) : 0.0f;
+    }
+    return m;
+  }
+};
+
+// One panel's analysis and overlay: binarize, strip profile, PIV, draw.
 struct Panel {
   vision::Strip strip;
   vision::BinarizeOptions bin;
   bool overlay_binary = false, overlay_profile = false, raw = false;
   vision::Image<std::uint8_t> gray, binary;
   std::vector<float> profile;
+  // PIV of this panel's consecutive processed frames (null: no PIV overlay).
+  const piv::PivAnalyzer* analyzer = nullptr;
+  double arrow_scale = 3.0;
+  piv::FloatImage prev, cur;
+  bool have_prev = false;
+  piv::PivWorkspace workspace;
+  FieldMean mean;
 
   void process(const vision::Frame& f) {
+    if (analyzer) {
+      piv::to_float(f.pixels.view(), f.bit_depth, cur);
+      if (have_prev && (prev.width() != cur.width() || prev.height() != cur.height())) have_prev = false;
+    }
     to_gray8(f, gray);
     profile.resize(static_cast<std::size_t>(f.width()));
     if (!raw || overlay_binary) vision::binarize(f.pixels.view(), f.bit_depth, bin, binary);
@@ -182,6 +225,35 @@ struct Panel {
       for (std::size_t i = 0; i < gray.size(); ++i)
         gray.data()[i] = static_cast<std::uint8_t>((gray.data()[i] + binary.data()[i] + 1) / 2);
     if (overlay_profile) draw_profile();
+    if (analyzer) {
+      if (have_prev) {
+        const auto field = analyzer->analyze(prev, cur, nullptr, nullptr, &workspace);
+        mean.add(field);
+        draw_arrows(field);
+      }
+      std::swap(prev, cur);
+      have_prev = true;
+    }
+  }
+
+  // Arrows at least 20 px apart, arrow_scale px long per px/frame, white with a
+  // black outline so that they show on glass and steel alike; invalid: a small x.
+  void draw_arrows(const piv::VectorField& fl) {
+    cv::Mat m = as_mat(gray);
+    const int thin = std::max(1, static_cast<int>(std::ceil(20.0 / std::max(1, fl.step_px))));
+    for (int iy = thin / 2; iy < fl.ny; iy += thin)
+      for (int ix = thin / 2; ix < fl.nx; ix += thin) {
+        const std::size_t i = fl.at(ix, iy);
+        const cv::Point2d p0(fl.x_px[ix], fl.y_px[iy]);
+        if (fl.flag[i] == piv::Flag::kMasked) continue;
+        if (fl.flag[i] == piv::Flag::kInvalid) {
+          cv::drawMarker(m, p0, 255, cv::MARKER_TILTED_CROSS, 5, 1);
+          continue;
+        }
+        const cv::Point2d p1 = p0 + cv::Point2d(fl.u[i] * arrow_scale, fl.v[i] * arrow_scale);
+        cv::arrowedLine(m, p0, p1, 0, 3, cv::LINE_AA, 0, 0.3);
+        cv::arrowedLine(m, p0, p1, 255, 1, cv::LINE_AA, 0, 0.3);
+      }
   }
 
   void draw_profile() {
@@ -223,8 +295,18 @@ vision::Series profile_series(const vision::ProfileStatistics& st, double x0_px,
 
 void run_compare(CompareOpts& o, const CLI::App& cmd) {
   for (const auto& ov : o.overlays)
-    if (ov != "binary" && ov != "profile")
-      throw Error("--overlay '" + ov + "': expected binary or profile (PIV arrows are not available yet)");
+    if (ov != "binary" && ov != "profile" && ov != "piv")
+      throw Error("--overlay '" + ov + "': expected binary, profile or piv");
+  const bool overlay_piv = std::find(o.overlays.begin(), o.overlays.end(), "piv") != o.overlays.end();
+  if (!(o.arrow_scale > 0)) throw Error("--arrow-scale " + fmt("%g", o.arrow_scale) + ": expected > 0 (px per px/frame)");
+  piv::PivOptions popt;
+  popt.windows_px = vision::parse_int_list(o.piv_windows, "--piv-windows");
+  try {
+    popt.validate();
+  } catch (const Error& e) {
+    throw Error("--piv-windows " + o.piv_windows + ": " + e.what());
+  }
+  std::unique_ptr<piv::PivAnalyzer> analyzer;
   if (o.gap_px < 0 || o.gap_px > 200) throw Error("--gap " + std::to_string(o.gap_px) + ": expected 0..200 px");
   if (!sim::is_simulation_file(o.sim_path))
     throw Error("compare: '" + o.sim_path + "' is not a simulation file (expected HDF5 with /sim/species)");
@@ -290,6 +372,15 @@ void run_compare(CompareOpts& o, const CLI::App& cmd) {
     p->overlay_binary = std::find(o.overlays.begin(), o.overlays.end(), "binary") != o.overlays.end();
     p->overlay_profile = std::find(o.overlays.begin(), o.overlays.end(), "profile") != o.overlays.end();
     p->raw = o.profile_raw;
+  }
+  if (overlay_piv) {
+    try {
+      popt.validate_for(std::min(we, cam.width_px), std::min(he, cam.height_px));
+    } catch (const Error& e) {
+      throw Error("--piv-windows " + o.piv_windows + ": " + e.what());
+    }
+    analyzer = std::make_unique<piv::PivAnalyzer>(popt);
+    for (Panel* p : {&pe, &ps}) p->analyzer = analyzer.get(), p->arrow_scale = o.arrow_scale;
   }
   pe.bin.invert = o.exp_invert;
 
@@ -374,6 +465,49 @@ void run_compare(CompareOpts& o, const CLI::App& cmd) {
     p.series.push_back(profile_series(stat_s, cam.x0_px, cam.diameter_px, "simulation (rendered)"));
     vision::write_png(png, vision::render(p));
   }
+  std::string piv_png;
+  if (overlay_piv && pe.mean.pairs > 0) {
+    // One line per panel: medians of the mean field's valid vectors (robust against
+    // the static walls and base), for a quick check and for tests.
+    const auto medians = [](const piv::VectorField& f) {
+      std::vector<float> u, v;
+      for (std::size_t i = 0; i < f.size(); ++i)
+        if (f.flag[i] == piv::Flag::kValid) u.push_back(f.u[i]), v.push_back(f.v[i]);
+      if (u.empty()) return std::pair<double, double>(NAN, NAN);
+      std::nth_element(u.begin(), u.begin() + static_cast<std::ptrdiff_t>(u.size() / 2), u.end());
+      std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+      return std::pair<double, double>(u[u.size() / 2], v[v.size() / 2]);
+    };
+    const auto [ue, ve] = medians(pe.mean.mean());
+    const auto [us, vs] = medians(ps.mean.mean());
+    std::fprintf(stderr,
+                 "compare: mean PIV fields (px per output frame, y down), median over valid vectors: "
+                 "experiment u = %.3f v = %.3f; simulation u = %.3f v = %.3f\n",
+                 ue, ve, us, vs);
+  }
+  if (overlay_piv) {
+    piv_png = !o.piv_png.empty() ? o.piv_png : (o.no_pictures ? "" : sibling(o.output, "_piv.png"));
+    if (!piv_png.empty() && pe.mean.pairs > 0) {
+      // Both mean fields at one arrow scale (auto from the experiment's field would
+      // make equal speeds look different): that of the faster of the two.
+      const auto me = pe.mean.mean(), ms = ps.mean.mean();
+      const double scale = std::min(auto_arrow_scale(we, he, me), auto_arrow_scale(cam.width_px, cam.height_px, ms));
+      cv::Mat a = render_field(pe.prev, me, (o.exp_label.empty() ? std::string("experiment") : o.exp_label) +
+                                                ": mean PIV field of " + std::to_string(pe.mean.pairs) + " pairs", scale);
+      cv::Mat b = render_field(ps.prev, ms, "simulation (rendered): mean PIV field of " +
+                                                std::to_string(ps.mean.pairs) + " pairs", scale);
+      const int rows = std::max(a.rows, b.rows);
+      for (cv::Mat* m : {&a, &b})
+        if (m->rows < rows) cv::copyMakeBorder(*m, *m, 0, rows - m->rows, 0, 0, cv::BORDER_CONSTANT, cv::Scalar(255, 255, 255));
+      cv::Mat both;
+      cv::hconcat(a, b, both);
+      vision::write_png(piv_png, both);
+    } else if (pe.mean.pairs == 0) {
+      std::fprintf(stderr, "compare: one frame pair only: no PIV (needs two consecutive frames)\n");
+      piv_png.clear();
+    }
+  }
+  if (!piv_png.empty()) std::fprintf(stderr, "compare: mean PIV fields -> %s\n", piv_png.c_str());
   // Pairing picks the nearest snapshot: phase error at most half a snapshot interval.
   std::fprintf(stderr, "compare: %lld frame pairs %dx%d at %.6g frames/s (phase error <= %.2g deg) -> %s%s%s\n",
                static_cast<long long>(n), out_w, out_h, out_fps, 180.0 * f_s / sim_fps, o.output.c_str(),
@@ -411,14 +545,19 @@ void add_compare_command(CLI::App& app) {
   cmd->add_option("--x0-px", o->exp_x0_px, "Experiment's column of the left wall's inner face (default: as rendered)");
   cmd->add_option("--strip-center-d", o->strip_center_d, "Profile strip centre, diameters above the base")->capture_default_str();
   cmd->add_option("--strip-height-d", o->strip_height_d, "Profile strip height in diameters")->capture_default_str();
-  cmd->add_option("--overlay", o->overlays, "Overlays on both panels: binary, profile (PIV arrows: not yet)");
+  cmd->add_option("--overlay", o->overlays,
+                  "Overlays on both panels: binary, profile, piv (arrows of PIV between consecutive output frames)");
+  cmd->add_option("--piv-windows", o->piv_windows, "PIV window sizes per pass in px (with --overlay piv)")
+      ->capture_default_str();
+  cmd->add_option("--arrow-scale", o->arrow_scale, "PIV overlay arrow length in px per px/frame")->capture_default_str();
+  cmd->add_option("--piv-png", o->piv_png, "Mean PIV fields PNG (with --overlay piv; default: OUTPUT_piv.png)");
   cmd->add_flag("--profile-raw", o->profile_raw, "Profiles of raw intensity instead of Otsu-binarized frames");
   cmd->add_flag("--invert", o->exp_invert, "Experiment's particles are dark on a bright background (binarization)");
   cmd->add_option("--label", o->exp_label, "Label of the experiment's panel (e.g. \"exp Gamma=9 F=1.5\")");
   cmd->add_option("--gap", o->gap_px, "Columns between the panels (px)")->capture_default_str();
   cmd->add_option("--max-frames", o->max_frames, "Stop after this many frame pairs (0: all)")->capture_default_str();
   cmd->add_option("--profiles", o->profiles_png, "Profile comparison PNG (default: OUTPUT_profiles.png)");
-  cmd->add_flag("--no-pictures", o->no_pictures, "No profile PNG unless --profiles names one");
+  cmd->add_flag("--no-pictures", o->no_pictures, "No profile or PIV PNG unless --profiles / --piv-png names one");
   cmd->add_flag("-q,--quiet", o->exp.quiet, "No progress bar");
   add_render_options(cmd, o->render);
   cmd->callback([o, cmd] { run_compare(*o, *cmd); });

@@ -23,12 +23,14 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <numbers>
 #include <random>
 
 #include "make_sim_file.hpp"
 #include "shakelab/piv/analysis.hpp"
 #include "shakelab/sim/render.hpp"
+#include "shakelab/vision/frame_source.hpp"
 #include "test_support.hpp"
 
 namespace shakelab::sim {
@@ -262,6 +264,66 @@ TEST(PivOnRenderedFrames, FastGasAtGamma50Between1msFramesFails) {
   const auto acc10 = measure("gas-gamma50-0.1ms", fast, m, popt, 2);
   EXPECT_LT(acc10.rms_px, acc10.truth_rms_px);
   EXPECT_GT(acc10.valid_fraction, acc.valid_fraction);
+}
+
+// `shakelab compare --overlay piv`: a dense bed translating rigidly by (1.0, -0.5)
+// px/frame (x right, y down), rendered to a movie ("the experiment") and compared with
+// its own simulation file. Both panels' mean PIV fields must give that displacement.
+TEST(CompareCli, PivOverlayAndMeanFieldsOfARigidlyMovingBed) {
+  SimSpec s = base_spec(1000);
+  s.height_d = 20;
+  s.frames = std::max(4, static_cast<int>(std::lround(8 * test::test_scale())));
+  const double d = s.diameter_m, px = d / 10, L = s.length_d * d;
+  const double du = 1.0 * px, dz = 0.5 * px;  // image v = -0.5 px/frame (upward)
+  std::mt19937_64 rng(test::test_seed(1));
+  Motion m;
+  const double dz_row = std::sqrt(3.0) / 2 * d;
+  for (int j = 0; 0.6 * d + j * dz_row < (s.height_d - 1.5) * d; ++j)
+    for (int i = 0; i < static_cast<int>(s.length_d); ++i) m.add((i + 0.5 * (j % 2)) * d, 0.6 * d, 0.6 * d + j * dz_row, species(rng));
+  SimData data;
+  data.species = m.species;
+  for (int f = 0; f < s.frames; ++f) {
+    data.time_s.push_back(f / s.fps);
+    data.box_z_m.push_back(0.0);
+    for (std::size_t i = 0; i < m.x.size(); ++i) {
+      data.position_m.push_back(static_cast<float>(std::fmod(m.x[i] + f * du, L)));  // wraps at the walls
+      data.position_m.push_back(static_cast<float>(m.y[i]));
+      data.position_m.push_back(static_cast<float>(m.z[i] + f * dz));
+    }
+  }
+  s.particles = static_cast<int>(m.x.size());
+  const auto dir = test::scratch_dir();
+  const auto sim = (dir / "run.h5").string(), exp = (dir / "exp.h5").string(), out = (dir / "sbs.h5").string();
+  test::write_sim_file(sim, s, data);
+  auto r = test::run_cli({"render", sim, "-o", exp, "--render-width", "516", "-q"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = test::run_cli({"compare", exp, sim, "-o", out, "-q", "--overlay", "piv", "--piv-windows", "64,32"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(std::filesystem::exists(dir / "sbs_piv.png"));
+  EXPECT_EQ(vision::open_movie(out)->info().frame_count, s.frames);
+  // "experiment u = U v = V; simulation u = U v = V". Medians of the mean fields: the
+  // walls and base (static) and the wrap-around column are a minority of the windows.
+  // 0.05 px: dense-texture PIV is good to ~0.03 px (DenseRigidBedToATenthOfAPixel).
+  for (const char* which : {"experiment u = ", "simulation u = "}) {
+    const auto at = r.output.find(which);
+    ASSERT_NE(at, std::string::npos) << r.output;
+    const double u = std::stod(r.output.substr(at + std::string(which).size()));
+    const auto vat = r.output.find("v = ", at);
+    const double v = std::stod(r.output.substr(vat + 4));
+    EXPECT_NEAR(u, 1.0, 0.05) << which << r.output;
+    EXPECT_NEAR(v, -0.5, 0.05) << which << r.output;
+  }
+  // Bad PIV options: one line naming the option, no output left behind.
+  std::filesystem::remove(out);
+  std::filesystem::remove(dir / "sbs_piv.png");
+  std::filesystem::remove(dir / "sbs_profiles.png");
+  r = test::run_cli({"compare", exp, sim, "-o", out, "-q", "--overlay", "piv", "--piv-windows", "1024"});
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("--piv-windows"), std::string::npos) << r.output;
+  r = test::run_cli({"compare", exp, sim, "-o", out, "-q", "--overlay", "arrows"});
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("binary, profile or piv"), std::string::npos) << r.output;
+  for (const auto& name : test::list_dir(dir)) EXPECT_EQ(name.find("sbs"), std::string::npos) << name;
 }
 
 }  // namespace

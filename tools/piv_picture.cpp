@@ -1,0 +1,119 @@
+// Pictures of PIV fields (tools/piv_picture.hpp).
+#include "piv_picture.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <opencv2/imgproc.hpp>
+#include <vector>
+
+#include "shakelab/vision/plot.hpp"
+
+namespace shakelab::tools {
+
+namespace {
+
+double zoom_for(int w, int h) { return std::clamp(900.0 / std::max(w, h), 0.25, 4.0); }
+
+// Draw every `thin`-th vector so that arrows are at least 20 screen px apart.
+int thin_for(const piv::VectorField& f, double zoom) {
+  return std::max(1, static_cast<int>(std::ceil(20.0 / (std::max(1, f.step_px) * zoom))));
+}
+
+}  // namespace
+
+double auto_arrow_scale(int width, int height, const piv::VectorField& f) {
+  const auto sp = piv::speed(f);
+  std::vector<double> usable;
+  for (std::size_t i = 0; i < f.size(); ++i)
+    if (f.flag[i] == piv::Flag::kValid || f.flag[i] == piv::Flag::kReplaced) usable.push_back(sp[i]);
+  // The 90th-percentile arrow is 1.5 grid steps long.
+  double p90 = 1;
+  if (!usable.empty()) {
+    std::nth_element(usable.begin(), usable.begin() + static_cast<std::ptrdiff_t>(usable.size() * 9 / 10), usable.end());
+    p90 = std::max(1e-3, usable[usable.size() * 9 / 10]);
+  }
+  return 0.9 * std::max(1, f.step_px) * thin_for(f, zoom_for(width, height)) / p90;
+}
+
+// Arrows coloured by speed over the frame, beside a vorticity map.
+cv::Mat render_field(const piv::FloatImage& frame, const piv::VectorField& f, const std::string& title,
+                     double arrow_scale) {
+  const int w = frame.width(), h = frame.height();
+  const double zoom = zoom_for(w, h);
+  cv::Mat grey(h, w, CV_8UC1);
+  float lo = 1e30f, hi = -1e30f;
+  for (std::size_t i = 0; i < frame.size(); ++i) {
+    lo = std::min(lo, frame.data()[i]);
+    hi = std::max(hi, frame.data()[i]);
+  }
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      grey.at<std::uint8_t>(y, x) =
+          static_cast<std::uint8_t>(hi > lo ? 40 + 140 * (frame(x, y) - lo) / (hi - lo) : 0);  // dimmed
+  cv::Mat img;
+  cv::cvtColor(grey, img, cv::COLOR_GRAY2BGR);
+  cv::resize(img, img, cv::Size(), zoom, zoom, cv::INTER_AREA);
+  const auto sp = piv::speed(f);
+  double smax = 0;
+  for (std::size_t i = 0; i < f.size(); ++i)
+    if (f.flag[i] == piv::Flag::kValid || f.flag[i] == piv::Flag::kReplaced) smax = std::max(smax, static_cast<double>(sp[i]));
+  const int thin = thin_for(f, zoom);
+  const double scale = arrow_scale > 0 ? arrow_scale : auto_arrow_scale(w, h, f);
+  cv::Mat lut(1, 256, CV_8UC1);
+  for (int i = 0; i < 256; ++i) lut.at<std::uint8_t>(0, i) = static_cast<std::uint8_t>(i);
+  cv::Mat colours;
+  cv::applyColorMap(lut, colours, cv::COLORMAP_VIRIDIS);
+  for (int iy = thin / 2; iy < f.ny; iy += thin)
+    for (int ix = thin / 2; ix < f.nx; ix += thin) {
+      const std::size_t i = f.at(ix, iy);
+      const cv::Point2d p0(f.x_px[ix] * zoom, f.y_px[iy] * zoom);
+      if (f.flag[i] == piv::Flag::kMasked) continue;
+      if (f.flag[i] == piv::Flag::kInvalid) {
+        cv::drawMarker(img, p0, cv::Scalar(60, 60, 230), cv::MARKER_TILTED_CROSS, 6, 1);
+        continue;
+      }
+      const int c = smax > 0 ? static_cast<int>(std::lround(255 * sp[i] / smax)) : 0;
+      const auto v = colours.at<cv::Vec3b>(0, std::clamp(c, 0, 255));
+      const cv::Point2d p1 = p0 + cv::Point2d(f.u[i] * scale * zoom, f.v[i] * scale * zoom);
+      cv::arrowedLine(img, p0, p1, cv::Scalar(v[0], v[1], v[2]), f.flag[i] == piv::Flag::kValid ? 2 : 1, cv::LINE_AA,
+                      0, 0.3);
+    }
+  cv::Mat panel(img.rows + 60, img.cols, CV_8UC3, cv::Scalar(255, 255, 255));
+  img.copyTo(panel(cv::Rect(0, 60, img.cols, img.rows)));
+  char note[200];
+  const std::string which = thin == 1 ? "all vectors" : "every " + std::to_string(thin) + "th vector";
+  std::snprintf(note, sizeof note, "%s, length x%.3g; colour: speed 0 .. %.3g px/frame; red x: invalid", which.c_str(),
+                scale, smax);
+  cv::putText(panel, title, {8, 22}, cv::FONT_HERSHEY_SIMPLEX, 0.6, {0, 0, 0}, 1, cv::LINE_AA);
+  cv::putText(panel, note, {8, 48}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {0, 0, 0}, 1, cv::LINE_AA);
+  vision::Heatmap m;
+  m.title = "vorticity (> 0 clockwise)";
+  m.x_label = "x (px)";
+  m.y_label = "y (px, down)";
+  m.value_label = "1/frame";
+  m.rows = f.ny;
+  m.cols = f.nx;
+  m.values = piv::vorticity(f);
+  for (std::size_t i = 0; i < f.size(); ++i)
+    if (f.flag[i] == piv::Flag::kMasked || f.flag[i] == piv::Flag::kInvalid) m.values[i] = NAN;
+  double vmax = 1e-6;
+  for (float q : m.values)
+    if (std::isfinite(q)) vmax = std::max(vmax, static_cast<double>(std::abs(q)));
+  m.value_limits = std::make_pair(-vmax, vmax);
+  m.colormap = cv::COLORMAP_JET;
+  m.x_min = f.x_px.front() - 0.5 * f.step_px;
+  m.x_max = f.x_px.back() + 0.5 * f.step_px;
+  m.y_min = f.y_px.front() - 0.5 * f.step_px;
+  m.y_max = f.y_px.back() + 0.5 * f.step_px;
+  m.y_down = true;
+  cv::Mat vort = vision::render(m);
+  if (vort.channels() == 1) cv::cvtColor(vort, vort, cv::COLOR_GRAY2BGR);
+  cv::resize(vort, vort, cv::Size(static_cast<int>(vort.cols * double(panel.rows) / vort.rows), panel.rows), 0, 0,
+             cv::INTER_AREA);
+  cv::Mat out;
+  cv::hconcat(panel, vort, out);
+  return out;
+}
+
+}  // namespace shakelab::tools
