@@ -52,7 +52,7 @@ step "the same analysis straight from the simulation file (frames rendered on th
   --column-d 2 -o "$out/sim_symmetry.h5" $q
 
 step "side by side: the rendered sample movie beside the simulation, aligned in drive phase"
-"$bin" compare "$movie" "$data/wave_gas.h5" --fps 1000 --overlay profile -o "$out/side_by_side.mkv" $q
+"$bin" compare "$movie" "$data/wave_gas.h5" --fps 1000 --overlay profile piv -o "$out/side_by_side.mkv" $q
 
 printf '\n== done: results in %s\n' "$out"
 ls -1 "$out"
