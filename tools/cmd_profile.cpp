@@ -75,17 +75,19 @@ void run_overlay(const ProfileOpts& o) {
   vision::LinePlot plot;
   plot.title = o.title.empty() ? "Time-averaged strip intensity profiles" : o.title;
   plot.y_label = "mean strip intensity (fraction of full scale)";
-  bool all_d = true;
+  bool all_d = true, all_binary = true;
   std::vector<std::tuple<std::vector<float>, std::vector<float>, std::vector<float>, double>> data;
   for (const auto& path : o.overlay) {
     vision::H5Reader r(path);
     if (!r.exists("/profile/mean"))
       throw Error("--overlay '" + path + "' is not a shakelab profile file (no /profile/mean)");
+    if (!r.has_attr("/profile", "input") || r.attr_string("/profile", "input") != "binarized frames") all_binary = false;
     const double d = r.has_attr("/profile", "particle_diameter_px") ? r.attr_double("/profile", "particle_diameter_px") : 0.0;
     if (!(d > 0)) all_d = false;
     data.emplace_back(r.read<float>("/profile/x_px"), r.read<float>("/profile/mean"), r.read<float>("/profile/std"), d);
   }
   plot.x_label = all_d ? "x (particle diameters)" : "x (px)";
+  if (all_binary) plot.y_label = "solid fraction in strip";
   for (std::size_t i = 0; i < data.size(); ++i) {
     const auto& [x, m, s, d] = data[i];
     plot.series.push_back(mean_series(x, m, s, all_d ? d : 1.0, o.labels.empty() ? o.overlay[i] : o.labels[i]));
