@@ -5,6 +5,7 @@ add_library(shakelab_piv
   src/evaluate.cpp
   src/field.cpp
   src/field_io.cpp
+  src/pair_stream.cpp
   src/synthetic_flow.cpp
 )
 add_library(shakelab::piv ALIAS shakelab_piv)

@@ -9,6 +9,8 @@ add_library(shakelab_sim
   src/scene.cpp
   src/simulation.cpp
   src/run.cpp
+  src/run_file.cpp
+  src/pairing.cpp
   # --- renderer (issue 5): reads simulation files, draws camera-like frames
   src/render.cpp
   src/sim_file.cpp

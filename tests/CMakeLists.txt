@@ -27,6 +27,7 @@ function(shakelab_add_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endfunction()
 
+add_subdirectory(core)
 add_subdirectory(vision)
 add_subdirectory(piv)
 add_subdirectory(sim)

@@ -1,6 +1,8 @@
 add_executable(shakelab
   main.cpp
   common.cpp
+  frame_loop.cpp
+  cli_names.cpp
   # libvision commands
   cmd_info.cpp
   cmd_binarize.cpp

@@ -3,6 +3,7 @@
 #include <cstdio>
 
 #include "common.hpp"
+#include "frame_loop.hpp"
 #include "shakelab/vision/binarize.hpp"
 #include "shakelab/vision/frame_sink.hpp"
 #include "shakelab/vision/interrupt.hpp"
@@ -59,29 +60,25 @@ void add_binarize_command(CLI::App& app) {
     std::optional<vision::Image<std::uint16_t>> background;
     if (o->background_frames > 0) background = median_background(o->in, o->background_frames, o->in.quiet);
     auto sink = vision::open_frame_sink(o->output, src->width(), src->height(), src->fps(), provenance_for(*src));
-    vision::Progress bar("binarize", src->selected_count(), "frames", o->in.quiet);
     vision::FrameBinarizer binarizer(o->bin, std::move(background));
-    vision::Frame f;
     double level_sum = 0, fill_sum = 0;
-    std::int64_t n = 0;
-    try {
-      while (src->next(f)) {
-        double level = 0;
-        const auto& bin = binarizer.binarize(f, &level);
-        sink->write(bin.view());
-        std::uint64_t on = 0;
-        for (std::size_t i = 0; i < bin.size(); ++i) on += bin.data()[i] != 0;
-        fill_sum += static_cast<double>(on) / static_cast<double>(bin.size());
-        level_sum += level;
-        bar.update(++n);
-        vision::throw_if_interrupted();
-      }
-    } catch (const Interrupted&) {
+    const LoopResult r = for_each_frame(*src, {"binarize", src->selected_count(), "frames", o->in.quiet},
+                                        [&](const vision::Frame& f) {
+                                          double level = 0;
+                                          const auto& bin = binarizer.binarize(f, &level);
+                                          sink->write(bin.view());
+                                          std::uint64_t on = 0;
+                                          for (std::size_t i = 0; i < bin.size(); ++i) on += bin.data()[i] != 0;
+                                          fill_sum += static_cast<double>(on) / static_cast<double>(bin.size());
+                                          level_sum += level;
+                                          return true;
+                                        });
+    if (!r.complete) {
       sink->keep_partial();
-      throw;
+      throw Interrupted();
     }
-    bar.finish();
-    if (n == 0) throw Error("'" + o->in.path + "': the frame range selects no frames");
+    const std::int64_t n = r.items;
+    require_frames(n, o->in.path);
     sink->commit();
     std::fprintf(stderr, "binarize: %lld frames -> %s; particle fraction %.3f", static_cast<long long>(n),
                  o->output.c_str(), fill_sum / n);

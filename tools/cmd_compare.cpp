@@ -9,9 +9,13 @@
 #include <opencv2/imgproc.hpp>
 
 #include "common.hpp"
+#include "frame_loop.hpp"
 #include "piv_picture.hpp"
 #include "shakelab/piv/analysis.hpp"
+#include "shakelab/piv/field_io.hpp"
+#include "shakelab/sim/pairing.hpp"
 #include "shakelab/sim/render.hpp"
+#include "shakelab/vision/base_motion.hpp"
 #include "shakelab/vision/binarize.hpp"
 #include "shakelab/vision/frame_sink.hpp"
 #include "shakelab/vision/interrupt.hpp"
@@ -23,7 +27,6 @@
 namespace shakelab::tools {
 namespace {
 
-constexpr double kTwoPi = 2 * std::numbers::pi;
 constexpr int kLabelRows = 28;
 
 struct CompareOpts {
@@ -48,93 +51,6 @@ struct CompareOpts {
   int gap_px = 8;
   std::int64_t max_frames = 0;
 };
-
-// Phase of the base motion in a movie, from the vertical shift of the row-mean
-// intensity profile (the base, walls and bed move with the box) relative to the
-// first frame, fitted by s(t) = a sin(wt) + b cos(wt) + c at the known frequency.
-// Image rows grow downward, so z(t) = -s(t) = R sin(wt + phase).
-struct PhaseEstimate {
-  double phase_rad = 0;
-  double amplitude_px = 0;
-  double rms_residual_px = 0;
-  std::int64_t frames = 0;
-};
-
-PhaseEstimate detect_base_phase(const InputOptions& in, double shake_hz, std::int64_t max_frames) {
-  auto src = open_input(in);
-  const int h = src->height(), w = src->width();
-  const int max_shift = std::max(4, h / 6);
-  std::vector<double> ref, cur(static_cast<std::size_t>(h));
-  std::vector<double> t, s;
-  vision::Frame f;
-  while (static_cast<std::int64_t>(t.size()) < max_frames && src->next(f)) {
-    for (int y = 0; y < h; ++y) {
-      const auto* r = f.pixels.row(y);
-      double sum = 0;
-      for (int x = 0; x < w; ++x) sum += r[x];
-      cur[static_cast<std::size_t>(y)] = sum / w;
-    }
-    if (ref.empty()) ref = cur;
-    // Integer shift minimising the mean squared difference, refined by a parabola.
-    std::vector<double> cost(static_cast<std::size_t>(2 * max_shift + 1));
-    for (int k = -max_shift; k <= max_shift; ++k) {
-      double c = 0;
-      int n = 0;
-      for (int y = std::max(0, -k); y < std::min(h, h - k); ++y) {
-        const double d = cur[static_cast<std::size_t>(y + k)] - ref[static_cast<std::size_t>(y)];
-        c += d * d;
-        ++n;
-      }
-      cost[static_cast<std::size_t>(k + max_shift)] = n ? c / n : 1e300;
-    }
-    const auto best = std::min_element(cost.begin(), cost.end()) - cost.begin();
-    double shift = static_cast<double>(best - max_shift);
-    if (best > 0 && best + 1 < static_cast<std::ptrdiff_t>(cost.size())) {
-      const double cm = cost[static_cast<std::size_t>(best - 1)], c0 = cost[static_cast<std::size_t>(best)],
-                   cp = cost[static_cast<std::size_t>(best + 1)];
-      const double den = cm - 2 * c0 + cp;
-      if (den > 0) shift += 0.5 * (cm - cp) / den;
-    }
-    t.push_back(f.time_s);
-    s.push_back(shift);
-  }
-  PhaseEstimate e;
-  e.frames = static_cast<std::int64_t>(t.size());
-  if (e.frames < 8) throw Error("--detect-phase: '" + in.path + "' gives only " + std::to_string(e.frames) +
-                                " frames; need at least 8 (two per period or more)");
-  // Least squares for (a, b, c): normal equations, 3 x 3.
-  double m[3][3] = {}, v[3] = {};
-  for (std::size_t i = 0; i < t.size(); ++i) {
-    const double phi[3] = {std::sin(kTwoPi * shake_hz * t[i]), std::cos(kTwoPi * shake_hz * t[i]), 1.0};
-    for (int a = 0; a < 3; ++a) {
-      v[a] += phi[a] * s[i];
-      for (int b = 0; b < 3; ++b) m[a][b] += phi[a] * phi[b];
-    }
-  }
-  // Cramer's rule.
-  auto det3 = [](const double q[3][3]) {
-    return q[0][0] * (q[1][1] * q[2][2] - q[1][2] * q[2][1]) - q[0][1] * (q[1][0] * q[2][2] - q[1][2] * q[2][0]) +
-           q[0][2] * (q[1][0] * q[2][1] - q[1][1] * q[2][0]);
-  };
-  const double d = det3(m);
-  if (!(std::fabs(d) > 1e-12)) throw Error("--detect-phase: frame times do not sample the drive period (check --fps and --shake-hz)");
-  double coef[3];
-  for (int c = 0; c < 3; ++c) {
-    double q[3][3];
-    for (int a = 0; a < 3; ++a)
-      for (int b = 0; b < 3; ++b) q[a][b] = b == c ? v[a] : m[a][b];
-    coef[c] = det3(q) / d;
-  }
-  e.amplitude_px = std::hypot(coef[0], coef[1]);
-  e.phase_rad = std::atan2(-coef[1], -coef[0]);
-  double ss = 0;
-  for (std::size_t i = 0; i < t.size(); ++i) {
-    const double fit = coef[0] * std::sin(kTwoPi * shake_hz * t[i]) + coef[1] * std::cos(kTwoPi * shake_hz * t[i]) + coef[2];
-    ss += (s[i] - fit) * (s[i] - fit);
-  }
-  e.rms_residual_px = std::sqrt(ss / static_cast<double>(t.size()));
-  return e;
-}
 
 // Frames of the experiment per output frame (1, or k when it runs k times faster
 // than the snapshots). Throws when the rates are not equal or integer multiples.
@@ -167,33 +83,6 @@ void to_gray8(const vision::Frame& f, vision::Image<std::uint8_t>& out) {
 
 cv::Mat as_mat(vision::Image<std::uint8_t>& img) { return cv::Mat(img.height(), img.width(), CV_8U, img.data()); }
 
-// Time average of PIV fields: the mean over pairs of valid and replaced vectors,
-// flagged invalid where no pair had one, masked where the last pair was masked
-// (as `shakelab piv` averages a movie).
-struct FieldMean {
-  piv::VectorField last;
-  std::vector<double> su, sv;
-  std::vector<int> count;
-  std::int64_t pairs = 0;
-  void add(const piv::VectorField& f) {
-    if (pairs == 0) su.assign(f.size(), 0.0), sv.assign(f.size(), 0.0), count.assign(f.size(), 0);
-    for (std::size_t i = 0; i < f.size(); ++i)
-      if (f.flag[i] == piv::Flag::kValid || f.flag[i] == piv::Flag::kReplaced) su[i] += f.u[i], sv[i] += f.v[i], ++count[i];
-    last = f;
-    ++pairs;
-  }
-  piv::VectorField mean() const {
-    piv::VectorField m = last;
-    for (std::size_t i = 0; i < m.size(); ++i) {
-      if (m.flag[i] == piv::Flag::kMasked) continue;
-      m.flag[i] = count[i] ? piv::Flag::kValid : piv::Flag::kInvalid;
-      m.u[i] = count[i] ? static_cast<float>(su[i] / count[i]) : 0.0f;
-      m.v[i] = count[i] ? static_cast<float>(sv[i] / count[i]) : 0.0f;
-    }
-    return m;
-  }
-};
-
 // One panel's analysis and overlay: binarize, strip profile, PIV, draw.
 struct Panel {
   vision::Strip strip;
@@ -207,7 +96,7 @@ struct Panel {
   piv::FloatImage prev, cur;
   bool have_prev = false;
   piv::PivWorkspace workspace;
-  FieldMean mean;
+  piv::FieldMean mean;
 
   void process(const vision::Frame& f) {
     if (analyzer) {
@@ -293,27 +182,26 @@ vision::Series profile_series(const vision::ProfileStatistics& st, double x0_px,
   return s;
 }
 
-void run_compare(CompareOpts& o, const CLI::App& cmd) {
-  for (const auto& ov : o.overlays)
-    if (ov != "binary" && ov != "profile" && ov != "piv")
-      throw Error("--overlay '" + ov + "': expected binary, profile or piv");
-  const bool overlay_piv = std::find(o.overlays.begin(), o.overlays.end(), "piv") != o.overlays.end();
-  if (!(o.arrow_scale > 0)) throw Error("--arrow-scale " + fmt("%g", o.arrow_scale) + ": expected > 0 (px per px/frame)");
-  piv::PivOptions popt;
-  popt.windows_px = vision::parse_int_list(o.piv_windows, "--piv-windows");
-  try {
-    popt.validate();
-  } catch (const Error& e) {
-    throw Error("--piv-windows " + o.piv_windows + ": " + e.what());
-  }
-  std::unique_ptr<piv::PivAnalyzer> analyzer;
-  if (o.gap_px < 0 || o.gap_px > 200) throw Error("--gap " + std::to_string(o.gap_px) + ": expected 0..200 px");
-  if (!sim::is_simulation_file(o.sim_path))
-    throw Error("compare: '" + o.sim_path + "' is not a simulation file (expected HDF5 with /sim/species)");
-  auto exp_src = open_input(o.exp);
-  const int we = exp_src->width(), he = exp_src->height();
+// The side-by-side frame: label row, experiment left, simulation right.
+void compose(vision::Image<std::uint8_t>& composite, const Panel& pe, const Panel& ps, const CompareOpts& o, int we,
+             const sim::Camera& cam, const vision::Frame& fe, const vision::Frame& fs, double f_e,
+             const sim::SimHeader& hdr) {
+  composite.fill(0);
+  const int he = pe.gray.height();
+  for (int y = 0; y < he; ++y) std::copy(pe.gray.row(y), pe.gray.row(y) + we, composite.row(kLabelRows + y));
+  for (int y = 0; y < cam.height_px; ++y)
+    std::copy(ps.gray.row(y), ps.gray.row(y) + cam.width_px, composite.row(kLabelRows + y) + we + o.gap_px);
+  cv::Mat m = as_mat(composite);
+  put_label(m, 0, (o.exp_label.empty() ? std::string("experiment") : o.exp_label) + "  t = " +
+                      fmt("%.4f s", fe.time_s) + "  frame " + std::to_string(fe.index) + "  f = " + fmt("%.4g Hz", f_e));
+  put_label(m, we + o.gap_px,
+            "simulation  Gamma = " + fmt("%.3g", hdr.gamma) + "  F_g = " + fmt("%.3g", hdr.layers(hdr.n_glass)) +
+                "  F_s = " + fmt("%.3g", hdr.layers(hdr.n_steel)) + "  t = " + fmt("%.4f s", fs.time_s) +
+                "  frame " + std::to_string(fs.index));
+}
 
-  // The simulation is rendered at the experiment's frame size and scale.
+// The simulation rendered at the experiment's frame size and scale.
+std::unique_ptr<sim::SimRenderer> open_renderer(const CompareOpts& o, const CLI::App& cmd, int we, int he) {
   sim::RenderOptions ro = o.render;
   if (cmd.count("--render-width") && ro.width_px != we)
     throw Error("compare: cannot reconcile frame sizes: --render-width " + std::to_string(ro.width_px) +
@@ -331,48 +219,151 @@ void run_compare(CompareOpts& o, const CLI::App& cmd) {
     ro.px_per_diameter = o.diameter_px;
   }
   if (!std::isnan(o.base_y) && !cmd.count("--render-base-row")) ro.base_row_px = o.base_y;
-  std::unique_ptr<sim::SimRenderer> sim;
   try {
-    sim = std::make_unique<sim::SimRenderer>(o.sim_path, ro);
+    return std::make_unique<sim::SimRenderer>(o.sim_path, ro);
   } catch (const Error& e) {
     throw Error(std::string("compare: cannot reconcile frame sizes: rendering '") + o.sim_path + "' at the experiment's " +
                 std::to_string(we) + "x" + std::to_string(he) + " px: " + e.what());
   }
-  const sim::Camera cam = sim->camera();
-  const sim::SimHeader hdr = sim->file().header();
-  const double sim_fps = sim->fps();
-  const int step_e = reconcile_rates(exp_src->fps(), sim_fps, o.exp.path, o.sim_path);
-  const double f_e = o.shake_hz > 0 ? o.shake_hz : hdr.shake_hz;
-  const double f_s = hdr.shake_hz;
-  if (!(f_e > 0) || !(f_s > 0)) throw Error("compare: the drive frequency is unknown; give --shake-hz");
+}
 
-  double phase = std::isnan(o.phase_offset) ? 0.0 : o.phase_offset;
-  if (o.detect_phase) {
-    if (!std::isnan(o.phase_offset)) throw Error("give either --phase-offset or --detect-phase, not both");
-    const auto per_period = exp_src->fps() / f_e;
-    const auto e = detect_base_phase(o.exp, f_e, static_cast<std::int64_t>(std::ceil(8 * per_period)) + 8);
-    if (e.amplitude_px < 0.5)
-      throw Error("--detect-phase: no base motion found in '" + o.exp.path + "' (fitted amplitude " +
-                  fmt("%.3g", e.amplitude_px) + " px); give --phase-offset");
-    phase = e.phase_rad;
-    std::fprintf(stderr, "compare: base motion in '%s': amplitude %.2f px, phase %.1f deg (rms residual %.2f px, %lld frames)\n",
-                 o.exp.path.c_str(), e.amplitude_px, phase * 180 / std::numbers::pi, e.rms_residual_px,
-                 static_cast<long long>(e.frames));
+// The experiment's base phase at t = 0: given, detected from its base motion, or 0.
+double experiment_phase(const CompareOpts& o, double exp_fps, double f_e) {
+  if (!o.detect_phase) return std::isnan(o.phase_offset) ? 0.0 : o.phase_offset;
+  if (!std::isnan(o.phase_offset)) throw Error("give either --phase-offset or --detect-phase, not both");
+  vision::BasePhaseEstimate e;
+  try {
+    auto src = open_input(o.exp);
+    const auto per_period = exp_fps / f_e;
+    e = vision::estimate_base_phase(*src, f_e, static_cast<std::int64_t>(std::ceil(8 * per_period)) + 8);
+  } catch (const Error& err) {
+    std::string m = err.what();
+    if (m.rfind("base phase: ", 0) == 0) m = m.substr(12);
+    if (const auto p = m.find("the frame rate and drive frequency"); p != std::string::npos)
+      m.replace(p, 34, "--fps and --shake-hz");
+    throw Error("--detect-phase: " + m);
   }
+  if (e.amplitude_px < 0.5)
+    throw Error("--detect-phase: no base motion found in '" + o.exp.path + "' (fitted amplitude " +
+                fmt("%.3g", e.amplitude_px) + " px); give --phase-offset");
+  std::fprintf(stderr, "compare: base motion in '%s': amplitude %.2f px, phase %.1f deg (rms residual %.2f px, %lld frames)\n",
+               o.exp.path.c_str(), e.amplitude_px, e.phase_rad * 180 / std::numbers::pi, e.rms_residual_px,
+               static_cast<long long>(e.frames));
+  return e.phase_rad;
+}
 
-  // Strips in each panel's rows (fixed in the lab, as `shakelab profile` uses them).
-  const double d_e = o.diameter_px > 0 ? o.diameter_px : cam.diameter_px;
-  const double base_e = std::isnan(o.base_y) ? cam.base_row_px : o.base_y;
-  Panel pe, ps;
+// One line per panel: medians of the mean field's valid vectors (robust against the
+// static walls and base), and both mean fields side by side at one arrow scale.
+std::string write_piv_summary(const CompareOpts& o, const Panel& pe, const Panel& ps, int we, int he,
+                              const sim::Camera& cam) {
+  if (pe.mean.pairs() == 0) {
+    std::fprintf(stderr, "compare: one frame pair only: no PIV (needs two consecutive frames)\n");
+    return "";
+  }
+  const auto medians = [](const piv::VectorField& f) {
+    std::vector<float> u, v;
+    for (std::size_t i = 0; i < f.size(); ++i)
+      if (f.flag[i] == piv::Flag::kValid) u.push_back(f.u[i]), v.push_back(f.v[i]);
+    if (u.empty()) return std::pair<double, double>(NAN, NAN);
+    std::nth_element(u.begin(), u.begin() + static_cast<std::ptrdiff_t>(u.size() / 2), u.end());
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+    return std::pair<double, double>(u[u.size() / 2], v[v.size() / 2]);
+  };
+  const auto me = pe.mean.mean(), ms = ps.mean.mean();
+  const auto [ue, ve] = medians(me);
+  const auto [us, vs] = medians(ms);
+  std::fprintf(stderr,
+               "compare: mean PIV fields (px per output frame, y down), median over valid vectors: "
+               "experiment u = %.3f v = %.3f; simulation u = %.3f v = %.3f\n",
+               ue, ve, us, vs);
+  const std::string png = !o.piv_png.empty() ? o.piv_png : (o.no_pictures ? "" : sibling(o.output, "_piv.png"));
+  if (png.empty()) return png;
+  // One arrow scale for both (auto from each field would make equal speeds look
+  // different): that of the faster of the two.
+  const double scale = std::min(auto_arrow_scale(we, he, me), auto_arrow_scale(cam.width_px, cam.height_px, ms));
+  cv::Mat a = render_field(pe.prev, me, (o.exp_label.empty() ? std::string("experiment") : o.exp_label) +
+                                            ": mean PIV field of " + std::to_string(pe.mean.pairs()) + " pairs", scale);
+  cv::Mat b = render_field(ps.prev, ms, "simulation (rendered): mean PIV field of " +
+                                            std::to_string(ps.mean.pairs()) + " pairs", scale);
+  const int rows = std::max(a.rows, b.rows);
+  for (cv::Mat* m : {&a, &b})
+    if (m->rows < rows) cv::copyMakeBorder(*m, *m, 0, rows - m->rows, 0, 0, cv::BORDER_CONSTANT, cv::Scalar(255, 255, 255));
+  cv::Mat both;
+  cv::hconcat(a, b, both);
+  vision::write_png(png, both);
+  std::fprintf(stderr, "compare: mean PIV fields -> %s\n", png.c_str());
+  return png;
+}
+
+std::string write_profiles_png(const CompareOpts& o, const vision::ProfileStatistics& stat_e,
+                               const vision::ProfileStatistics& stat_s, double d_e, const sim::Camera& cam,
+                               std::int64_t n) {
+  const std::string png = !o.profiles_png.empty() ? o.profiles_png : (o.no_pictures ? "" : sibling(o.output, "_profiles.png"));
+  if (png.empty()) return png;
+  vision::LinePlot p;
+  p.title = "Time-averaged strip profiles, " + fmt("%.3g", o.strip_center_d) + " d above the base, " +
+            fmt("%.3g", o.strip_height_d) + " d high (" + std::to_string(n) + " frame pairs; band +/- 1 s.d.)";
+  p.x_label = "x (particle diameters from the left wall)";
+  p.y_label = o.profile_raw ? "mean strip intensity (fraction of full scale)" : "solid fraction in strip (Otsu binary)";
+  const double x0_e = std::isnan(o.exp_x0_px) ? cam.x0_px : o.exp_x0_px;
+  p.series.push_back(profile_series(stat_e, x0_e, d_e, o.exp_label.empty() ? "experiment" : o.exp_label));
+  p.series.push_back(profile_series(stat_s, cam.x0_px, cam.diameter_px, "simulation (rendered)"));
+  vision::write_png(png, vision::render(p));
+  return png;
+}
+
+// The two panels: strips fixed in the lab (as `shakelab profile` uses them),
+// overlays, and the PIV analyser shared by both.
+void setup_panels(const CompareOpts& o, Panel& pe, Panel& ps, double d_e, double base_e, int he,
+                  const sim::Camera& cam, const piv::PivAnalyzer* analyzer) {
   pe.strip = vision::to_pixels({d_e, base_e, o.strip_center_d, o.strip_height_d});
   ps.strip = vision::to_pixels({cam.diameter_px, cam.base_row_px, o.strip_center_d, o.strip_height_d});
   vision::check_strip(pe.strip, he, "--strip-center-d/--strip-height-d (experiment)");
   vision::check_strip(ps.strip, cam.height_px, "--strip-center-d/--strip-height-d (simulation)");
+  const auto has = [&](const char* name) { return std::find(o.overlays.begin(), o.overlays.end(), name) != o.overlays.end(); };
   for (Panel* p : {&pe, &ps}) {
-    p->overlay_binary = std::find(o.overlays.begin(), o.overlays.end(), "binary") != o.overlays.end();
-    p->overlay_profile = std::find(o.overlays.begin(), o.overlays.end(), "profile") != o.overlays.end();
+    p->overlay_binary = has("binary");
+    p->overlay_profile = has("profile");
     p->raw = o.profile_raw;
+    p->analyzer = analyzer;
+    p->arrow_scale = o.arrow_scale;
   }
+  pe.bin.invert = o.exp_invert;
+}
+
+piv::PivOptions compare_piv_options(const CompareOpts& o) {
+  for (const auto& ov : o.overlays)
+    if (ov != "binary" && ov != "profile" && ov != "piv")
+      throw Error("--overlay '" + ov + "': expected binary, profile or piv");
+  if (!(o.arrow_scale > 0)) throw Error("--arrow-scale " + fmt("%g", o.arrow_scale) + ": expected > 0 (px per px/frame)");
+  piv::PivOptions popt;
+  popt.windows_px = vision::parse_int_list(o.piv_windows, "--piv-windows");
+  try {
+    popt.validate();
+  } catch (const Error& e) {
+    throw Error("--piv-windows " + o.piv_windows + ": " + e.what());
+  }
+  if (o.gap_px < 0 || o.gap_px > 200) throw Error("--gap " + std::to_string(o.gap_px) + ": expected 0..200 px");
+  if (!sim::is_simulation_file(o.sim_path))
+    throw Error("compare: '" + o.sim_path + "' is not a simulation file (expected HDF5 with /sim/species)");
+  return popt;
+}
+
+void run_compare(CompareOpts& o, const CLI::App& cmd) {
+  piv::PivOptions popt = compare_piv_options(o);
+  const bool overlay_piv = std::find(o.overlays.begin(), o.overlays.end(), "piv") != o.overlays.end();
+  auto src = open_input(o.exp);
+  const int we = src->width(), he = src->height();
+  const auto sim = open_renderer(o, cmd, we, he);
+  const sim::Camera cam = sim->camera();
+  const sim::SimHeader hdr = sim->file().header();
+  const int step_e = reconcile_rates(src->fps(), sim->fps(), o.exp.path, o.sim_path);
+  const double f_e = o.shake_hz > 0 ? o.shake_hz : hdr.shake_hz;
+  if (!(f_e > 0) || !(hdr.shake_hz > 0)) throw Error("compare: the drive frequency is unknown; give --shake-hz");
+  sim::PhasePairing pairing({f_e, experiment_phase(o, src->fps(), f_e), hdr.shake_hz, sim->fps(),
+                             sim->file().time_s().front(), sim->frame_count(), o.shift_periods});
+  const double d_e = o.diameter_px > 0 ? o.diameter_px : cam.diameter_px;
+  std::unique_ptr<piv::PivAnalyzer> analyzer;
   if (overlay_piv) {
     try {
       popt.validate_for(std::min(we, cam.width_px), std::min(he, cam.height_px));
@@ -380,45 +371,29 @@ void run_compare(CompareOpts& o, const CLI::App& cmd) {
       throw Error("--piv-windows " + o.piv_windows + ": " + e.what());
     }
     analyzer = std::make_unique<piv::PivAnalyzer>(popt);
-    for (Panel* p : {&pe, &ps}) p->analyzer = analyzer.get(), p->arrow_scale = o.arrow_scale;
   }
-  pe.bin.invert = o.exp_invert;
+  Panel pe, ps;
+  setup_panels(o, pe, ps, d_e, std::isnan(o.base_y) ? cam.base_row_px : o.base_y, he, cam, analyzer.get());
 
   const int out_w = we + o.gap_px + cam.width_px, out_h = kLabelRows + std::max(he, cam.height_px);
-  const double out_fps = exp_src->fps() / step_e;
-  auto src = vision::prefetch(std::move(exp_src));
+  const double out_fps = src->fps() / step_e;
+  src = vision::prefetch(std::move(src));
   auto sink = vision::open_frame_sink(o.output, out_w, out_h, out_fps, {command_line(), o.exp.path, src->fps()});
   std::int64_t expected = (src->selected_count() + step_e - 1) / step_e;
   if (o.max_frames > 0) expected = std::min(expected, o.max_frames);
-  vision::Progress bar("compare", expected, "frames", o.exp.quiet);
   vision::ProfileStatistics stat_e(we), stat_s(cam.width_px);
   vision::Image<std::uint8_t> composite(out_w, out_h), sim_img;
   vision::Frame fe, fs;
-  const double t_s0 = sim->file().time_s().front();
-  std::int64_t n = 0, read = 0, last_j = -1;
-  bool have_shift = false;
-  double shift_s = 0;
-  try {
+  std::int64_t read = 0, last_j = -1;
+  // One step: the next experiment frame that pairs with a snapshot.
+  const auto step = [&] {
+    if (o.max_frames > 0 && read > 0 && static_cast<std::int64_t>(stat_e.count()) >= o.max_frames) return false;
     while (src->next(fe)) {
       if ((read++) % step_e != 0) continue;
-      // Periods of the experiment's base motion since its phase 0, mapped onto the
-      // simulation's time axis (its base is at A sin(2 pi f t)).
-      const double periods = f_e * fe.time_s + phase / kTwoPi;
-      const double t_target = periods / f_s;
-      if (!have_shift) {
-        // Move the first target by whole periods to at most half a snapshot after the
-        // simulation's start: the simulation is used from its beginning, and leading
-        // experiment frames (less than a period) are skipped if need be.
-        shift_s = (-std::ceil((t_target - t_s0) * f_s - 0.5 * f_s / sim_fps) + o.shift_periods) / f_s;
-        have_shift = true;
-      }
-      const std::int64_t j = std::llround((t_target + shift_s - t_s0) * sim_fps);
+      const std::int64_t j = pairing.snapshot_for(fe.time_s);
       if (j < 0) continue;
-      if (j >= sim->frame_count()) break;
-      if (j != last_j) {
-        sim->render(j, sim_img);
-        last_j = j;
-      }
+      if (j >= sim->frame_count()) return false;
+      if (j != last_j) sim->render(j, sim_img), last_j = j;
       fs.index = j;
       fs.time_s = sim->file().time_s()[static_cast<std::size_t>(j)];
       fs.bit_depth = 8;
@@ -428,89 +403,25 @@ void run_compare(CompareOpts& o, const CLI::App& cmd) {
       ps.process(fs);
       stat_e.add(pe.profile.data());
       stat_s.add(ps.profile.data());
-      composite.fill(0);
-      for (int y = 0; y < he; ++y) std::copy(pe.gray.row(y), pe.gray.row(y) + we, composite.row(kLabelRows + y));
-      for (int y = 0; y < cam.height_px; ++y)
-        std::copy(ps.gray.row(y), ps.gray.row(y) + cam.width_px, composite.row(kLabelRows + y) + we + o.gap_px);
-      cv::Mat m = as_mat(composite);
-      put_label(m, 0, (o.exp_label.empty() ? std::string("experiment") : o.exp_label) + "  t = " +
-                          fmt("%.4f s", fe.time_s) + "  frame " + std::to_string(fe.index) + "  f = " + fmt("%.4g Hz", f_e));
-      put_label(m, we + o.gap_px,
-                "simulation  Gamma = " + fmt("%.3g", hdr.gamma) + "  F_g = " + fmt("%.3g", hdr.layers(hdr.n_glass)) +
-                    "  F_s = " + fmt("%.3g", hdr.layers(hdr.n_steel)) + "  t = " + fmt("%.4f s", fs.time_s) +
-                    "  frame " + std::to_string(j));
+      compose(composite, pe, ps, o, we, cam, fe, fs, f_e, hdr);
       sink->write(composite.view());
-      bar.update(++n);
-      if (o.max_frames > 0 && n >= o.max_frames) break;
-      vision::throw_if_interrupted();
+      return true;
     }
-  } catch (const Interrupted&) {
+    return false;
+  };
+  const LoopResult r = run_loop({"compare", expected, "frames", o.exp.quiet}, step);
+  if (!r.complete) {
     sink->keep_partial();
-    throw;
+    throw Interrupted();
   }
-  bar.finish();
-  if (n == 0)
+  if (r.items == 0)
     throw Error("compare: no frame pairs: the experiment's frames map past the simulation's " +
                 std::to_string(sim->frame_count()) + " snapshots");
   sink->commit();
-  const std::string png = !o.profiles_png.empty() ? o.profiles_png : (o.no_pictures ? "" : sibling(o.output, "_profiles.png"));
-  if (!png.empty()) {
-    vision::LinePlot p;
-    p.title = "Time-averaged strip profiles, " + fmt("%.3g", o.strip_center_d) + " d above the base, " +
-              fmt("%.3g", o.strip_height_d) + " d high (" + std::to_string(n) + " frame pairs; band +/- 1 s.d.)";
-    p.x_label = "x (particle diameters from the left wall)";
-    p.y_label = o.profile_raw ? "mean strip intensity (fraction of full scale)" : "solid fraction in strip (Otsu binary)";
-    const double x0_e = std::isnan(o.exp_x0_px) ? cam.x0_px : o.exp_x0_px;
-    p.series.push_back(profile_series(stat_e, x0_e, d_e, o.exp_label.empty() ? "experiment" : o.exp_label));
-    p.series.push_back(profile_series(stat_s, cam.x0_px, cam.diameter_px, "simulation (rendered)"));
-    vision::write_png(png, vision::render(p));
-  }
-  std::string piv_png;
-  if (overlay_piv && pe.mean.pairs > 0) {
-    // One line per panel: medians of the mean field's valid vectors (robust against
-    // the static walls and base), for a quick check and for tests.
-    const auto medians = [](const piv::VectorField& f) {
-      std::vector<float> u, v;
-      for (std::size_t i = 0; i < f.size(); ++i)
-        if (f.flag[i] == piv::Flag::kValid) u.push_back(f.u[i]), v.push_back(f.v[i]);
-      if (u.empty()) return std::pair<double, double>(NAN, NAN);
-      std::nth_element(u.begin(), u.begin() + static_cast<std::ptrdiff_t>(u.size() / 2), u.end());
-      std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
-      return std::pair<double, double>(u[u.size() / 2], v[v.size() / 2]);
-    };
-    const auto [ue, ve] = medians(pe.mean.mean());
-    const auto [us, vs] = medians(ps.mean.mean());
-    std::fprintf(stderr,
-                 "compare: mean PIV fields (px per output frame, y down), median over valid vectors: "
-                 "experiment u = %.3f v = %.3f; simulation u = %.3f v = %.3f\n",
-                 ue, ve, us, vs);
-  }
-  if (overlay_piv) {
-    piv_png = !o.piv_png.empty() ? o.piv_png : (o.no_pictures ? "" : sibling(o.output, "_piv.png"));
-    if (!piv_png.empty() && pe.mean.pairs > 0) {
-      // Both mean fields at one arrow scale (auto from the experiment's field would
-      // make equal speeds look different): that of the faster of the two.
-      const auto me = pe.mean.mean(), ms = ps.mean.mean();
-      const double scale = std::min(auto_arrow_scale(we, he, me), auto_arrow_scale(cam.width_px, cam.height_px, ms));
-      cv::Mat a = render_field(pe.prev, me, (o.exp_label.empty() ? std::string("experiment") : o.exp_label) +
-                                                ": mean PIV field of " + std::to_string(pe.mean.pairs) + " pairs", scale);
-      cv::Mat b = render_field(ps.prev, ms, "simulation (rendered): mean PIV field of " +
-                                                std::to_string(ps.mean.pairs) + " pairs", scale);
-      const int rows = std::max(a.rows, b.rows);
-      for (cv::Mat* m : {&a, &b})
-        if (m->rows < rows) cv::copyMakeBorder(*m, *m, 0, rows - m->rows, 0, 0, cv::BORDER_CONSTANT, cv::Scalar(255, 255, 255));
-      cv::Mat both;
-      cv::hconcat(a, b, both);
-      vision::write_png(piv_png, both);
-    } else if (pe.mean.pairs == 0) {
-      std::fprintf(stderr, "compare: one frame pair only: no PIV (needs two consecutive frames)\n");
-      piv_png.clear();
-    }
-  }
-  if (!piv_png.empty()) std::fprintf(stderr, "compare: mean PIV fields -> %s\n", piv_png.c_str());
-  // Pairing picks the nearest snapshot: phase error at most half a snapshot interval.
+  const std::string png = write_profiles_png(o, stat_e, stat_s, d_e, cam, r.items);
+  if (overlay_piv) write_piv_summary(o, pe, ps, we, he, cam);
   std::fprintf(stderr, "compare: %lld frame pairs %dx%d at %.6g frames/s (phase error <= %.2g deg) -> %s%s%s\n",
-               static_cast<long long>(n), out_w, out_h, out_fps, 180.0 * f_s / sim_fps, o.output.c_str(),
+               static_cast<long long>(r.items), out_w, out_h, out_fps, pairing.max_phase_error_deg(), o.output.c_str(),
                png.empty() ? "" : ", ", png.c_str());
 }
 

@@ -57,8 +57,7 @@ void run_synth(SynthOpts& o) {
   {
     vision::H5Writer h5(out.temp_path().string());
     h5.write_provenance({command_line(), "", 0.0});
-    piv::write_field(h5, truth);
-    h5.set_attrs("/piv", {{"truth", std::int64_t{1}},
+    piv::write_field(h5, truth, {{"truth", std::int64_t{1}},
                           {"flow", std::string(piv::to_string(o.f.kind))},
                           {"u_px", o.f.u_px},
                           {"v_px", o.f.v_px},

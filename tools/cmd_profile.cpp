@@ -3,16 +3,17 @@
 // shakelab profile --overlay a.h5 b.h5 --labels ... -o fig.png: overlay means.
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <opencv2/imgproc.hpp>
 
 #include "common.hpp"
+#include "frame_loop.hpp"
 #include "shakelab/vision/binarize.hpp"
 #include "shakelab/vision/hdf5_io.hpp"
 #include "shakelab/vision/interrupt.hpp"
 #include "shakelab/vision/output_file.hpp"
 #include "shakelab/vision/plot.hpp"
 #include "shakelab/vision/profile.hpp"
+#include "shakelab/vision/profile_io.hpp"
 #include "shakelab/vision/progress.hpp"
 
 namespace shakelab::tools {
@@ -34,25 +35,6 @@ struct ProfileOpts {
 };
 
 constexpr int kMaxSpaceTimeRows = 2000;
-
-void write_csv(const std::string& path, const std::vector<float>& x_px, double diameter_px,
-               const std::vector<float>& mean, const std::vector<float>& sd) {
-  vision::OutputFile out(path);
-  {
-    std::ofstream f(out.temp_path());
-    if (!f) throw Error("cannot create '" + path + "'");
-    f << "# shakelab " << vision::shakelab_version() << " strip-averaged intensity profile\n";
-    f << "# " << command_line() << "\n";
-    f << (diameter_px > 0 ? "x_px,x_d,mean,std\n" : "x_px,mean,std\n");
-    for (std::size_t i = 0; i < mean.size(); ++i) {
-      f << x_px[i] << ',';
-      if (diameter_px > 0) f << x_px[i] / diameter_px << ',';
-      f << mean[i] << ',' << sd[i] << '\n';
-    }
-    if (!f) throw Error("cannot write '" + path + "'");
-  }
-  out.commit();
-}
 
 vision::Series mean_series(const std::vector<float>& x, const std::vector<float>& mean,
                            const std::vector<float>& sd, double scale, std::string label) {
@@ -78,13 +60,16 @@ void run_overlay(const ProfileOpts& o) {
   bool all_d = true, all_binary = true;
   std::vector<std::tuple<std::vector<float>, std::vector<float>, std::vector<float>, double>> data;
   for (const auto& path : o.overlay) {
-    vision::H5Reader r(path);
-    if (!r.exists("/profile/mean"))
-      throw Error("--overlay '" + path + "' is not a shakelab profile file (no /profile/mean)");
-    if (!r.has_attr("/profile", "input") || r.attr_string("/profile", "input") != "binarized frames") all_binary = false;
-    const double d = r.has_attr("/profile", "particle_diameter_px") ? r.attr_double("/profile", "particle_diameter_px") : 0.0;
-    if (!(d > 0)) all_d = false;
-    data.emplace_back(r.read<float>("/profile/x_px"), r.read<float>("/profile/mean"), r.read<float>("/profile/std"), d);
+    vision::ProfileFile pf;
+    try {
+      pf = vision::read_profile(path);
+    } catch (const Error& e) {
+      const std::string m = e.what();
+      throw Error(m.rfind('\'', 0) == 0 ? "--overlay " + m : m);
+    }
+    if (!pf.binarized) all_binary = false;
+    if (!(pf.particle_diameter_px > 0)) all_d = false;
+    data.emplace_back(std::move(pf.x_px), std::move(pf.mean), std::move(pf.std), pf.particle_diameter_px);
   }
   plot.x_label = all_d ? "x (particle diameters)" : "x (px)";
   if (all_binary) plot.y_label = "solid fraction in strip";
@@ -96,33 +81,83 @@ void run_overlay(const ProfileOpts& o) {
   std::fprintf(stderr, "profile: overlay of %zu profiles -> %s\n", data.size(), o.output.c_str());
 }
 
-void run_profile(ProfileOpts o) {
-  if (o.output.empty()) throw Error("-o/--output is required (an .h5 file)");
-  o.bin.method = vision::parse_threshold_method(o.method);
-  o.bin.validate();
-  auto src = vision::prefetch(open_input(o.in));
-  // The strip: rows of the delivered (ROI) frames.
+// The strip, in rows of the delivered (ROI) frames, and the option that gave it.
+vision::Strip profile_strip(const ProfileOpts& o, int image_height) {
   vision::Strip strip;
-  std::string strip_option;
+  std::string option;
   const bool by_d = !std::isnan(o.base_y);
   if (!o.strip_y.empty() && by_d)
     throw Error("give the strip either as --strip-y or as --base-y with diameters, not both");
   if (!o.strip_y.empty()) {
     const auto [a, b] = vision::parse_int_interval(o.strip_y, "--strip-y");
     strip = {a, b};
-    strip_option = "--strip-y " + o.strip_y;
+    option = "--strip-y " + o.strip_y;
   } else if (by_d) {
     if (!(o.strip_d.diameter_px > 0))
       throw Error("--base-y needs --particle-diameter-px (the particle diameter in pixels)");
     vision::StripInDiameters sd = o.strip_d;
     sd.base_row = o.base_y;
     strip = vision::to_pixels(sd);
-    strip_option = "--base-y/--strip-center-d/--strip-height-d";
+    option = "--base-y/--strip-center-d/--strip-height-d";
   } else {
     throw Error("no strip given: use --strip-y A:B (rows) or --base-y ROW --particle-diameter-px D "
                 "[--strip-center-d 1 --strip-height-d 2]");
   }
-  vision::check_strip(strip, src->height(), strip_option);
+  vision::check_strip(strip, image_height, option);
+  return strip;
+}
+
+vision::Attrs profile_attrs(const ProfileOpts& o, const vision::Strip& strip, const vision::FrameSource& src,
+                            const LoopResult& r) {
+  vision::Attrs attrs{{"strip_row_begin", std::int64_t{strip.row_begin}},
+                      {"strip_row_end", std::int64_t{strip.row_end}},
+                      {"strip_rows_note", std::string("rows [begin, end) of the (ROI) frame, rows grow downward")},
+                      {"source_file", src.info().path},
+                      {"fps", src.fps()},
+                      {"frames", std::int64_t{r.items}},
+                      {"frames_lost", std::int64_t{src.frames_lost()}},
+                      {"complete", std::int64_t{r.complete ? 1 : 0}},
+                      {"input", std::string(o.binary ? "binarized frames" : "raw frames")},
+                      {"background_frames", std::int64_t{o.background_frames}},
+                      {"roi", o.in.roi.empty() ? std::string("full frame") : o.in.roi}};
+  if (o.binary) attrs.push_back({"threshold", std::string(vision::to_string(o.bin.method))});
+  if (o.strip_d.diameter_px > 0) {
+    attrs.push_back({"particle_diameter_px", o.strip_d.diameter_px});
+    if (!std::isnan(o.base_y)) {
+      attrs.push_back({"base_y_px", o.base_y});
+      attrs.push_back({"strip_center_d", o.strip_d.center_d});
+      attrs.push_back({"strip_height_d", o.strip_d.height_d});
+    }
+  }
+  return attrs;
+}
+
+void write_spacetime_png(const std::string& path, const vision::SpaceTimeBins& st, const vision::ProfileWriter& pw,
+                         double fps, double xs, const std::string& xl) {
+  vision::Heatmap m;
+  m.rows = st.rows();
+  m.cols = st.width();
+  m.values = st.values();
+  m.x_min = 0;
+  m.x_max = st.width() / xs;
+  const bool have_t = fps > 0;
+  m.y_min = have_t ? pw.time_s().front() : static_cast<double>(pw.frame_index().front());
+  m.y_max = have_t ? pw.time_s().back() : static_cast<double>(pw.frame_index().back());
+  m.y_down = true;
+  m.title = "Space-time diagram of the strip intensity";
+  m.x_label = xl;
+  m.y_label = have_t ? "time (s), downward" : "frame, downward";
+  m.value_label = "intensity";
+  m.colormap = cv::COLORMAP_BONE;
+  vision::write_png(path, vision::render(m));
+}
+
+void run_profile(ProfileOpts o) {
+  if (o.output.empty()) throw Error("-o/--output is required (an .h5 file)");
+  o.bin.method = vision::parse_threshold_method(o.method);
+  o.bin.validate();
+  auto src = vision::prefetch(open_input(o.in));
+  const vision::Strip strip = profile_strip(o, src->height());
   std::optional<vision::Image<std::uint16_t>> background;
   if (o.background_frames > 0) background = median_background(o.in, o.background_frames, o.in.quiet);
 
@@ -131,134 +166,47 @@ void run_profile(ProfileOpts o) {
   vision::OutputFile out(o.output);
   vision::H5Writer h5(out.temp_path().string());
   h5.write_provenance(provenance_for(*src));
-  vision::H5Appender<float> intensity(
-      h5, "/profile/intensity", {static_cast<hsize_t>(w)},
-      {{"units", std::string("fraction of full scale (0..1)")},
-       {"axes", std::string("frame, column x (px, right)")}});
-  std::vector<std::int64_t> frame_index;
-  std::vector<double> time_s;
-  vision::ProfileStatistics stats(w);
-  std::vector<float> row(static_cast<std::size_t>(w));
+  vision::ProfileWriter pw(h5, w, d_px);
   const std::int64_t expected = src->selected_count();
-  const int st_rows = static_cast<int>(std::min<std::int64_t>(expected, kMaxSpaceTimeRows));
-  std::vector<float> st(static_cast<std::size_t>(std::max(st_rows, 1)) * w, 0.0f);
-  std::vector<int> st_count(static_cast<std::size_t>(std::max(st_rows, 1)), 0);
-
-  vision::Progress bar("profile", expected, "frames", o.in.quiet);
+  vision::SpaceTimeBins st(expected, w, kMaxSpaceTimeRows);
+  std::vector<float> row(static_cast<std::size_t>(w));
   vision::FrameBinarizer binarizer(o.bin, std::move(background));
-  vision::Frame f;
-  bool interrupted = false;
-  std::int64_t n = 0;
-  try {
-    while (src->next(f)) {
-      if (o.binary)
-        vision::strip_profile(binarizer.binarize(f).view(), strip, 1.0f / 255.0f, row.data());
-      else
-        vision::strip_profile(binarizer.prepare(f), strip, static_cast<float>(1.0 / f.max_level()), row.data());
-      intensity.append(row.data());
-      stats.add(row.data());
-      frame_index.push_back(f.index);
-      time_s.push_back(f.time_s);
-      if (st_rows > 0) {
-        const int r = static_cast<int>(std::min<std::int64_t>(n * st_rows / std::max<std::int64_t>(expected, 1), st_rows - 1));
-        for (int x = 0; x < w; ++x) st[static_cast<std::size_t>(r) * w + x] += row[static_cast<std::size_t>(x)];
-        ++st_count[static_cast<std::size_t>(r)];
-      }
-      bar.update(++n);
-      vision::throw_if_interrupted();
-    }
-  } catch (const Interrupted&) {
-    interrupted = true;
-  }
-  bar.finish();
-  if (n == 0) throw Error("'" + o.in.path + "': the frame range selects no frames");
-
-  std::vector<float> x_px(static_cast<std::size_t>(w));
-  for (int x = 0; x < w; ++x) x_px[static_cast<std::size_t>(x)] = static_cast<float>(x) + 0.5f;  // column centres
-  const auto mean = stats.mean();
-  const auto sd = stats.std_dev();
-  h5.write("/profile/mean", mean, {{"units", std::string("fraction of full scale (0..1)")}});
-  h5.write("/profile/std", sd, {{"units", std::string("fraction of full scale (0..1)")},
-                                {"definition", std::string("population standard deviation over frames")}});
-  h5.write("/profile/x_px", x_px, {{"units", std::string("px")}, {"definition", std::string("column centre, x right")}});
-  if (d_px > 0) {
-    std::vector<float> x_d(x_px);
-    for (auto& v : x_d) v = static_cast<float>(v / d_px);
-    h5.write("/profile/x_d", x_d, {{"units", std::string("particle diameters")}});
-  }
-  h5.write("/profile/frame_index", frame_index, {{"units", std::string("frame number in source")}});
-  h5.write("/profile/time_s", time_s, {{"units", std::string("s")}, {"definition", std::string("frame_index / fps (0 if fps unknown)")}});
-  vision::Attrs attrs{{"strip_row_begin", std::int64_t{strip.row_begin}},
-                      {"strip_row_end", std::int64_t{strip.row_end}},
-                      {"strip_rows_note", std::string("rows [begin, end) of the (ROI) frame, rows grow downward")},
-                      {"source_file", src->info().path},
-                      {"fps", src->fps()},
-                      {"frames", std::int64_t{n}},
-                      {"frames_lost", std::int64_t{src->frames_lost()}},
-                      {"complete", std::int64_t{interrupted ? 0 : 1}},
-                      {"input", std::string(o.binary ? "binarized frames" : "raw frames")},
-                      {"background_frames", std::int64_t{o.background_frames}},
-                      {"roi", o.in.roi.empty() ? std::string("full frame") : o.in.roi}};
-  if (o.binary) attrs.push_back({"threshold", std::string(vision::to_string(o.bin.method))});
-  if (d_px > 0) {
-    attrs.push_back({"particle_diameter_px", d_px});
-    if (by_d) {
-      attrs.push_back({"base_y_px", o.base_y});
-      attrs.push_back({"strip_center_d", o.strip_d.center_d});
-      attrs.push_back({"strip_height_d", o.strip_d.height_d});
-    }
-  }
-  h5.set_attrs("/profile", attrs);
+  const LoopResult r = for_each_frame(*src, {"profile", expected, "frames", o.in.quiet}, [&](const vision::Frame& f) {
+    if (o.binary)
+      vision::strip_profile(binarizer.binarize(f).view(), strip, 1.0f / 255.0f, row.data());
+    else
+      vision::strip_profile(binarizer.prepare(f), strip, static_cast<float>(1.0 / f.max_level()), row.data());
+    pw.append(row.data(), f.index, f.time_s);
+    st.add(row.data());
+    return true;
+  });
+  require_frames(r.items, o.in.path);
+  pw.finish(profile_attrs(o, strip, *src, r));
   h5.close();
-  if (interrupted) {
-    out.keep_partial();
-    std::fprintf(stderr, "profile: interrupted after %lld frames; kept as %s (attribute complete=0)\n",
-                 static_cast<long long>(n), out.temp_path().c_str());
-    throw Interrupted();
-  }
-  out.commit();
+  commit_or_keep(out, r, "profile", "frames");
 
   // Pictures and CSV next to the HDF5 file unless named or switched off.
   const std::string csv = !o.csv.empty() ? o.csv : (o.no_pictures ? "" : sibling(o.output, "_mean.csv"));
   const std::string plot = !o.plot.empty() ? o.plot : (o.no_pictures ? "" : sibling(o.output, "_mean.png"));
   const std::string spacetime = !o.spacetime.empty() ? o.spacetime : (o.no_pictures ? "" : sibling(o.output, "_spacetime.png"));
-  if (!csv.empty()) write_csv(csv, x_px, d_px, mean, sd);
+  const auto mean = pw.statistics().mean(), sd = pw.statistics().std_dev();
+  const auto x_px = pw.x_px();
+  if (!csv.empty()) vision::write_profile_csv(csv, x_px, d_px, mean, sd, command_line());
   const double xs = d_px > 0 ? d_px : 1.0;
   const std::string xl = d_px > 0 ? "x (particle diameters)" : "x (px)";
   if (!plot.empty()) {
     vision::LinePlot p;
     p.title = o.title.empty() ? "Strip intensity profile, rows " + std::to_string(strip.row_begin) + "-" +
-                                    std::to_string(strip.row_end) + " (" + std::to_string(n) + " frames; band: +/- 1 s.d.)"
+                                    std::to_string(strip.row_end) + " (" + std::to_string(r.items) +
+                                    " frames; band: +/- 1 s.d.)"
                               : o.title;
     p.x_label = xl;
     p.y_label = o.binary ? "solid fraction in strip" : "mean intensity (fraction of full scale)";
     p.series.push_back(mean_series(x_px, mean, sd, xs, "time mean"));
     vision::write_png(plot, vision::render(p));
   }
-  if (!spacetime.empty()) {
-    vision::Heatmap m;
-    m.rows = st_rows;
-    m.cols = w;
-    m.values.resize(static_cast<std::size_t>(st_rows) * w);
-    for (int r = 0; r < st_rows; ++r)
-      for (int x = 0; x < w; ++x) {
-        const int c = st_count[static_cast<std::size_t>(r)];
-        m.values[static_cast<std::size_t>(r) * w + x] = c ? st[static_cast<std::size_t>(r) * w + x] / c : NAN;
-      }
-    m.x_min = 0;
-    m.x_max = w / xs;
-    const bool have_t = src->fps() > 0;
-    m.y_min = have_t ? time_s.front() : static_cast<double>(frame_index.front());
-    m.y_max = have_t ? time_s.back() : static_cast<double>(frame_index.back());
-    m.y_down = true;
-    m.title = "Space-time diagram of the strip intensity";
-    m.x_label = xl;
-    m.y_label = have_t ? "time (s), downward" : "frame, downward";
-    m.value_label = "intensity";
-    m.colormap = cv::COLORMAP_BONE;
-    vision::write_png(spacetime, vision::render(m));
-  }
-  std::fprintf(stderr, "profile: %lld frames, strip rows %d:%d -> %s", static_cast<long long>(n), strip.row_begin,
+  if (!spacetime.empty()) write_spacetime_png(spacetime, st, pw, src->fps(), xs, xl);
+  std::fprintf(stderr, "profile: %lld frames, strip rows %d:%d -> %s", static_cast<long long>(r.items), strip.row_begin,
                strip.row_end, o.output.c_str());
   if (!csv.empty()) std::fprintf(stderr, ", %s", csv.c_str());
   if (!plot.empty()) std::fprintf(stderr, ", %s", plot.c_str());

@@ -4,6 +4,7 @@
 #include <fstream>
 
 #include "common.hpp"
+#include "frame_loop.hpp"
 #include "shakelab/sim/render.hpp"
 #include "shakelab/sim/sim_file.hpp"
 #include "shakelab/vision/frame_sink.hpp"
@@ -69,27 +70,23 @@ void add_render_command(CLI::App& app) {
     auto src = vision::prefetch(std::move(rendered));
     const int w = src->width(), h = src->height();
     auto sink = vision::open_frame_sink(o->output, w, h, src->fps(), provenance_for(*src));
-    vision::Progress bar("render", src->selected_count(), "frames", o->in.quiet);
-    vision::Frame f;
     vision::Image<std::uint8_t> img(w, h);
-    std::int64_t n = 0;
-    try {
-      while (src->next(f)) {
-        for (int y = 0; y < h; ++y) {
-          const auto* s = f.pixels.row(y);
-          auto* d = img.row(y);
-          for (int x = 0; x < w; ++x) d[x] = static_cast<std::uint8_t>(s[x]);
-        }
-        sink->write(img.view());
-        bar.update(++n);
-        vision::throw_if_interrupted();
-      }
-    } catch (const Interrupted&) {
+    const LoopResult r = for_each_frame(*src, {"render", src->selected_count(), "frames", o->in.quiet},
+                                        [&](const vision::Frame& f) {
+                                          for (int y = 0; y < h; ++y) {
+                                            const auto* s = f.pixels.row(y);
+                                            auto* d = img.row(y);
+                                            for (int x = 0; x < w; ++x) d[x] = static_cast<std::uint8_t>(s[x]);
+                                          }
+                                          sink->write(img.view());
+                                          return true;
+                                        });
+    if (!r.complete) {
       sink->keep_partial();
-      throw;
+      throw Interrupted();
     }
-    bar.finish();
-    if (n == 0) throw Error("'" + o->in.path + "': the frame range selects no frames");
+    const std::int64_t n = r.items;
+    require_frames(n, o->in.path);
     sink->commit();
     if (!o->thin.empty()) {
       const auto range = o->in.to_source_options().range;

@@ -7,7 +7,7 @@
 
 #include "common.hpp"
 #include "shakelab/vision/error.hpp"
-#include "shakelab/vision/hdf5_io.hpp"
+#include "shakelab/sim/sim_file.hpp"
 #include "shakelab/vision/plot.hpp"
 
 namespace shakelab::tools {
@@ -37,19 +37,11 @@ double mean_last_half(const std::vector<double>& v) {
 }
 
 void run_segregation(const SegregationOpts& o) {
-  vision::H5Reader r(o.input);
-  if (!r.exists("/sim/species"))
-    throw Error("'" + o.input + "' is not a shakelab simulation file (no /sim/species)");
-  if (o.series != "period" && o.series != "sampled")
-    throw Error("--series '" + o.series + "': expected 'period' or 'sampled'");
-  const std::string g = "/sim/series/" + o.series;
-  if (!r.exists(g + "/time_s"))
-    throw Error("'" + o.input + "' has no " + g + " (run simulate with --sample-hz for 'sampled')");
-  const auto t = r.read<double>(g + "/time_s");
-  const auto dx = r.read<double>(g + "/delta_x"), dz = r.read<double>(g + "/delta_z");
-  const auto er = r.read<double>(g + "/energy_ratio");
-  if (t.empty()) throw Error("'" + o.input + "': " + g + " is empty (no period completed)");
-  const double f = r.attr_double("/sim", "shake_hz");
+  const sim::SimSeries ser = sim::read_series(o.input, o.series, "--series");
+  const auto& t = ser.column("time_s");
+  const auto &dx = ser.column("delta_x"), &dz = ser.column("delta_z"), &er = ser.column("energy_ratio");
+  if (t.empty()) throw Error("'" + o.input + "': " + ser.group() + " is empty (no period completed)");
+  const double f = ser.shake_hz;
   std::vector<double> x(t.size());
   for (std::size_t i = 0; i < t.size(); ++i) x[i] = t[i] * f;
   std::printf("%s: %zu rows; last-half means: delta_x = %.3f, delta_z = %.3f, E_s/E_g = %.3f\n", o.input.c_str(),
@@ -57,7 +49,7 @@ void run_segregation(const SegregationOpts& o) {
   if (o.plot.empty()) return;
   vision::LinePlot top, bottom;
   top.title = o.title.empty() ? "Segregation indices (" + o.input + ", Gamma = " +
-                                    std::to_string(r.attr_double("/sim", "gamma")).substr(0, 5) + ")"
+                                    std::to_string(ser.gamma).substr(0, 5) + ")"
                               : o.title;
   top.x_label = "time (drive periods)";
   top.y_label = "segregation index";

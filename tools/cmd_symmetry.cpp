@@ -8,12 +8,15 @@
 #include <opencv2/imgproc.hpp>
 
 #include "common.hpp"
+#include "frame_loop.hpp"
+#include "shakelab/vision/drive_frequency.hpp"
 #include "shakelab/vision/hdf5_io.hpp"
 #include "shakelab/vision/interrupt.hpp"
 #include "shakelab/vision/output_file.hpp"
 #include "shakelab/vision/plot.hpp"
 #include "shakelab/vision/progress.hpp"
 #include "shakelab/vision/symmetry.hpp"
+#include "shakelab/vision/symmetry_io.hpp"
 
 namespace shakelab::tools {
 namespace {
@@ -172,168 +175,8 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
   vision::write_png(path, all);
 }
 
-void write_h5(vision::H5Writer& h5, const vision::SymmetryResult& r, const vision::ColumnSignals& sig,
-              const std::vector<std::int64_t>& frame_index, const SymmetryOpts& o, const vision::SymmetryOptions& so,
-              double d_px, const std::string& summary, bool complete, std::int64_t frames_lost, int row_bin_px) {
-  using vision::Attrs;
-  const std::string g = "/symmetry";
-  // H5Writer::write checks nameExists(name), which fails when the parent group is
-  // missing: make the groups first.
-  try {
-    for (const char* grp : {"/symmetry", "/symmetry/segments", "/symmetry/signals"}) h5.file().createGroup(grp);
-  } catch (const H5::Exception& e) {
-    throw Error("cannot create groups in '" + h5.path() + "': " + e.getDetailMsg());
-  }
-  const std::size_t nc = r.columns.size();
-  std::vector<float> x_px(nc), x_d(nc), conf(nc), s1(nc), s2(nc), mot(nc), ph(nc), p1(nc), p2(nc), bb(nc);
-  std::vector<std::int32_t> b_px(nc), e_px(nc);
-  std::vector<std::int8_t> cls(nc), raw(nc);
-  for (std::size_t i = 0; i < nc; ++i) {
-    const auto& c = r.columns[i];
-    x_px[i] = 0.5f * static_cast<float>(c.begin_px + c.end_px);
-    x_d[i] = d_px > 0 ? static_cast<float>(x_px[i] / d_px) : 0.0f;
-    b_px[i] = c.begin_px;
-    e_px[i] = c.end_px;
-    cls[i] = static_cast<std::int8_t>(c.cls);
-    raw[i] = static_cast<std::int8_t>(c.raw_cls);
-    conf[i] = static_cast<float>(c.confidence);
-    s1[i] = static_cast<float>(c.similarity_1);
-    s2[i] = static_cast<float>(c.similarity_2);
-    mot[i] = static_cast<float>(c.motion_rms);
-    ph[i] = static_cast<float>(c.power_half);
-    p1[i] = static_cast<float>(c.power_1);
-    p2[i] = static_cast<float>(c.power_2);
-    bb[i] = static_cast<float>(c.broadband);
-  }
-  const std::string codes = "0 undetermined, 1 static, 2 period-1, 3 period-2, 4 asynchronous";
-  auto px = [](const char* def) { return Attrs{{"units", std::string("px")}, {"definition", std::string(def)}}; };
-  auto frac = [](const char* def) {
-    return Attrs{{"units", std::string("fraction (dimensionless)")}, {"definition", std::string(def)}};
-  };
-  h5.write(g + "/x_px", x_px, px("column centre, x right"));
-  if (d_px > 0) h5.write(g + "/x_d", x_d, {{"units", std::string("particle diameters")}});
-  h5.write(g + "/column_begin_px", b_px, px("first pixel column of the column"));
-  h5.write(g + "/column_end_px", e_px, px("one past the last pixel column"));
-  h5.write(g + "/class", cls, {{"units", std::string("code")}, {"codes", codes},
-                               {"definition", std::string("class after absorbing short runs (see raw_class)")}});
-  h5.write(g + "/raw_class", raw, {{"units", std::string("code")}, {"codes", codes},
-                                   {"definition", std::string("class from the column's own measures")}});
-  h5.write(g + "/confidence", conf, frac("0 = on a decision boundary, 1 = far from every boundary"));
-  h5.write(g + "/similarity_1", s1, frac("S(tau) = 1 - <|p(t)-p(t-tau)|^2> / (2 sum var p), tau = 1/f"));
-  h5.write(g + "/similarity_2", s2, frac("S(2 tau), as similarity_1 at twice the lag"));
-  h5.write(g + "/motion_rms", mot, {{"units", std::string("fraction of full scale")},
-                                    {"definition", std::string("sqrt(lag-1-frame autocovariance per block)")}});
-  h5.write(g + "/power_half", ph, frac("fraction of signal power in the line at f/2"));
-  h5.write(g + "/power_1", p1, frac("fraction of signal power in the line at f"));
-  h5.write(g + "/power_2", p2, frac("fraction of signal power in the line at 2f"));
-  h5.write(g + "/broadband", bb, frac("fraction of signal power outside all lines k f/2, k = 1..8"));
-  // Segments.
-  const std::size_t ns = r.segments.size();
-  std::vector<std::int8_t> sc(ns);
-  std::vector<std::int32_t> sb(ns), se(ns), sf(ns), sl(ns);
-  std::vector<float> sbd(ns), sed(ns);
-  for (std::size_t i = 0; i < ns; ++i) {
-    const auto& s = r.segments[i];
-    sc[i] = static_cast<std::int8_t>(s.cls);
-    sb[i] = s.begin_px;
-    se[i] = s.end_px;
-    sf[i] = s.first_column;
-    sl[i] = s.last_column;
-    sbd[i] = d_px > 0 ? static_cast<float>(s.begin_px / d_px) : 0.0f;
-    sed[i] = d_px > 0 ? static_cast<float>(s.end_px / d_px) : 0.0f;
-  }
-  h5.write(g + "/segments/class", sc, {{"units", std::string("code")}, {"codes", codes}});
-  h5.write(g + "/segments/begin_px", sb, px("left edge of the segment"));
-  h5.write(g + "/segments/end_px", se, px("right edge (exclusive)"));
-  h5.write(g + "/segments/first_column", sf, {{"units", std::string("column index")}});
-  h5.write(g + "/segments/last_column", sl, {{"units", std::string("column index (inclusive)")}});
-  if (d_px > 0) {
-    h5.write(g + "/segments/begin_d", sbd, {{"units", std::string("particle diameters")}});
-    h5.write(g + "/segments/end_d", sed, {{"units", std::string("particle diameters")}});
-  }
-  h5.write_string(g + "/summary", summary);
-  std::string warn;
-  for (const auto& w : r.warnings) warn += (warn.empty() ? "" : "\n") + w;
-  h5.write_string(g + "/warnings", warn);
-  // Time signals and spectrum map.
-  const hsize_t nf = static_cast<hsize_t>(sig.frames), ncol = static_cast<hsize_t>(sig.columns);
-  const Attrs axes{{"axes", std::string("frame, column")}};
-  auto with = [&](Attrs a, const char* units, const char* def) {
-    a.push_back({"units", std::string(units)});
-    a.push_back({"definition", std::string(def)});
-    return a;
-  };
-  if (nf > 0) {
-    h5.write(g + "/signals/surface_height_px", sig.surface_px.data(), {nf, ncol},
-             with(axes, "px", "bed-surface height above the region bottom (z up)"));
-    h5.write(g + "/signals/com_height_px", sig.com_px.data(), {nf, ncol},
-             with(axes, "px", "centre-of-mass height of the solid pixels above the region bottom"));
-    h5.write(g + "/signals/strip_intensity", sig.intensity.data(), {nf, ncol},
-             with(axes, "fraction of full scale (0..1)", "mean intensity of the column in the strip"));
-  }
-  h5.write(g + "/frame_index", frame_index, {{"units", std::string("frame number in source")}});
-  if (!r.frequency_hz.empty()) {
-    h5.write(g + "/frequency_hz", r.frequency_hz, {{"units", std::string("Hz")}});
-    h5.write(g + "/spectrum", r.spectrum.data(), {ncol, static_cast<hsize_t>(r.frequency_hz.size())},
-             {{"units", std::string("fraction of power per bin")},
-              {"axes", std::string("column, frequency bin (see frequency_hz)")},
-              {"definition", std::string("mean of the normalised Hann-windowed, detrended power spectra of the "
-                                         "three signals")}});
-  }
-  Attrs a{{"fps", r.fps},
-          {"shake_hz", r.shake_hz},
-          {"shake_hz_source", std::string(r.shake_hz_estimated ? "estimated" : (r.shake_hz > 0 ? "given" : "unknown"))},
-          {"frames", std::int64_t{r.frames}},
-          {"frames_lost", frames_lost},
-          {"periods", r.periods},
-          {"frames_per_period", r.frames_per_period},
-          {"determined", std::int64_t{r.determined ? 1 : 0}},
-          {"complete", std::int64_t{complete ? 1 : 0}},
-          {"column_px", std::int64_t{so.column_px}},
-          {"row_bin_px", std::int64_t{row_bin_px}},
-          {"region_rows", std::vector<double>{double(so.region.row_begin), double(so.region.row_end)}},
-          {"strip_rows", std::vector<double>{double(so.strip.row_begin), double(so.strip.row_end)}},
-          {"threshold", std::string(vision::to_string(so.binarize.method))},
-          {"min_periods", so.min_periods},
-          {"min_frames_per_period", so.min_frames_per_period},
-          {"static_motion", so.static_motion},
-          {"similar", so.similar},
-          {"period2_gap", so.period2_gap},
-          {"half_line", so.half_line},
-          {"drift_fraction", so.drift_fraction},
-          {"min_segment_columns", std::int64_t{so.min_segment_columns}},
-          {"roi", o.in.roi.empty() ? std::string("full frame") : o.in.roi}};
-  if (r.shake_hz_estimated || !r.drive.note.empty()) {
-    a.push_back({"drive_estimate_hz", r.drive.shake_hz});
-    a.push_back({"drive_line_strength", r.drive.line_strength});
-    a.push_back({"drive_estimate_note", r.drive.note});
-  }
-  if (d_px > 0) a.push_back({"particle_diameter_px", d_px});
-  h5.set_attrs(g, a);
-}
-
-// One pass over the input. Returns false if interrupted.
-bool run_pass(const SymmetryOpts& o, const vision::SymmetryOptions&, const std::string& label,
-              vision::FrameSource& src, vision::SymmetryAnalyzer& a, std::vector<std::int64_t>& frame_index) {
-  vision::Progress bar(label, src.selected_count(), "frames", o.in.quiet);
-  vision::Frame f;
-  frame_index.clear();
-  try {
-    while (src.next(f)) {
-      a.add(f.pixels.view(), f.bit_depth);
-      frame_index.push_back(f.index);
-      bar.update(a.frames());
-      vision::throw_if_interrupted();
-    }
-  } catch (const Interrupted&) {
-    bar.finish();
-    return false;
-  }
-  bar.finish();
-  return true;
-}
-
-void run_symmetry(const SymmetryOpts& o) {
+// The analysis options from the command line (messages name the flags).
+vision::SymmetryOptions symmetry_options(const SymmetryOpts& o) {
   if (o.output.empty()) throw Error("-o/--output is required (an .h5 file)");
   vision::SymmetryOptions so = o.sym;
   so.binarize.method = vision::parse_threshold_method(o.method);
@@ -349,72 +192,61 @@ void run_symmetry(const SymmetryOpts& o) {
     const auto [a, b] = vision::parse_int_interval(o.strip_y, "--strip-y");
     so.strip = {a, b};
   }
-  auto src = vision::prefetch(open_input(o.in));
-  so.fps = src->fps();
+  return so;
+}
+
+void run_symmetry(const SymmetryOpts& o) {
+  vision::SymmetryOptions so = symmetry_options(o);
+  auto first = vision::prefetch(open_input(o.in));
+  so.fps = first->fps();
   if (!(so.fps > 0))
     throw Error("'" + o.in.path + "' stores no frame rate: give the recording rate with --fps (frames/s)");
   so.validate();
   vision::OutputFile out(o.output);  // checks the directory before the long pass
-  std::vector<std::int64_t> frame_index;
-  vision::DriveEstimate drive;
-  bool estimated = false;
-  std::unique_ptr<vision::SymmetryAnalyzer> analyzer;
-  bool complete = true;
-  bool from_file = false;
-  if (!(so.shake_hz > 0) && src->info().drive_hz > 0) {
-    // Simulation files record their drive frequency: no need to estimate it.
-    so.shake_hz = src->info().drive_hz;
-    from_file = true;
-    std::fprintf(stderr, "symmetry: drive frequency %.6g Hz, as recorded in '%s'\n", so.shake_hz, o.in.path.c_str());
-  }
-  if (!(so.shake_hz > 0)) {
-    // Pass 1: signals only, then the drive frequency from them. If it is not
-    // detectable, this pass is the result (every column undetermined, with the
-    // reason as a warning).
-    analyzer = std::make_unique<vision::SymmetryAnalyzer>(so, src->width(), src->height());
-    if (!run_pass(o, so, "symmetry 1/2 (drive frequency)", *src, *analyzer, frame_index)) throw Interrupted();
-    drive = vision::estimate_drive_frequency(analyzer->signals(), so.fps, so);
-    if (drive.found) {
-      so.shake_hz = drive.shake_hz;
-      estimated = true;
-      std::fprintf(stderr, "symmetry: drive frequency estimated as %.5g Hz (%s)\n", drive.shake_hz, drive.note.c_str());
-      src = vision::prefetch(open_input(o.in));
-      analyzer.reset();
-    }
-  }
-  if (!analyzer) {
-    analyzer = std::make_unique<vision::SymmetryAnalyzer>(so, src->width(), src->height());
-    complete = run_pass(o, so, estimated ? "symmetry 2/2" : "symmetry", *src, *analyzer, frame_index);
-  }
-  if (analyzer->frames() == 0) throw Error("'" + o.in.path + "': the frame range selects no frames");
-  vision::SymmetryResult r = analyzer->finish();
-  if (estimated) {
-    r.shake_hz_estimated = true;
-    r.drive = drive;
-  }
+  // The frame loop of each pass: progress bar and interrupt checks.
+  const auto pass = [&o](vision::FrameSource& src, vision::SymmetryAnalyzer& a, std::vector<std::int64_t>& frame_index,
+                         const std::string& label) {
+    frame_index.clear();
+    return for_each_frame(src, {label, src.selected_count(), "frames", o.in.quiet}, [&](const vision::Frame& f) {
+             a.add(f.pixels.view(), f.bit_depth);
+             frame_index.push_back(f.index);
+             return true;
+           }).complete;
+  };
+  const auto notice = [&o](const vision::SymmetryRun& run) {
+    if (run.drive_source == vision::DriveSource::kFromFile)
+      std::fprintf(stderr, "symmetry: drive frequency %.6g Hz, as recorded in '%s'\n", run.options.shake_hz,
+                   o.in.path.c_str());
+    else
+      std::fprintf(stderr, "symmetry: drive frequency estimated as %.5g Hz (%s)\n", run.drive.shake_hz,
+                   run.drive.note.c_str());
+  };
+  // The first source is used by the first pass; a second pass opens a fresh one.
+  const auto open = [&]() -> std::unique_ptr<vision::FrameSource> {
+    return first ? std::move(first) : vision::prefetch(open_input(o.in));
+  };
+  vision::SymmetryRun run = vision::run_symmetry_protocol(open, so, o.in.path, pass, notice);
+  const vision::SymmetryResult& r = run.result;
   const double d_px = o.diameter_px;
   const std::string summary = vision::summarize(r, d_px);
   {
     vision::H5Writer h5(out.temp_path().string());
-    h5.write_provenance(provenance_for(*src));
-    write_h5(h5, r, analyzer->signals(), frame_index, o, so, d_px, summary, complete, src->frames_lost(),
-             analyzer->row_bin_px());
+    h5.write_provenance(provenance_for(*run.source));
+    vision::write_symmetry(h5, r, run.analyzer->signals(), run.frame_index, run.options,
+                           {d_px, summary, run.complete, run.source->frames_lost(), run.analyzer->row_bin_px(), o.in.roi});
     h5.close();
   }
-  if (!complete) {
-    out.keep_partial();
-    std::fprintf(stderr, "symmetry: interrupted after %lld frames; kept as %s (attribute complete=0)\n",
-                 static_cast<long long>(analyzer->frames()), out.temp_path().c_str());
-    throw Interrupted();
-  }
   const std::string plot = !o.plot.empty() ? o.plot : (o.no_pictures ? "" : sibling(o.output, ".png"));
-  if (!plot.empty()) write_picture(plot, r, analyzer->signals(), src->width(), d_px, summary);
-  out.commit();
+  if (run.complete && !plot.empty()) write_picture(plot, r, run.analyzer->signals(), run.source->width(), d_px, summary);
+  commit_or_keep(out, {run.analyzer->frames(), run.complete}, "symmetry", "frames");
   for (const auto& w : r.warnings) std::fprintf(stderr, "symmetry: warning: %s\n", w.c_str());
+  const char* source = run.drive_source == vision::DriveSource::kEstimated ? "estimated"
+                       : run.drive_source == vision::DriveSource::kFromFile ? "from the file"
+                       : r.shake_hz > 0                                      ? "given"
+                                                                             : "unknown";
   std::fprintf(stderr, "symmetry: %lld frames, f = %.5g Hz (%s), %.3g periods, %zu columns of %d px -> %s%s%s\n",
-               static_cast<long long>(r.frames), r.shake_hz,
-               estimated ? "estimated" : (from_file ? "from the file" : (r.shake_hz > 0 ? "given" : "unknown")), r.periods, r.columns.size(),
-               so.column_px, o.output.c_str(), plot.empty() ? "" : ", ", plot.c_str());
+               static_cast<long long>(r.frames), r.shake_hz, source, r.periods, r.columns.size(), run.options.column_px,
+               o.output.c_str(), plot.empty() ? "" : ", ", plot.c_str());
   std::printf("%s\n", summary.c_str());
 }
 

@@ -3,6 +3,7 @@
 #include <CLI/CLI.hpp>
 #include <cstdio>
 
+#include "cli_names.hpp"
 #include "common.hpp"
 #include "shakelab/vision/error.hpp"
 #include "shakelab/vision/hdf5_io.hpp"
@@ -40,7 +41,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "shakelab: interrupted; partial results kept as *.partial where noted\n");
     return 130;
   } catch (const Error& e) {
-    std::fprintf(stderr, "shakelab: error: %s\n", e.what());
+    // Library messages name option fields; the user typed flags (cli_names.hpp).
+    std::fprintf(stderr, "shakelab: error: %s\n", tools::to_cli_terms(e.what()).c_str());
     return 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "shakelab: error: %s\n", e.what());

@@ -4,19 +4,10 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
-#include <mutex>
 
 #include "shakelab/vision/error.hpp"
 
 namespace shakelab::piv {
-namespace detail {
-// FFTW's planner (plan creation and destruction) is not thread-safe.
-std::mutex& fftw_planner_mutex() {
-  static std::mutex m;
-  return m;
-}
-}  // namespace detail
-
 void DirectCorrelator::correlate(const float* a, const float* b, float* plane) {
   const int n = n_;
   for (int dy = 0; dy < n; ++dy)
@@ -32,23 +23,19 @@ void DirectCorrelator::correlate(const float* a, const float* b, float* plane) {
 FftPlans::FftPlans(int n) : n_(n) {
   SHAKELAB_ASSERT(n >= 2);
   const std::size_t nc = static_cast<std::size_t>(n) * (n / 2 + 1);
-  float* r = fftwf_alloc_real(static_cast<std::size_t>(n) * n);
-  fftwf_complex* c = fftwf_alloc_complex(nc);
-  {
-    std::lock_guard<std::mutex> lock(detail::fftw_planner_mutex());
-    forward_ = fftwf_plan_dft_r2c_2d(n, n, r, c, FFTW_MEASURE);
-    inverse_ = fftwf_plan_dft_c2r_2d(n, n, c, r, FFTW_MEASURE);
+  // Scratch buffers for FFTW_MEASURE (it overwrites them); the plans are used with
+  // the new-array execute functions on each correlator's own buffers.
+  core::RealBuffer r(static_cast<std::size_t>(n) * n);
+  core::ComplexBuffer c(nc);
+  try {
+    forward_ = core::FftwPlan::r2c_2d(n, n, r.data(), c.data(), FFTW_MEASURE);
+    inverse_ = core::FftwPlan::c2r_2d(n, n, c.data(), r.data(), FFTW_MEASURE);
+  } catch (const Error&) {
+    throw Error("FFTW could not make a plan for " + std::to_string(n) + " px windows");
   }
-  fftwf_free(r);
-  fftwf_free(c);
-  if (!forward_ || !inverse_) throw Error("FFTW could not make a plan for " + std::to_string(n) + " px windows");
 }
 
-FftPlans::~FftPlans() {
-  std::lock_guard<std::mutex> lock(detail::fftw_planner_mutex());
-  if (forward_) fftwf_destroy_plan(forward_);
-  if (inverse_) fftwf_destroy_plan(inverse_);
-}
+FftPlans::~FftPlans() = default;
 
 FftCorrelator::FftCorrelator(std::shared_ptr<const FftPlans> plans) : plans_(std::move(plans)) {
   const int n = plans_->size();

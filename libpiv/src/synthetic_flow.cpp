@@ -28,8 +28,8 @@ FlowKind parse_flow_kind(const std::string& text, const std::string& option) {
 }
 
 void FlowOptions::validate() const {
-  if (!(vortex_core_px > 0)) throw Error("--core-px: expected a vortex core radius > 0 px");
-  if (rolls < 1) throw Error("--rolls " + std::to_string(rolls) + ": expected at least 1 roll");
+  if (!(vortex_core_px > 0)) throw Error("FlowOptions::vortex_core_px: expected a vortex core radius > 0 px");
+  if (rolls < 1) throw Error("FlowOptions::rolls = " + std::to_string(rolls) + ": expected at least 1 roll");
   for (double v : {u_px, v_px, shear_per_frame, omega_rad, vortex_peak_px, roll_amplitude_px})
     if (!std::isfinite(v)) throw Error("flow parameters must be finite numbers");
 }
@@ -72,15 +72,15 @@ void displacement(const FlowOptions& f, int width, int height, double x, double 
 }
 
 void ParticleOptions::validate() const {
-  if (width_px < 8 || height_px < 8) throw Error("--size: expected at least 8x8 px");
-  if (!(diameter_px > 0.3 && diameter_px < 50)) throw Error("--diameter-px: expected 0.3 .. 50 px");
-  if (!(density_per_px2 > 0 && density_per_px2 <= 1)) throw Error("--density: expected 0 < particles per px <= 1");
-  if (!(intensity_spread >= 0 && intensity_spread <= 1)) throw Error("--intensity-spread: expected 0 .. 1");
-  if (!(peak_level > 0 && peak_level <= 1)) throw Error("--peak-level: expected 0 < level <= 1 (fraction of full scale)");
-  if (!(noise_sigma >= 0)) throw Error("--noise: expected >= 0 (fraction of full scale)");
-  if (!(loss_fraction >= 0 && loss_fraction <= 1)) throw Error("--loss: expected a fraction 0 .. 1");
-  if (bit_depth < 1 || bit_depth > 16) throw Error("--bit-depth: expected 1 .. 16");
-  if (granular && !(disk_diameter_px >= 2)) throw Error("--disk-diameter-px: expected >= 2 px");
+  if (width_px < 8 || height_px < 8) throw Error("ParticleOptions::width_px/height_px: expected at least 8x8 px");
+  if (!(diameter_px > 0.3 && diameter_px < 50)) throw Error("ParticleOptions::diameter_px: expected 0.3 .. 50 px");
+  if (!(density_per_px2 > 0 && density_per_px2 <= 1)) throw Error("ParticleOptions::density_per_px2: expected 0 < particles per px <= 1");
+  if (!(intensity_spread >= 0 && intensity_spread <= 1)) throw Error("ParticleOptions::intensity_spread: expected 0 .. 1");
+  if (!(peak_level > 0 && peak_level <= 1)) throw Error("ParticleOptions::peak_level: expected 0 < level <= 1 (fraction of full scale)");
+  if (!(noise_sigma >= 0)) throw Error("ParticleOptions::noise_sigma: expected >= 0 (fraction of full scale)");
+  if (!(loss_fraction >= 0 && loss_fraction <= 1)) throw Error("ParticleOptions::loss_fraction: expected a fraction 0 .. 1");
+  if (bit_depth < 1 || bit_depth > 16) throw Error("ParticleOptions::bit_depth: expected 1 .. 16");
+  if (granular && !(disk_diameter_px >= 2)) throw Error("ParticleOptions::disk_diameter_px: expected >= 2 px");
 }
 
 namespace {
@@ -132,7 +132,7 @@ std::vector<vision::Image<std::uint16_t>> render_frames(const FlowOptions& flow,
                                                          int count) {
   flow.validate();
   o.validate();
-  if (count < 2) throw Error("--frames " + std::to_string(count) + ": expected at least 2 frames");
+  if (count < 2) throw Error("render_frames count = " + std::to_string(count) + ": expected at least 2 frames");
   const int w = o.width_px, h = o.height_px;
   std::mt19937_64 rng(o.seed);
   std::uniform_real_distribution<double> unit(0.0, 1.0);

@@ -11,30 +11,30 @@ namespace shakelab::sim {
 namespace {
 void check_level(int v, const char* option) {
   if (v < 0 || v > 255)
-    throw Error(std::string(option) + " " + std::to_string(v) + ": expected a grey level 0..255");
+    throw Error(std::string(option) + " = " + std::to_string(v) + ": expected a grey level 0..255");
 }
 }  // namespace
 
 void RenderOptions::validate() const {
   if (width_px < 16 || width_px > 16384)
-    throw Error("--render-width " + std::to_string(width_px) + ": expected 16..16384 px");
+    throw Error("RenderOptions::width_px = " + std::to_string(width_px) + ": expected 16..16384 px");
   if (height_px != 0 && (height_px < 16 || height_px > 16384))
-    throw Error("--render-height " + std::to_string(height_px) + ": expected 0 (from the box) or 16..16384 px");
+    throw Error("RenderOptions::height_px = " + std::to_string(height_px) + ": expected 0 (from the box) or 16..16384 px");
   if (!(px_per_diameter >= 0) || px_per_diameter > 1000)
-    throw Error("--render-px-per-d " + std::to_string(px_per_diameter) + ": expected 0 (from the width) or a scale > 0 px");
-  if (margin_px < 0) throw Error("--render-margin " + std::to_string(margin_px) + ": expected >= 0 px");
+    throw Error("RenderOptions::px_per_diameter = " + std::to_string(px_per_diameter) + ": expected 0 (from the width) or a scale > 0 px");
+  if (margin_px < 0) throw Error("RenderOptions::margin_px = " + std::to_string(margin_px) + ": expected >= 0 px");
   if (base_thickness_px < 0 || wall_px < 0)
-    throw Error("--render-base-px / --render-wall-px: expected thicknesses >= 0 px");
-  check_level(background, "--render-background");
-  check_level(glass, "--render-glass");
-  check_level(steel, "--render-steel");
-  check_level(container, "--render-container");
+    throw Error("RenderOptions::base_thickness_px / RenderOptions::wall_px: expected thicknesses >= 0 px");
+  check_level(background, "RenderOptions::background");
+  check_level(glass, "RenderOptions::glass");
+  check_level(steel, "RenderOptions::steel");
+  check_level(container, "RenderOptions::container");
   if (!(edge_px >= 0) || edge_px > 20)
-    throw Error("--render-edge " + std::to_string(edge_px) + ": expected a ramp width 0..20 px");
+    throw Error("RenderOptions::edge_px = " + std::to_string(edge_px) + ": expected a ramp width 0..20 px");
   if (!(noise_sigma >= 0) || noise_sigma > 100)
-    throw Error("--render-noise " + std::to_string(noise_sigma) + ": expected 0..100 grey levels");
+    throw Error("RenderOptions::noise_sigma = " + std::to_string(noise_sigma) + ": expected 0..100 grey levels");
   if (!(std::fabs(gradient_x) <= 1) || !(std::fabs(gradient_z) <= 1))
-    throw Error("--render-gradient-x/-z: expected relative changes between -1 and 1");
+    throw Error("RenderOptions::gradient_x/gradient_z: expected relative changes between -1 and 1");
 }
 
 Camera make_camera(const SimHeader& h, const RenderOptions& o) {
@@ -44,15 +44,15 @@ Camera make_camera(const SimHeader& h, const RenderOptions& o) {
   const double cells_d = h.box_length_m / h.particle_diameter_m;
   c.diameter_px = o.px_per_diameter > 0 ? o.px_per_diameter : (o.width_px - 2.0 * o.margin_px) / cells_d;
   if (!(c.diameter_px > 0))
-    throw Error("--render-width " + std::to_string(o.width_px) + " with --render-margin " +
+    throw Error("RenderOptions::width_px = " + std::to_string(o.width_px) + " with RenderOptions::margin_px = " +
                 std::to_string(o.margin_px) + ": no room for the cell");
   c.px_per_m = c.diameter_px / h.particle_diameter_m;
   c.x0_px = o.margin_px;
   const double cell_px = h.box_length_m * c.px_per_m;
   if (c.x0_px + cell_px > o.width_px + 1e-6)
-    throw Error("--render-px-per-d " + std::to_string(c.diameter_px) + ": the " + std::to_string(cells_d) +
+    throw Error("RenderOptions::px_per_diameter = " + std::to_string(c.diameter_px) + ": the " + std::to_string(cells_d) +
                 " d long cell needs " + std::to_string(static_cast<int>(std::ceil(c.x0_px + cell_px))) +
-                " px but frames are " + std::to_string(o.width_px) + " px wide (--render-width)");
+                " px but frames are " + std::to_string(o.width_px) + " px wide (RenderOptions::width_px)");
   const double a_px = h.amplitude_m * c.px_per_m, h_px = h.box_height_m * c.px_per_m;
   if (o.height_px > 0) {
     c.height_px = o.height_px;
@@ -65,7 +65,7 @@ Camera make_camera(const SimHeader& h, const RenderOptions& o) {
   }
   if (c.height_px < 16 || c.height_px > 16384)
     throw Error("rendered frame height " + std::to_string(c.height_px) + " px is out of range 16..16384 "
-                "(set --render-height or --render-px-per-d)");
+                "(set RenderOptions::height_px or RenderOptions::px_per_diameter)");
   return c;
 }
 

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <numbers>
 
 #include "shakelab/vision/error.hpp"
@@ -170,55 +171,197 @@ void write_thin_copy(const SimFile& in, const std::string& out_path, std::int64_
   if (first < 0 || first >= last)
     throw Error("thin copy of '" + in.path() + "': frames " + std::to_string(first) + ":" + std::to_string(last) +
                 " select nothing (" + std::to_string(in.frame_count()) + " snapshots)");
-  const SimHeader& h = in.header();
-  vision::H5Writer w(out_path);
-  w.write_provenance(provenance);
-  try {
-    w.file().createGroup("/sim");
-    w.file().createGroup("/sim/snapshots");
-  } catch (const H5::Exception& e) {
-    throw Error("cannot write '" + out_path + "': " + e.getDetailMsg());
-  }
-  w.write("/sim/species", in.species(), {{"units", std::string("0 = glass, 1 = steel")}});
-  w.set_attrs("/sim", {{"particle_diameter_m", h.particle_diameter_m},
-                       {"box_length_m", h.box_length_m},
-                       {"box_depth_m", h.box_depth_m},
-                       {"box_height_m", h.box_height_m},
-                       {"shake_hz", h.shake_hz},
-                       {"amplitude_m", h.amplitude_m},
-                       {"gamma", h.gamma},
-                       {"gravity_m_s2", h.gravity_m_s2},
-                       {"periodic_y", std::int64_t{h.periodic_y ? 1 : 0}},
-                       {"seed", h.seed},
-                       {"n_particles", h.n_particles},
-                       {"n_glass", h.n_glass},
-                       {"n_steel", h.n_steel},
-                       {"scene_toml", h.scene_toml},
-                       {"thin_copy_of", in.path()}});
-  const auto b = static_cast<std::size_t>(first), e = static_cast<std::size_t>(last);
-  w.write("/sim/snapshots/time_s", std::vector<double>(in.time_s().begin() + b, in.time_s().begin() + e),
-          {{"units", std::string("s")}});
-  w.write("/sim/snapshots/box_z_m", std::vector<double>(in.box_z_m().begin() + b, in.box_z_m().begin() + e),
-          {{"units", std::string("m")}});
-  const std::vector<hsize_t> rec{static_cast<hsize_t>(in.particle_count()), 3};
-  std::vector<std::pair<std::string, std::string>> sets{{"position_m", "m"}};
-  if (velocities) sets.emplace_back("velocity_m_s", "m/s");
-  std::vector<float> buf;
-  for (const auto& [name, units] : sets) {
-    if (!in.read_snapshot(name, first, buf)) continue;  // e.g. no velocities stored
-    vision::H5Appender<float> app(w, "/sim/snapshots/" + name, rec, {{"units", units}}, 4);
-    for (std::int64_t f = first; f < last; ++f) {
-      in.read_snapshot(name, f, buf);
-      app.append(buf.data());
-    }
-  }
   std::int64_t offset = 0;
   {
     vision::H5Reader r(in.path());
     if (r.has_attr("/sim/snapshots", "first_frame_index")) offset = r.attr_int("/sim/snapshots", "first_frame_index");
   }
-  w.set_attrs("/sim/snapshots", {{"fps", in.fps()}, {"first_frame_index", offset + first}});
+  std::vector<float> pos, vel;
+  // Velocities only when asked for and stored.
+  const bool with_v = velocities && in.read_snapshot("velocity_m_s", first, vel);
+  SimFileWriter w(out_path, provenance);
+  w.write_header(in.header(), in.species(), {{"thin_copy_of", in.path()}});
+  w.begin_snapshots(in.particle_count(), in.fps(), offset + first, {with_v, false});
+  for (std::int64_t f = first; f < last; ++f) {
+    in.read_positions(f, pos);
+    if (with_v) in.read_snapshot("velocity_m_s", f, vel);
+    const auto k = static_cast<std::size_t>(f);
+    w.append_snapshot(in.time_s()[k], in.box_z_m()[k], pos.data(), with_v ? vel.data() : nullptr, nullptr);
+  }
   w.close();
+}
+
+// ---------------------------------------------------------------- writer
+
+const std::string& series_column_units(const std::string& column) {
+  static const std::map<std::string, std::string> u = {
+      {"time_s", "s"}, {"period", "drive periods completed"}, {"shake_hz", "Hz"},
+      {"gamma", "1 (nominal 4 pi^2 A f^2 / g)"}, {"box_z_m", "m"}, {"delta_x", "1"}, {"delta_z", "1"},
+      {"energy_ratio", "1 (E_s / E_g)"}, {"ke_trans_glass_J", "J"}, {"ke_trans_steel_J", "J"},
+      {"ke_rot_glass_J", "J"}, {"ke_rot_steel_J", "J"}, {"com_z_glass_m", "m"}, {"com_z_steel_m", "m"},
+      {"granular_temperature_m2_s2", "m^2/s^2"}, {"events", "events since the previous row"},
+      {"collisions", "collisions since the previous row"}, {"tc_fraction", "1 (TC collisions / collisions)"}};
+  const auto it = u.find(column);
+  SHAKELAB_ASSERT(it != u.end());
+  return it->second;
+}
+
+namespace {
+void create_group(vision::H5Writer& w, const std::string& g) {
+  try {
+    if (!vision::hdf5_path_exists(w.file(), g)) w.file().createGroup(g);
+  } catch (const H5::Exception& e) {
+    throw Error("cannot create group " + g + " in '" + w.path() + "': " + e.getDetailMsg());
+  }
+}
+}  // namespace
+
+SimFileWriter::SimFileWriter(const std::string& path, const vision::Provenance& provenance) : h5_(path) {
+  h5_.write_provenance(provenance);
+  create_group(h5_, "/sim");
+}
+
+void SimFileWriter::write_header(const SimHeader& h, const std::vector<std::uint8_t>& species,
+                                 const vision::Attrs& extra) {
+  h5_.write("/sim/species", species, {{"units", std::string("0 = glass, 1 = steel")}});
+  std::int64_t n_steel = 0;
+  for (auto s : species) n_steel += s == kSteel ? 1 : 0;
+  const auto n = static_cast<std::int64_t>(species.size());
+  vision::Attrs a{{"particle_diameter_m", h.particle_diameter_m},
+                  {"box_length_m", h.box_length_m},
+                  {"box_depth_m", h.box_depth_m},
+                  {"box_height_m", h.box_height_m},
+                  {"shake_hz", h.shake_hz},
+                  {"amplitude_m", h.amplitude_m},
+                  {"gamma", h.gamma},
+                  {"gravity_m_s2", h.gravity_m_s2},
+                  {"periodic_y", std::int64_t{h.periodic_y ? 1 : 0}},
+                  {"seed", h.seed},
+                  {"n_particles", n},
+                  {"n_glass", n - n_steel},
+                  {"n_steel", n_steel},
+                  {"scene_toml", h.scene_toml}};
+  a.insert(a.end(), extra.begin(), extra.end());
+  h5_.set_attrs("/sim", a);
+}
+
+void SimFileWriter::begin_snapshots(std::int64_t n, double fps, std::int64_t first_frame_index, SnapshotSet sets) {
+  SHAKELAB_ASSERT(!snap_t_);
+  create_group(h5_, "/sim/snapshots");
+  const std::vector<hsize_t> rec{static_cast<hsize_t>(n), 3};
+  const vision::Attrs ax{{"axes", std::string("frame, particle, (x, y, z) lab frame")}};
+  auto attrs = [&](const char* units) {
+    vision::Attrs a = ax;
+    a.push_back({"units", std::string(units)});
+    return a;
+  };
+  // Scalars in chunks of 256 snapshots, particle records 4 per chunk (a few MiB
+  // for thousands of particles): appends stay cheap and a partial file readable.
+  snap_t_ = std::make_unique<vision::H5Appender<double>>(h5_, "/sim/snapshots/time_s", std::vector<hsize_t>{},
+                                                         vision::Attrs{{"units", std::string("s")}}, 256);
+  snap_z_ = std::make_unique<vision::H5Appender<double>>(
+      h5_, "/sim/snapshots/box_z_m", std::vector<hsize_t>{},
+      vision::Attrs{{"units", std::string("m")}, {"definition", std::string("base height z_box(t), bi-parabolic")}},
+      256);
+  snap_r_ = std::make_unique<vision::H5Appender<float>>(h5_, "/sim/snapshots/position_m", rec, attrs("m"), 4);
+  if (sets.velocity)
+    snap_v_ = std::make_unique<vision::H5Appender<float>>(h5_, "/sim/snapshots/velocity_m_s", rec, attrs("m/s"), 4);
+  if (sets.angular_velocity)
+    snap_w_ = std::make_unique<vision::H5Appender<float>>(h5_, "/sim/snapshots/angular_velocity_rad_s", rec,
+                                                          attrs("rad/s"), 4);
+  h5_.set_attrs("/sim/snapshots", {{"fps", fps}, {"first_frame_index", first_frame_index}});
+}
+
+void SimFileWriter::append_snapshot(double time_s, double box_z_m, const float* position_m,
+                                    const float* velocity_m_s, const float* angular_velocity_rad_s) {
+  SHAKELAB_ASSERT(snap_t_);
+  SHAKELAB_ASSERT((velocity_m_s != nullptr) == static_cast<bool>(snap_v_));
+  SHAKELAB_ASSERT((angular_velocity_rad_s != nullptr) == static_cast<bool>(snap_w_));
+  snap_t_->append(&time_s);
+  snap_z_->append(&box_z_m);
+  snap_r_->append(position_m);
+  if (snap_v_) snap_v_->append(velocity_m_s);
+  if (snap_w_) snap_w_->append(angular_velocity_rad_s);
+}
+
+std::int64_t SimFileWriter::snapshots() const { return snap_t_ ? static_cast<std::int64_t>(snap_t_->size()) : 0; }
+
+void SimFileWriter::write_series(const std::string& which, const std::vector<SeriesRow>& rows,
+                                 const vision::Attrs& attrs) {
+  SHAKELAB_ASSERT(which == "period" || which == "sampled");
+  const std::string group = "/sim/series/" + which;
+  create_group(h5_, "/sim/series");
+  create_group(h5_, group);
+  for (std::size_t c = 0; c < kSeriesColumns.size(); ++c) {
+    std::vector<double> col;
+    col.reserve(rows.size());
+    for (const auto& r : rows) col.push_back(r[c]);
+    const std::string name = kSeriesColumns[c];
+    h5_.write(group + "/" + name, col, {{"units", series_column_units(name)}});
+  }
+  h5_.set_attrs(group, attrs);
+}
+
+void SimFileWriter::write_fields(const FieldAverager& fields) {
+  create_group(h5_, "/sim/fields");
+  const std::vector<hsize_t> fd{static_cast<hsize_t>(fields.nz()), static_cast<hsize_t>(fields.nx())};
+  const vision::Attrs fax{{"axes", std::string("z (from the base, up), x (right)")}};
+  auto fa = [&](const char* u) {
+    vision::Attrs a = fax;
+    a.push_back({"units", std::string(u)});
+    return a;
+  };
+  h5_.write("/sim/fields/solid_fraction", fields.solid_fraction().data(), fd, fa("1"));
+  h5_.write("/sim/fields/vx_m_s", fields.mean_velocity(0).data(), fd, fa("m/s"));
+  h5_.write("/sim/fields/vz_m_s", fields.mean_velocity(2).data(), fd, fa("m/s"));
+  h5_.set_attrs("/sim/fields", {{"cell_m", fields.cell_m()},
+                                {"samples", fields.samples()},
+                                {"definition", std::string("time averages over 20 phases per period, averaged over y")}});
+}
+
+void SimFileWriter::flush() {
+  try {
+    h5_.file().flush(H5F_SCOPE_GLOBAL);
+  } catch (const H5::Exception& e) {
+    throw Error("cannot flush '" + h5_.path() + "': " + e.getDetailMsg());
+  }
+}
+
+void SimFileWriter::close() {
+  snap_t_.reset();
+  snap_z_.reset();
+  snap_r_.reset();
+  snap_v_.reset();
+  snap_w_.reset();
+  h5_.close();
+}
+
+// ---------------------------------------------------------------- series
+
+const std::vector<double>& SimSeries::column(const std::string& name) const {
+  for (std::size_t c = 0; c < kSeriesColumns.size(); ++c)
+    if (name == kSeriesColumns[c]) return columns[c];
+  throw Error("simulation series: no column '" + name + "'");
+}
+
+SimSeries read_series(const std::string& path, const std::string& which, const std::string& which_option) {
+  vision::H5Reader r(path);
+  if (!r.exists("/sim/species"))
+    throw Error("'" + path + "' is not a shakelab simulation file (no /sim/species)");
+  if (which != "period" && which != "sampled")
+    throw Error(which_option + " '" + which + "': expected 'period' or 'sampled'");
+  const std::string g = "/sim/series/" + which;
+  if (!r.exists(g + "/time_s"))
+    throw Error("'" + path + "' has no " + g + " (run simulate with --sample-hz for 'sampled')");
+  SimSeries s;
+  s.which = which;
+  for (const char* name : kSeriesColumns) {
+    const std::string full = g + "/" + name;
+    s.columns.push_back(r.exists(full) ? r.read<double>(full) : std::vector<double>{});
+  }
+  s.shake_hz = r.attr_double("/sim", "shake_hz");
+  s.gamma = r.has_attr("/sim", "gamma") ? r.attr_double("/sim", "gamma") : 0.0;
+  return s;
 }
 
 }  // namespace shakelab::sim

@@ -11,7 +11,7 @@ ThresholdMethod parse_threshold_method(const std::string& name) {
   if (name == "otsu") return ThresholdMethod::kOtsu;
   if (name == "fixed") return ThresholdMethod::kFixed;
   if (name == "adaptive") return ThresholdMethod::kAdaptive;
-  throw Error("--threshold '" + name + "': expected otsu, fixed or adaptive");
+  throw Error("BinarizeOptions::method '" + name + "': expected otsu, fixed or adaptive");
 }
 
 const char* to_string(ThresholdMethod m) {
@@ -25,16 +25,16 @@ const char* to_string(ThresholdMethod m) {
 
 void BinarizeOptions::validate() const {
   if (method == ThresholdMethod::kFixed && !(level >= 0.0 && level <= 1.0))
-    throw Error("--level " + std::to_string(level) +
+    throw Error("BinarizeOptions::level = " + std::to_string(level) +
                 ": expected a fraction of full scale between 0 and 1");
   if (method == ThresholdMethod::kAdaptive && (block_px < 3 || block_px % 2 == 0))
-    throw Error("--block " + std::to_string(block_px) + ": expected an odd size >= 3 px");
+    throw Error("BinarizeOptions::block_px = " + std::to_string(block_px) + ": expected an odd size >= 3 px");
   if (!(offset >= -1.0 && offset <= 1.0))
-    throw Error("--offset " + std::to_string(offset) + ": expected a fraction between -1 and 1");
+    throw Error("BinarizeOptions::offset = " + std::to_string(offset) + ": expected a fraction between -1 and 1");
   if (open_radius_px < 0 || open_radius_px > 50)
-    throw Error("--open " + std::to_string(open_radius_px) + ": expected a radius 0..50 px");
+    throw Error("BinarizeOptions::open_radius_px = " + std::to_string(open_radius_px) + ": expected a radius 0..50 px");
   if (close_radius_px < 0 || close_radius_px > 50)
-    throw Error("--close " + std::to_string(close_radius_px) + ": expected a radius 0..50 px");
+    throw Error("BinarizeOptions::close_radius_px = " + std::to_string(close_radius_px) + ": expected a radius 0..50 px");
 }
 
 std::vector<std::uint64_t> histogram(ImageView<std::uint16_t> image, int bit_depth) {

@@ -23,14 +23,14 @@ namespace fs = std::filesystem;
 namespace shakelab::vision {
 
 void SourceOptions::validate(const MovieInfo& info) const {
-  if (fps < 0) throw Error("--fps " + std::to_string(fps) + ": the recording rate must be > 0");
+  if (fps < 0) throw Error("SourceOptions::fps = " + std::to_string(fps) + ": the recording rate must be > 0");
   if (roi && !roi->inside(info.width, info.height))
-    throw Error("--roi " + std::to_string(roi->x) + "," + std::to_string(roi->y) + "," +
+    throw Error("SourceOptions::roi = " + std::to_string(roi->x) + "," + std::to_string(roi->y) + "," +
                 std::to_string(roi->width) + "," + std::to_string(roi->height) +
                 ": outside the " + std::to_string(info.width) + "x" + std::to_string(info.height) +
                 " frames of '" + info.path + "'");
   if (range.first >= info.frame_count)
-    throw Error("--frames: first frame " + std::to_string(range.first) + " is past the end of '" +
+    throw Error("SourceOptions::range: first frame " + std::to_string(range.first) + " is past the end of '" +
                 info.path + "' (" + std::to_string(info.frame_count) + " frames)");
 }
 
@@ -201,7 +201,7 @@ class VideoSource : public FrameSource {
                             " of " + std::to_string(info_.frame_count) +
                             " could not be decoded (" + std::to_string(lost_) +
                             " selected frames lost)";
-    if (!opt_.allow_truncated) throw Error(msg + "; use --allow-truncated to keep the frames read");
+    if (!opt_.allow_truncated) throw Error(msg + "; set SourceOptions::allow_truncated to keep the frames read");
     std::fprintf(stderr, "shakelab: warning: %s\n", msg.c_str());
     return false;
   }

@@ -1,5 +1,6 @@
 #include "shakelab/vision/profile.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "shakelab/vision/error.hpp"
@@ -8,9 +9,9 @@ namespace shakelab::vision {
 
 Strip to_pixels(const StripInDiameters& s) {
   if (!(s.diameter_px > 0))
-    throw Error("--particle-diameter-px " + std::to_string(s.diameter_px) + ": expected > 0");
+    throw Error("StripInDiameters::diameter_px = " + std::to_string(s.diameter_px) + ": expected > 0");
   if (!(s.height_d > 0))
-    throw Error("--strip-height-d " + std::to_string(s.height_d) + ": expected > 0");
+    throw Error("StripInDiameters::height_d = " + std::to_string(s.height_d) + ": expected > 0");
   // Heights above the base grow upward, image rows downward.
   const double center_row = s.base_row - s.center_d * s.diameter_px;
   const double half = 0.5 * s.height_d * s.diameter_px;
@@ -75,6 +76,34 @@ std::vector<float> ProfileStatistics::std_dev() const {
   for (std::size_t i = 0; i < s.size(); ++i)
     s[i] = static_cast<float>(std::sqrt(m2_[i] / static_cast<double>(n_)));
   return s;
+}
+
+SpaceTimeBins::SpaceTimeBins(std::int64_t expected_frames, int width, int max_rows)
+    : expected_(expected_frames),
+      width_(width),
+      rows_(static_cast<int>(std::min<std::int64_t>(expected_frames, max_rows))),
+      sum_(static_cast<std::size_t>(std::max(rows_, 1)) * static_cast<std::size_t>(width), 0.0f),
+      count_(static_cast<std::size_t>(std::max(rows_, 1)), 0) {}
+
+void SpaceTimeBins::add(const float* profile) {
+  if (rows_ > 0) {
+    const int r = static_cast<int>(std::min<std::int64_t>(n_ * rows_ / std::max<std::int64_t>(expected_, 1), rows_ - 1));
+    float* row = sum_.data() + static_cast<std::size_t>(r) * static_cast<std::size_t>(width_);
+    for (int x = 0; x < width_; ++x) row[x] += profile[x];
+    ++count_[static_cast<std::size_t>(r)];
+  }
+  ++n_;
+}
+
+std::vector<float> SpaceTimeBins::values() const {
+  std::vector<float> v(static_cast<std::size_t>(std::max(rows_, 0)) * static_cast<std::size_t>(width_));
+  for (int r = 0; r < rows_; ++r)
+    for (int x = 0; x < width_; ++x) {
+      const int c = count_[static_cast<std::size_t>(r)];
+      const std::size_t i = static_cast<std::size_t>(r) * static_cast<std::size_t>(width_) + static_cast<std::size_t>(x);
+      v[i] = c ? sum_[i] / static_cast<float>(c) : NAN;
+    }
+  return v;
 }
 
 }  // namespace shakelab::vision

@@ -7,28 +7,23 @@
 #include <cstdio>
 #include <numbers>
 
+#include "shakelab/core/fft.hpp"
 #include "shakelab/vision/error.hpp"
 
 namespace shakelab::vision {
 namespace detail {
 
-// RAII single-precision real-to-complex FFTW plan of one size. Plans are made
-// once per finish(), outside the loops over columns; FFTW's planner is not
-// thread-safe, so one analyser's finish() must not run beside another plan's
-// creation on another thread.
+// Single-precision real-to-complex FFT of one size, through the core's FFTW wrapper
+// (plans made under the process-wide planner lock, so an analyser's finish() may run
+// beside PIV or another analyser planning on another thread). Plans are made once
+// per finish(), outside the loops over columns.
 class RealFft {
  public:
-  explicit RealFft(int n) : n_(n) {
-    in_ = fftwf_alloc_real(static_cast<std::size_t>(n));
-    out_ = fftwf_alloc_complex(static_cast<std::size_t>(n / 2 + 1));
-    plan_ = fftwf_plan_dft_r2c_1d(n, in_, out_, FFTW_ESTIMATE);
-    SHAKELAB_ASSERT(plan_ != nullptr);
-  }
-  ~RealFft() {
-    fftwf_destroy_plan(plan_);
-    fftwf_free(in_);
-    fftwf_free(out_);
-  }
+  explicit RealFft(int n)
+      : n_(n),
+        in_(static_cast<std::size_t>(n)),
+        out_(static_cast<std::size_t>(n / 2 + 1)),
+        plan_(core::FftwPlan::r2c_1d(n, in_.data(), out_.data(), FFTW_ESTIMATE)) {}
   RealFft(const RealFft&) = delete;
   RealFft& operator=(const RealFft&) = delete;
   int bins() const { return n_ / 2 + 1; }
@@ -50,13 +45,14 @@ class RealFft {
     const double icpt = (sx - slope * st) / n;
     for (int i = 0; i < n; ++i) {
       const double hann = 0.5 - 0.5 * std::cos(2 * std::numbers::pi * i / n);
-      in_[i] = static_cast<float>((x[i] - icpt - slope * i) * hann);
+      in_.data()[i] = static_cast<float>((x[i] - icpt - slope * i) * hann);
     }
-    fftwf_execute(plan_);
+    fftwf_execute(plan_.get());
     p.assign(static_cast<std::size_t>(bins()), 0.0);
     double total = 0;
     for (int k = 0; k < bins(); ++k) {
-      p[k] = static_cast<double>(out_[k][0]) * out_[k][0] + static_cast<double>(out_[k][1]) * out_[k][1];
+      const fftwf_complex& o = out_.data()[k];
+      p[k] = static_cast<double>(o[0]) * o[0] + static_cast<double>(o[1]) * o[1];
       if (k >= 1) total += p[k];
     }
     if (!(total > 0)) {
@@ -69,9 +65,9 @@ class RealFft {
 
  private:
   int n_;
-  float* in_;
-  fftwf_complex* out_;
-  fftwf_plan plan_;
+  core::RealBuffer in_;
+  core::ComplexBuffer out_;
+  core::FftwPlan plan_;
 };
 
 // Half-width of a spectral line at `hz`, in bins: the Hann main lobe (2 bins) plus

@@ -6,10 +6,14 @@ shakelab_add_test(sim_unit_tests
 shakelab_add_test(sim_render_tests
   SOURCES render_test.cpp
   LIBS shakelab::sim)
+# --- the simulation file: writer, readers, thin copies
+shakelab_add_test(sim_file_tests
+  SOURCES sim_file_test.cpp pairing_test.cpp
+  LIBS shakelab::sim)
 # Hand-made simulation files for the docs' pictures (not a test).
 add_executable(make_demo_sim make_demo_sim.cpp)
 target_compile_options(make_demo_sim PRIVATE ${SHAKELAB_WARNINGS})
-target_link_libraries(make_demo_sim PRIVATE shakelab::vision)
+target_link_libraries(make_demo_sim PRIVATE shakelab::sim)
 # --- PIV of rendered frames against the particles' velocity (issue 5)
 shakelab_add_test(sim_piv_render_tests
   SOURCES piv_render_test.cpp

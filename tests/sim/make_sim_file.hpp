@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "shakelab/vision/hdf5_io.hpp"
+#include "shakelab/sim/sim_file.hpp"
 
 namespace shakelab::test {
 
@@ -143,43 +143,29 @@ inline SimData make_bed_data(const BedSpec& b) {
   return out;
 }
 
+// Through the library's one writer (sim::SimFileWriter), so these files have the
+// layout `shakelab simulate` writes.
 inline void write_sim_file(const std::string& path, const SimSpec& s, const SimData& data) {
-  vision::H5Writer w(path);
-  w.write_provenance({"test: make_sim_file.hpp", "", 0.0});
-  // H5Writer::write does not create a missing parent group before its existence
-  // check (libvision), so make the groups here.
-  w.file().createGroup("/sim");
-  if (s.snapshots) w.file().createGroup("/sim/snapshots");
-  w.write("/sim/species", data.species, {{"units", std::string("0 = glass, 1 = steel")}});
-  std::int64_t steel = 0;
-  for (auto v : data.species) steel += v;
-  const auto n = static_cast<std::int64_t>(data.species.size());
-  w.set_attrs("/sim", {{"particle_diameter_m", s.diameter_m},
-                       {"box_length_m", s.length_d * s.diameter_m},
-                       {"box_depth_m", s.depth_d * s.diameter_m},
-                       {"box_height_m", s.height_d * s.diameter_m},
-                       {"shake_hz", s.shake_hz},
-                       {"amplitude_m", s.amplitude_m()},
-                       {"gamma", s.gamma},
-                       {"gravity_m_s2", 9.81},
-                       {"periodic_y", std::int64_t{0}},
-                       {"seed", static_cast<std::int64_t>(s.seed)},
-                       {"n_particles", n},
-                       {"n_glass", n - steel},
-                       {"n_steel", steel},
-                       {"scene_toml", s.scene_toml}});
+  sim::SimFileWriter w(path, {"test: make_sim_file.hpp", "", 0.0});
+  sim::SimHeader h;
+  h.particle_diameter_m = s.diameter_m;
+  h.box_length_m = s.length_d * s.diameter_m;
+  h.box_depth_m = s.depth_d * s.diameter_m;
+  h.box_height_m = s.height_d * s.diameter_m;
+  h.shake_hz = s.shake_hz;
+  h.amplitude_m = s.amplitude_m();
+  h.gamma = s.gamma;
+  h.gravity_m_s2 = 9.81;
+  h.periodic_y = false;
+  h.seed = static_cast<std::int64_t>(s.seed);
+  h.scene_toml = s.scene_toml;
+  w.write_header(h, data.species);
   if (s.snapshots) {
-    const auto frames = static_cast<hsize_t>(data.time_s.size());
-    w.write("/sim/snapshots/time_s", data.time_s, {{"units", std::string("s")}});
-    w.write("/sim/snapshots/box_z_m", data.box_z_m, {{"units", std::string("m")}});
-    w.write("/sim/snapshots/position_m", data.position_m.data(), {frames, static_cast<hsize_t>(n), 3},
-            {{"units", std::string("m")}});
-    const std::vector<float> zeros(data.position_m.size(), 0.0f);
-    w.write("/sim/snapshots/velocity_m_s", zeros.data(), {frames, static_cast<hsize_t>(n), 3},
-            {{"units", std::string("m/s")}});
-    w.write("/sim/snapshots/angular_velocity_rad_s", zeros.data(), {frames, static_cast<hsize_t>(n), 3},
-            {{"units", std::string("rad/s")}});
-    w.set_attrs("/sim/snapshots", {{"fps", s.fps}});
+    const std::size_t n = data.species.size();
+    w.begin_snapshots(static_cast<std::int64_t>(n), s.fps, 0, {true, true});
+    const std::vector<float> zeros(n * 3, 0.0f);
+    for (std::size_t f = 0; f < data.time_s.size(); ++f)
+      w.append_snapshot(data.time_s[f], data.box_z_m[f], data.position_m.data() + f * n * 3, zeros.data(), zeros.data());
   }
   w.close();
 }

@@ -112,7 +112,7 @@ TEST(RenderOptions, ValidateNamesTheOption) {
     o.validate();
     FAIL();
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("--render-glass"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("RenderOptions::glass = 300"), std::string::npos) << e.what();
   }
   SimHeader h;
   h.particle_diameter_m = 1e-3, h.box_length_m = 0.1, h.box_height_m = 0.03, h.box_depth_m = 1.2e-3;

@@ -69,3 +69,51 @@ std::vector<std::string> list_dir(const fs::path& dir) {
 }
 
 }  // namespace shakelab::test
+
+// ------------------------------------------------------------ formats.md check
+#include <H5Cpp.h>
+
+#include <algorithm>
+#include <fstream>
+#include <sstream>
+
+namespace shakelab::test {
+namespace {
+herr_t collect(hid_t, const char* name, const H5O_info_t* info, void* data) {
+  if (info->type == H5O_TYPE_DATASET) static_cast<std::vector<std::string>*>(data)->push_back("/" + std::string(name));
+  return 0;
+}
+}  // namespace
+
+std::vector<std::string> hdf5_datasets(const std::string& path) {
+  std::vector<std::string> out;
+  H5::H5File f(path, H5F_ACC_RDONLY);
+  H5Ovisit2(f.getId(), H5_INDEX_NAME, H5_ITER_INC, collect, &out, H5O_INFO_BASIC);
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+std::vector<std::string> undocumented_datasets(const std::string& h5_path) {
+  std::ifstream in(std::string(SHAKELAB_SOURCE_DIR) + "/docs/formats.md");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string doc = ss.str();
+  std::vector<std::string> lines;
+  {
+    std::istringstream ls(doc);
+    for (std::string line; std::getline(ls, line);) lines.push_back(line);
+  }
+  std::vector<std::string> missing;
+  for (const auto& d : hdf5_datasets(h5_path)) {
+    if (doc.find("`" + d + "`") != std::string::npos) continue;
+    const auto slash = d.rfind('/');
+    const std::string parent = d.substr(0, slash), leaf = "`" + d.substr(slash + 1) + "`";
+    bool ok = doc.find("`" + parent + "/<column>`") != std::string::npos && doc.find(leaf) != std::string::npos;
+    for (const auto& line : lines)
+      if (!ok && line.find("`" + parent + "/") != std::string::npos && line.find(leaf) != std::string::npos) ok = true;
+    if (!ok) missing.push_back(d);
+  }
+  return missing;
+}
+
+}  // namespace shakelab::test

@@ -35,3 +35,17 @@ std::filesystem::path shared_data(const std::string& relative);
 std::vector<std::string> list_dir(const std::filesystem::path& dir);
 
 }  // namespace shakelab::test
+
+namespace shakelab::test {
+
+// Every dataset of an HDF5 file, as full paths ("/piv/u"), sorted.
+std::vector<std::string> hdf5_datasets(const std::string& path);
+
+// The datasets of `h5_path` that docs/formats.md does not describe. A dataset
+// /a/b/leaf counts as described when the document has `/a/b/leaf` in backticks, or a
+// line that names `/a/b/...` and also `leaf` in backticks (the tables' shorthand
+// "`/symmetry/column_begin_px`, `column_end_px`"), or `/a/b/<column>` with `leaf`
+// in backticks anywhere (the simulation's series columns).
+std::vector<std::string> undocumented_datasets(const std::string& h5_path);
+
+}  // namespace shakelab::test

@@ -1,9 +1,9 @@
 shakelab_add_test(vision_unit_tests
-  SOURCES binarize_test.cpp frame_source_test.cpp profile_test.cpp
+  SOURCES binarize_test.cpp frame_source_test.cpp profile_test.cpp profile_io_test.cpp base_motion_test.cpp
   LIBS shakelab::vision)
 shakelab_add_test(vision_cli_tests
   SOURCES cli_test.cpp
   LIBS shakelab::vision)
 shakelab_add_test(vision_symmetry_tests
-  SOURCES symmetry_test.cpp
+  SOURCES symmetry_test.cpp symmetry_io_test.cpp drive_frequency_test.cpp
   LIBS shakelab::vision)

@@ -102,7 +102,7 @@ TEST(Binarize, OptionsAreValidatedWithTheirNames) {
     opt.validate();
     FAIL() << "expected an error";
   } catch (const shakelab::Error& e) {
-    EXPECT_NE(std::string(e.what()).find("--level"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("BinarizeOptions::level = 1.5"), std::string::npos) << e.what();
   }
   opt = {};
   opt.method = sv::ThresholdMethod::kAdaptive;

@@ -230,10 +230,10 @@ TEST(FrameSourceErrors, NameTheCulprit) {
   write_video(dir / "m.mkv", cv::VideoWriter::fourcc('F', 'F', 'V', '1'), 5);
   sv::SourceOptions opt;
   opt.roi = sv::Rect{90, 0, 20, 10};
-  EXPECT_NE(error_of([&] { sv::open_movie((dir / "m.mkv").string(), opt); }).find("--roi"), std::string::npos);
+  EXPECT_NE(error_of([&] { sv::open_movie((dir / "m.mkv").string(), opt); }).find("SourceOptions::roi"), std::string::npos);
   opt = {};
   opt.range.first = 7;
-  EXPECT_NE(error_of([&] { sv::open_movie((dir / "m.mkv").string(), opt); }).find("--frames"), std::string::npos);
+  EXPECT_NE(error_of([&] { sv::open_movie((dir / "m.mkv").string(), opt); }).find("SourceOptions::range"), std::string::npos);
   EXPECT_NE(error_of([] { sv::parse_frame_range("10:5"); }).find("STOP"), std::string::npos);
   EXPECT_NE(error_of([] { sv::parse_frame_range("a:b"); }).find("'a'"), std::string::npos);
   EXPECT_NE(error_of([] { sv::parse_rect("1,2,3"); }).find("x,y,w,h"), std::string::npos);

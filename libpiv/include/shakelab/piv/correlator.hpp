@@ -18,6 +18,8 @@
 #include <memory>
 #include <string>
 
+#include "shakelab/core/fft.hpp"
+
 namespace shakelab::piv {
 
 class Correlator {
@@ -40,8 +42,8 @@ class DirectCorrelator final : public Correlator {
 };
 
 // FFTW plans for one window size, made once (FFTW_MEASURE) and shared read-only.
-// Thread-safety: construction and destruction take a process-wide lock, because
-// FFTW's planner is not thread-safe; once made, a plan set may be used from any
+// Thread-safety: construction and destruction take the process-wide FFTW planner
+// lock (core::FftwPlan), because FFTW's planner is not thread-safe; once made, a plan set may be used from any
 // number of threads at once (FFTW's new-array execute functions are thread-safe),
 // each thread through its own FftCorrelator.
 class FftPlans {
@@ -51,12 +53,12 @@ class FftPlans {
   FftPlans(const FftPlans&) = delete;
   FftPlans& operator=(const FftPlans&) = delete;
   int size() const { return n_; }
-  fftwf_plan forward() const { return forward_; }
-  fftwf_plan inverse() const { return inverse_; }
+  fftwf_plan forward() const { return forward_.get(); }
+  fftwf_plan inverse() const { return inverse_.get(); }
 
  private:
   int n_;
-  fftwf_plan forward_ = nullptr, inverse_ = nullptr;
+  core::FftwPlan forward_, inverse_;
 };
 
 // Correlates through shared FftPlans, with its own work buffers.

@@ -5,4 +5,5 @@
 #include "shakelab/piv/evaluate.hpp"
 #include "shakelab/piv/field.hpp"
 #include "shakelab/piv/field_io.hpp"
+#include "shakelab/piv/pair_stream.hpp"
 #include "shakelab/piv/synthetic_flow.hpp"

@@ -1,7 +1,9 @@
 #pragma once
-// Reading the simulation file that `shakelab simulate` writes (layout: docs/formats.md,
-// "Simulation"; the renderer needs only the /sim attributes, /sim/species and
-// /sim/snapshots/{time_s, box_z_m, position_m}).
+// The simulation file (layout: docs/formats.md, "Simulation"): its one writer
+// (SimFileWriter, used by `shakelab simulate`, thin copies and the tests' hand-made
+// files) and its readers (SimFile for the renderer, which needs only the /sim
+// attributes, /sim/species and /sim/snapshots/{time_s, box_z_m, position_m};
+// read_series for the time series).
 //
 // Lab frame (SI units): x along the cell length (0 at the left side wall, right as
 // the camera sees it), y across the cell depth (0 at the front wall, nearest the
@@ -16,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "shakelab/sim/run.hpp"
 #include "shakelab/vision/hdf5_io.hpp"
 
 namespace shakelab::sim {
@@ -86,6 +89,69 @@ class SimFile {
   std::unique_ptr<vision::H5Reader> reader_;
   mutable H5::DataSet positions_;
 };
+
+// Units of each time-series column (kSeriesColumns), as written in the file.
+const std::string& series_column_units(const std::string& column);
+
+// The one writer of simulation files. Each part is optional except the header and
+// species (what makes a file a simulation file); call them in any order, then
+// close(). Every name it writes is described in docs/formats.md.
+// Throws shakelab::Error naming the file and dataset on an HDF5 failure.
+// Thread-safety: one writer, one thread.
+class SimFileWriter {
+ public:
+  // Creates (truncates) `path` with provenance and the group /sim.
+  SimFileWriter(const std::string& path, const vision::Provenance& provenance);
+  vision::H5Writer& h5() { return h5_; }
+
+  // /sim/species and the /sim attributes that every simulation file carries (the
+  // renderer's contract: geometry, drive, counts, scene), plus `extra` attributes
+  // (run statistics, thin_copy_of, ...). n_particles, n_glass and n_steel are
+  // counted from `species`, not taken from `h`.
+  void write_header(const SimHeader& h, const std::vector<std::uint8_t>& species, const vision::Attrs& extra = {});
+
+  // Snapshots of `n` particles at `fps` frames/s; first_frame_index is the frame
+  // number of the first snapshot in the original run (> 0 for a resumed run or a
+  // thin copy). Which [frames, N, 3] float datasets follow position_m:
+  struct SnapshotSet {
+    bool velocity = true;
+    bool angular_velocity = true;
+  };
+  void begin_snapshots(std::int64_t n, double fps, std::int64_t first_frame_index, SnapshotSet sets);
+  // One snapshot: positions (x, y, z per particle, m, lab frame), and velocities /
+  // angular velocities (N x 3 each) when begun with them (nullptr otherwise).
+  void append_snapshot(double time_s, double box_z_m, const float* position_m, const float* velocity_m_s,
+                       const float* angular_velocity_rad_s);
+  std::int64_t snapshots() const;
+
+  // /sim/series/<which>/<column> (which = "period" or "sampled"), one float64
+  // dataset per column of kSeriesColumns, and the group's attributes.
+  void write_series(const std::string& which, const std::vector<SeriesRow>& rows, const vision::Attrs& attrs);
+  // /sim/fields: coarse-grained time averages.
+  void write_fields(const FieldAverager& fields);
+  // Makes what was written so far readable (checkpoints of a long run).
+  void flush();
+  void close();
+
+ private:
+  vision::H5Writer h5_;
+  std::unique_ptr<vision::H5Appender<double>> snap_t_, snap_z_;
+  std::unique_ptr<vision::H5Appender<float>> snap_r_, snap_v_, snap_w_;
+};
+
+// A time series of a simulation file, column by column (names: kSeriesColumns).
+struct SimSeries {
+  std::string which;  // "period" or "sampled"
+  std::vector<std::vector<double>> columns;  // [kSeriesColumns.size()][rows]
+  double shake_hz = 0, gamma = 0;  // /sim attributes
+  const std::vector<double>& column(const std::string& name) const;
+  std::size_t rows() const { return columns.empty() ? 0 : columns.front().size(); }
+  std::string group() const { return "/sim/series/" + which; }  // for messages
+};
+// Reads /sim/series/<which> of `path`. Throws shakelab::Error if the file is not a
+// simulation file, `which` is not "period" or "sampled", or the series is absent.
+// The messages name `which_option` (e.g. "--series") as the source of `which`.
+SimSeries read_series(const std::string& path, const std::string& which, const std::string& which_option = "series");
 
 // A thin copy: the /sim attributes, /sim/species and the snapshots of frames
 // [first, last) (time_s, box_z_m, position_m, and velocity_m_s when `velocities`),

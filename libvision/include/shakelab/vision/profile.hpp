@@ -51,4 +51,22 @@ class ProfileStatistics {
   std::vector<double> mean_, m2_;
 };
 
+// Space-time diagram of profiles: `expected` frames binned into at most max_rows
+// rows (frame n goes to row n * rows / expected), each row the mean of its frames.
+class SpaceTimeBins {
+ public:
+  SpaceTimeBins(std::int64_t expected_frames, int width, int max_rows);
+  void add(const float* profile);
+  int rows() const { return rows_; }
+  int width() const { return width_; }
+  // [rows, width] row-major; NaN in rows that received no frame.
+  std::vector<float> values() const;
+
+ private:
+  std::int64_t expected_, n_ = 0;
+  int width_, rows_;
+  std::vector<float> sum_;
+  std::vector<int> count_;
+};
+
 }  // namespace shakelab::vision

@@ -1,12 +1,12 @@
-#include "shakelab/vision/output_file.hpp"
+#include "shakelab/core/output_file.hpp"
 
 #include <system_error>
 
-#include "shakelab/vision/error.hpp"
+#include "shakelab/core/error.hpp"
 
 namespace fs = std::filesystem;
 
-namespace shakelab::vision {
+namespace shakelab::core {
 
 fs::path partial_path(const fs::path& p) {
   fs::path out = p;
@@ -44,4 +44,4 @@ void OutputFile::commit() {
   committed_ = true;
 }
 
-}  // namespace shakelab::vision
+}  // namespace shakelab::core

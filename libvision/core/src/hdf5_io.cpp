@@ -1,17 +1,17 @@
-#include "shakelab/vision/hdf5_io.hpp"
+#include "shakelab/core/hdf5_io.hpp"
 
 #include <algorithm>
 #include <chrono>
 #include <cstring>
 #include <ctime>
 
-#include "shakelab/vision/error.hpp"
+#include "shakelab/core/error.hpp"
 
 #ifndef SHAKELAB_VERSION
 #define SHAKELAB_VERSION "unknown"
 #endif
 
-namespace shakelab::vision {
+namespace shakelab::core {
 namespace {
 
 template <class T>
@@ -373,4 +373,4 @@ std::vector<double> H5Reader::attr_doubles(const std::string& obj, const std::st
   return v;
 }
 
-}  // namespace shakelab::vision
+}  // namespace shakelab::core

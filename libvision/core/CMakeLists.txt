@@ -1,0 +1,15 @@
+# shakelab::core: what every library shares and nothing else: the error type and
+# assertions, HDF5 writer/reader helpers, .partial output files, and the one FFTW
+# plan wrapper with the single planner lock. It depends on no shakelab library.
+add_library(shakelab_core
+  src/fft.cpp
+  src/hdf5_io.cpp
+  src/output_file.cpp
+)
+add_library(shakelab::core ALIAS shakelab_core)
+target_include_directories(shakelab_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_compile_features(shakelab_core PUBLIC cxx_std_20)
+target_compile_options(shakelab_core PRIVATE ${SHAKELAB_WARNINGS})
+target_compile_definitions(shakelab_core PRIVATE SHAKELAB_VERSION="${PROJECT_VERSION}")
+# FFTW is public: fft.hpp hands out fftwf_plan and fftwf_complex.
+target_link_libraries(shakelab_core PUBLIC shakelab_hdf5 PkgConfig::FFTW3F PRIVATE Threads::Threads)

@@ -1,0 +1,105 @@
+#pragma once
+// Thin helpers over the HDF5 C++ API for shakelab's files.
+//
+// Conventions (docs/formats.md): every file carries provenance attributes on the
+// root group (shakelab_version, command_line, created_utc, and source_file /
+// source_fps when a movie was read); datasets are chunked and deflate-compressed;
+// every dataset has a "units" attribute and, where useful, "axes".
+#include <H5Cpp.h>
+
+#include <cstdint>
+#include <string>
+#include <variant>
+#include <vector>
+
+namespace shakelab::core {
+
+using AttrValue = std::variant<std::string, double, std::int64_t, std::vector<double>>;
+struct Attr {
+  std::string name;
+  AttrValue value;
+};
+using Attrs = std::vector<Attr>;
+
+struct Provenance {
+  std::string command_line;
+  std::string source_file;  // empty when there is none
+  double source_fps = 0.0;  // recording rate used (0 = unknown)
+};
+
+// The version string compiled in (e.g. "0.1.0").
+const char* shakelab_version();
+// argv joined with shell-style quoting where needed.
+std::string join_command_line(int argc, const char* const* argv);
+
+// Whether a (possibly nested) link exists; unlike H5Lexists it does not fail
+// when a parent group is missing.
+bool hdf5_path_exists(H5::H5File& file, const std::string& name);
+
+// Writing. All functions throw shakelab::Error naming the file and dataset.
+class H5Writer {
+ public:
+  explicit H5Writer(const std::string& path);  // creates (truncates) the file
+  H5::H5File& file() { return file_; }
+  const std::string& path() const { return path_; }
+
+  void write_provenance(const Provenance& p);
+  void set_attrs(const std::string& object_path, const Attrs& attrs);
+
+  // N-D dataset from contiguous row-major data; parents are created as needed.
+  template <class T>
+  void write(const std::string& name, const T* data, const std::vector<hsize_t>& dims,
+             const Attrs& attrs = {});
+  template <class T>
+  void write(const std::string& name, const std::vector<T>& data, const Attrs& attrs = {}) {
+    write(name, data.data(), {static_cast<hsize_t>(data.size())}, attrs);
+  }
+  void write_string(const std::string& name, const std::string& text, const Attrs& attrs = {});
+  void close();
+
+ private:
+  std::string path_;
+  H5::H5File file_;
+};
+
+// A dataset that grows along its first axis, one record at a time (streaming).
+template <class T>
+class H5Appender {
+ public:
+  // record_dims: shape of one record (e.g. {width} for profiles, {h, w} for frames).
+  H5Appender(H5Writer& w, const std::string& name, std::vector<hsize_t> record_dims,
+             const Attrs& attrs = {}, int records_per_chunk = 16);
+  void append(const T* record);
+  hsize_t size() const { return count_; }
+
+ private:
+  H5::DataSet ds_;
+  std::vector<hsize_t> record_dims_;
+  hsize_t count_ = 0;
+  std::string where_;
+};
+
+// Reading.
+class H5Reader {
+ public:
+  explicit H5Reader(const std::string& path);
+  bool exists(const std::string& name) const;
+  // Shape of a dataset.
+  std::vector<hsize_t> dims(const std::string& name) const;
+  template <class T>
+  std::vector<T> read(const std::string& name, std::vector<hsize_t>* dims_out = nullptr) const;
+  std::string read_string(const std::string& name) const;
+  bool has_attr(const std::string& object, const std::string& attr) const;
+  double attr_double(const std::string& object, const std::string& attr) const;
+  std::int64_t attr_int(const std::string& object, const std::string& attr) const;
+  std::string attr_string(const std::string& object, const std::string& attr) const;
+  std::vector<double> attr_doubles(const std::string& object, const std::string& attr) const;
+  H5::H5File& file() { return file_; }
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+  mutable H5::H5File file_;
+};
+
+}  // namespace shakelab::core
