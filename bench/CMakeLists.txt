@@ -7,7 +7,7 @@ target_link_libraries(vision_pipeline_bench PRIVATE shakelab::vision opencv_vide
 # libpiv: speed against FFT-only time and the speed-vs-accuracy table/chart.
 add_executable(piv_bench piv_bench.cpp)
 target_compile_options(piv_bench PRIVATE ${SHAKELAB_WARNINGS})
-target_link_libraries(piv_bench PRIVATE shakelab::piv)
+target_link_libraries(piv_bench PRIVATE shakelab::piv shakelab::tools_support)
 # libsim benchmarks
 add_executable(sim_bench sim_bench.cpp)
 target_compile_options(sim_bench PRIVATE ${SHAKELAB_WARNINGS})

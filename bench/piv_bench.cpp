@@ -20,7 +20,7 @@
 #include "shakelab/piv/analysis.hpp"
 #include "shakelab/piv/evaluate.hpp"
 #include "shakelab/piv/synthetic_flow.hpp"
-#include "shakelab/vision/plot.hpp"
+#include "shakelab/tools/plot.hpp"
 
 namespace sp = shakelab::piv;
 
@@ -153,7 +153,7 @@ int main(int argc, char** argv) {
   std::printf("\n## speed vs accuracy: %dx%d pairs, noise 1 %%, 1 thread, border 32 px excluded\n\n", size, size);
   std::printf("| setting | ms/pair (vortex) | vortex RMS px | vortex >0.5 px | uniform bias u px | uniform RMS px |\n");
   std::printf("|---|---|---|---|---|---|\n");
-  shakelab::vision::LinePlot plot;
+  shakelab::tools::LinePlot plot;
   plot.title = "PIV speed vs accuracy (" + std::to_string(size) + " px pair, Lamb-Oseen vortex, 1 thread)";
   plot.x_label = "time per pair (ms, best of runs)";
   plot.y_label = "RMS error of the vector (px)";
@@ -170,7 +170,7 @@ int main(int argc, char** argv) {
     const auto eu = sp::compare_to_flow(piv.analyze(pu.a, pu.b), uni, size, size, 32);
     std::printf("| %s | %.1f | %.4f | %.4f | %+.4f | %.4f |\n", st.name.c_str(), t, ev.rms, ev.fraction_bad, eu.bias_u,
                 eu.rms);
-    shakelab::vision::Series s;
+    shakelab::tools::Series s;
     s.label = st.short_name;
     s.x = {t};
     s.y = {ev.rms};
@@ -183,7 +183,7 @@ int main(int argc, char** argv) {
   plot.x_limits = std::make_pair(0.0, 1.1 * tmax);
   plot.y_limits = std::make_pair(0.0, 1.15 * emax);
   if (!chart.empty()) {
-    shakelab::vision::write_png(chart, shakelab::vision::render(plot));
+    shakelab::tools::write_png(chart, shakelab::tools::render(plot));
     std::printf("\nchart: %s\n", chart.c_str());
   }
   return 0;

@@ -8,12 +8,9 @@ add_library(shakelab_vision
   src/drive_frequency.cpp
   src/frame_sink.cpp
   src/frame_source.cpp
-  src/interrupt.cpp
   src/parse.cpp
-  src/plot.cpp
   src/profile.cpp
   src/profile_io.cpp
-  src/progress.cpp
   src/symmetry.cpp
   src/symmetry_io.cpp
   src/synthetic.cpp

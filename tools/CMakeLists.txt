@@ -1,8 +1,23 @@
-add_executable(shakelab
-  main.cpp
+# Tool-only helpers: input options, the frame loop, flag names, progress bar,
+# interruption, plots and PIV pictures. Not part of any library.
+add_library(shakelab_tools_support STATIC
   common.cpp
   frame_loop.cpp
   cli_names.cpp
+  piv_picture.cpp
+  support/src/interrupt.cpp
+  support/src/plot.cpp
+  support/src/progress.cpp
+)
+add_library(shakelab::tools_support ALIAS shakelab_tools_support)
+target_include_directories(shakelab_tools_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support/include
+                                                  ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_options(shakelab_tools_support PRIVATE ${SHAKELAB_WARNINGS})
+target_link_libraries(shakelab_tools_support PUBLIC
+  shakelab::vision shakelab::piv shakelab::sim CLI11::CLI11 opencv_core opencv_imgproc opencv_imgcodecs)
+
+add_executable(shakelab
+  main.cpp
   # libvision commands
   cmd_info.cpp
   cmd_binarize.cpp
@@ -13,7 +28,6 @@ add_executable(shakelab
   cmd_piv.cpp
   cmd_piv_synth.cpp
   cmd_piv_eval.cpp
-  piv_picture.cpp
   # libsim commands
   cmd_simulate.cpp
   cmd_segregation.cpp
@@ -21,7 +35,7 @@ add_executable(shakelab
   cmd_compare.cpp
 )
 target_compile_options(shakelab PRIVATE ${SHAKELAB_WARNINGS})
-target_link_libraries(shakelab PRIVATE
+target_link_libraries(shakelab PRIVATE shakelab::tools_support
   shakelab::vision shakelab::piv shakelab::sim CLI11::CLI11 opencv_imgproc opencv_imgcodecs)
 # Put the binary at the top of the build tree: build/release/shakelab.
 set_target_properties(shakelab PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

@@ -6,8 +6,8 @@
 #include "frame_loop.hpp"
 #include "shakelab/vision/binarize.hpp"
 #include "shakelab/vision/frame_sink.hpp"
-#include "shakelab/vision/interrupt.hpp"
-#include "shakelab/vision/progress.hpp"
+#include "shakelab/tools/interrupt.hpp"
+#include "shakelab/tools/progress.hpp"
 
 namespace shakelab::tools {
 
@@ -24,11 +24,11 @@ vision::Image<std::uint16_t> median_background(const InputOptions& in, int frame
   auto src = open_input(sampled);
   std::vector<vision::Image<std::uint16_t>> stack;
   vision::Frame f;
-  vision::Progress bar("background", std::min<std::int64_t>(frames, src->selected_count()), "frames", quiet);
+  Progress bar("background", std::min<std::int64_t>(frames, src->selected_count()), "frames", quiet);
   while (static_cast<int>(stack.size()) < frames && src->next(f)) {
     stack.push_back(std::move(f.pixels));
     bar.update(static_cast<std::int64_t>(stack.size()));
-    vision::throw_if_interrupted();
+    throw_if_interrupted();
   }
   bar.finish();
   return vision::median_image(stack);

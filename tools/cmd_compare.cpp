@@ -18,11 +18,11 @@
 #include "shakelab/vision/base_motion.hpp"
 #include "shakelab/vision/binarize.hpp"
 #include "shakelab/vision/frame_sink.hpp"
-#include "shakelab/vision/interrupt.hpp"
+#include "shakelab/tools/interrupt.hpp"
 #include "shakelab/vision/parse.hpp"
-#include "shakelab/vision/plot.hpp"
+#include "shakelab/tools/plot.hpp"
 #include "shakelab/vision/profile.hpp"
-#include "shakelab/vision/progress.hpp"
+#include "shakelab/tools/progress.hpp"
 
 namespace shakelab::tools {
 namespace {
@@ -169,9 +169,9 @@ std::string fmt(const char* f, double a) {
   return b;
 }
 
-vision::Series profile_series(const vision::ProfileStatistics& st, double x0_px, double d_px, std::string label) {
+Series profile_series(const vision::ProfileStatistics& st, double x0_px, double d_px, std::string label) {
   const auto mean = st.mean(), sd = st.std_dev();
-  vision::Series s;
+  Series s;
   s.label = std::move(label);
   for (std::size_t i = 0; i < mean.size(); ++i) {
     s.x.push_back((static_cast<double>(i) + 0.5 - x0_px) / d_px);
@@ -290,7 +290,7 @@ std::string write_piv_summary(const CompareOpts& o, const Panel& pe, const Panel
     if (m->rows < rows) cv::copyMakeBorder(*m, *m, 0, rows - m->rows, 0, 0, cv::BORDER_CONSTANT, cv::Scalar(255, 255, 255));
   cv::Mat both;
   cv::hconcat(a, b, both);
-  vision::write_png(png, both);
+  write_png(png, both);
   std::fprintf(stderr, "compare: mean PIV fields -> %s\n", png.c_str());
   return png;
 }
@@ -300,7 +300,7 @@ std::string write_profiles_png(const CompareOpts& o, const vision::ProfileStatis
                                std::int64_t n) {
   const std::string png = !o.profiles_png.empty() ? o.profiles_png : (o.no_pictures ? "" : sibling(o.output, "_profiles.png"));
   if (png.empty()) return png;
-  vision::LinePlot p;
+  LinePlot p;
   p.title = "Time-averaged strip profiles, " + fmt("%.3g", o.strip_center_d) + " d above the base, " +
             fmt("%.3g", o.strip_height_d) + " d high (" + std::to_string(n) + " frame pairs; band +/- 1 s.d.)";
   p.x_label = "x (particle diameters from the left wall)";
@@ -308,7 +308,7 @@ std::string write_profiles_png(const CompareOpts& o, const vision::ProfileStatis
   const double x0_e = std::isnan(o.exp_x0_px) ? cam.x0_px : o.exp_x0_px;
   p.series.push_back(profile_series(stat_e, x0_e, d_e, o.exp_label.empty() ? "experiment" : o.exp_label));
   p.series.push_back(profile_series(stat_s, cam.x0_px, cam.diameter_px, "simulation (rendered)"));
-  vision::write_png(png, vision::render(p));
+  write_png(png, render(p));
   return png;
 }
 

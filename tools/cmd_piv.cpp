@@ -14,11 +14,11 @@
 #include "shakelab/piv/analysis.hpp"
 #include "shakelab/piv/field_io.hpp"
 #include "shakelab/piv/pair_stream.hpp"
-#include "shakelab/vision/interrupt.hpp"
+#include "shakelab/tools/interrupt.hpp"
 #include "shakelab/vision/output_file.hpp"
 #include "shakelab/vision/parse.hpp"
-#include "shakelab/vision/plot.hpp"
-#include "shakelab/vision/progress.hpp"
+#include "shakelab/tools/plot.hpp"
+#include "shakelab/tools/progress.hpp"
 
 namespace shakelab::tools {
 namespace {
@@ -171,7 +171,7 @@ struct PivRun {
     if (pictures && o.plot) {
       char buf[64];
       std::snprintf(buf, sizeof buf, "_pair%06lld.png", static_cast<long long>(ia));
-      vision::write_png(sibling(o.output, "") + buf,
+      write_png(sibling(o.output, "") + buf,
                         render_field(a, f, "pair " + std::to_string(ia) + "-" + std::to_string(ib), o.arrow_scale));
     }
     last_a = a;
@@ -202,12 +202,12 @@ LoopResult analyze_pairs(PivRun& run, piv::PairStream& pairs) {
 // Ensemble: every pass reads all pairs (replayed from memory when they fit).
 LoopResult analyze_ensemble(PivRun& run, piv::PairStream& pairs) {
   const auto passes = static_cast<std::int64_t>(run.analyzer.options().windows_px.size());
-  vision::Progress bar("piv", passes, "passes", run.o.in.quiet);
+  Progress bar("piv", passes, "passes", run.o.in.quiet);
   std::int64_t pass = 0, first_a = -1, pair_frames = 1, last_b = -1, used = 0;
   const auto source = pairs.pair_source();
   const auto counted = [&](std::int64_t k, piv::FloatImage& a, piv::FloatImage& b) {
     if (k == 0) bar.update(pass++);
-    vision::throw_if_interrupted();
+    throw_if_interrupted();
     if (!source(k, a, b)) return false;
     if (k == 0) first_a = pairs.frame_a(), pair_frames = pairs.frame_b() - pairs.frame_a();
     last_b = pairs.frame_b();
@@ -296,7 +296,7 @@ void run_piv(PivCliOpts& o) {
     png = sibling(o.output, single ? ".png" : "_mean.png");
     const std::string title = single ? (o.ensemble ? "ensemble field" : "PIV field")
                                      : "mean of " + std::to_string(writer.pairs()) + " pairs";
-    vision::write_png(png, render_field(run.last_a, shown, title, o.arrow_scale));
+    write_png(png, render_field(run.last_a, shown, title, o.arrow_scale));
   }
   report(run, csv, png);
 }

@@ -8,7 +8,7 @@
 #include "shakelab/piv/field_io.hpp"
 #include "shakelab/piv/synthetic_flow.hpp"
 #include "shakelab/vision/output_file.hpp"
-#include "shakelab/vision/plot.hpp"
+#include "shakelab/tools/plot.hpp"
 
 namespace shakelab::tools {
 namespace {
@@ -50,7 +50,7 @@ void run_synth(SynthOpts& o) {
       written.push_back(o.output + buf);
     }
   }
-  for (std::size_t k = 0; k < frames.size(); ++k) vision::write_png(written[k], to_mat(frames[k], o.p.bit_depth));
+  for (std::size_t k = 0; k < frames.size(); ++k) write_png(written[k], to_mat(frames[k], o.p.bit_depth));
   const auto truth = piv::truth_field(o.f, o.p.width_px, o.p.height_px, o.truth_step_px);
   const std::string h5path = o.output + "_truth.h5";
   vision::OutputFile out(h5path);

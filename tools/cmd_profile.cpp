@@ -9,12 +9,12 @@
 #include "frame_loop.hpp"
 #include "shakelab/vision/binarize.hpp"
 #include "shakelab/vision/hdf5_io.hpp"
-#include "shakelab/vision/interrupt.hpp"
+#include "shakelab/tools/interrupt.hpp"
 #include "shakelab/vision/output_file.hpp"
-#include "shakelab/vision/plot.hpp"
+#include "shakelab/tools/plot.hpp"
 #include "shakelab/vision/profile.hpp"
 #include "shakelab/vision/profile_io.hpp"
-#include "shakelab/vision/progress.hpp"
+#include "shakelab/tools/progress.hpp"
 
 namespace shakelab::tools {
 namespace {
@@ -36,9 +36,9 @@ struct ProfileOpts {
 
 constexpr int kMaxSpaceTimeRows = 2000;
 
-vision::Series mean_series(const std::vector<float>& x, const std::vector<float>& mean,
+Series mean_series(const std::vector<float>& x, const std::vector<float>& mean,
                            const std::vector<float>& sd, double scale, std::string label) {
-  vision::Series s;
+  Series s;
   s.label = std::move(label);
   for (std::size_t i = 0; i < mean.size(); ++i) {
     s.x.push_back(x[i] / scale);
@@ -54,7 +54,7 @@ void run_overlay(const ProfileOpts& o) {
   if (!o.labels.empty() && o.labels.size() != o.overlay.size())
     throw Error("--labels: " + std::to_string(o.labels.size()) + " labels for " +
                 std::to_string(o.overlay.size()) + " --overlay files");
-  vision::LinePlot plot;
+  LinePlot plot;
   plot.title = o.title.empty() ? "Time-averaged strip intensity profiles" : o.title;
   plot.y_label = "mean strip intensity (fraction of full scale)";
   bool all_d = true, all_binary = true;
@@ -77,7 +77,7 @@ void run_overlay(const ProfileOpts& o) {
     const auto& [x, m, s, d] = data[i];
     plot.series.push_back(mean_series(x, m, s, all_d ? d : 1.0, o.labels.empty() ? o.overlay[i] : o.labels[i]));
   }
-  vision::write_png(o.output, vision::render(plot));
+  write_png(o.output, render(plot));
   std::fprintf(stderr, "profile: overlay of %zu profiles -> %s\n", data.size(), o.output.c_str());
 }
 
@@ -134,7 +134,7 @@ vision::Attrs profile_attrs(const ProfileOpts& o, const vision::Strip& strip, co
 
 void write_spacetime_png(const std::string& path, const vision::SpaceTimeBins& st, const vision::ProfileWriter& pw,
                          double fps, double xs, const std::string& xl) {
-  vision::Heatmap m;
+  Heatmap m;
   m.rows = st.rows();
   m.cols = st.width();
   m.values = st.values();
@@ -149,7 +149,7 @@ void write_spacetime_png(const std::string& path, const vision::SpaceTimeBins& s
   m.y_label = have_t ? "time (s), downward" : "frame, downward";
   m.value_label = "intensity";
   m.colormap = cv::COLORMAP_BONE;
-  vision::write_png(path, vision::render(m));
+  write_png(path, render(m));
 }
 
 void run_profile(ProfileOpts o) {
@@ -195,7 +195,7 @@ void run_profile(ProfileOpts o) {
   const double xs = d_px > 0 ? d_px : 1.0;
   const std::string xl = d_px > 0 ? "x (particle diameters)" : "x (px)";
   if (!plot.empty()) {
-    vision::LinePlot p;
+    LinePlot p;
     p.title = o.title.empty() ? "Strip intensity profile, rows " + std::to_string(strip.row_begin) + "-" +
                                     std::to_string(strip.row_end) + " (" + std::to_string(r.items) +
                                     " frames; band: +/- 1 s.d.)"
@@ -203,7 +203,7 @@ void run_profile(ProfileOpts o) {
     p.x_label = xl;
     p.y_label = o.binary ? "solid fraction in strip" : "mean intensity (fraction of full scale)";
     p.series.push_back(mean_series(x_px, mean, sd, xs, "time mean"));
-    vision::write_png(plot, vision::render(p));
+    write_png(plot, render(p));
   }
   if (!spacetime.empty()) write_spacetime_png(spacetime, st, pw, src->fps(), xs, xl);
   std::fprintf(stderr, "profile: %lld frames, strip rows %d:%d -> %s", static_cast<long long>(r.items), strip.row_begin,

@@ -8,9 +8,9 @@
 #include "shakelab/sim/render.hpp"
 #include "shakelab/sim/sim_file.hpp"
 #include "shakelab/vision/frame_sink.hpp"
-#include "shakelab/vision/interrupt.hpp"
+#include "shakelab/tools/interrupt.hpp"
 #include "shakelab/vision/output_file.hpp"
-#include "shakelab/vision/progress.hpp"
+#include "shakelab/tools/progress.hpp"
 
 namespace shakelab::tools {
 

@@ -8,7 +8,7 @@
 #include "common.hpp"
 #include "shakelab/vision/error.hpp"
 #include "shakelab/sim/sim_file.hpp"
-#include "shakelab/vision/plot.hpp"
+#include "shakelab/tools/plot.hpp"
 
 namespace shakelab::tools {
 namespace {
@@ -17,8 +17,8 @@ struct SegregationOpts {
   std::string input, plot, series = "period", title;
 };
 
-vision::Series series(const std::vector<double>& x, const std::vector<double>& y, const char* label) {
-  vision::Series s;
+Series series(const std::vector<double>& x, const std::vector<double>& y, const char* label) {
+  Series s;
   s.x = x;
   s.y = y;
   s.label = label;
@@ -47,7 +47,7 @@ void run_segregation(const SegregationOpts& o) {
   std::printf("%s: %zu rows; last-half means: delta_x = %.3f, delta_z = %.3f, E_s/E_g = %.3f\n", o.input.c_str(),
               t.size(), mean_last_half(dx), mean_last_half(dz), mean_last_half(er));
   if (o.plot.empty()) return;
-  vision::LinePlot top, bottom;
+  LinePlot top, bottom;
   top.title = o.title.empty() ? "Segregation indices (" + o.input + ", Gamma = " +
                                     std::to_string(ser.gamma).substr(0, 5) + ")"
                               : o.title;
@@ -61,9 +61,9 @@ void run_segregation(const SegregationOpts& o) {
   bottom.y_label = "E_s / E_g";
   bottom.series.push_back(series(x, er, "E_s / E_g"));
   top.height_px = bottom.height_px = 420;
-  cv::Mat a = vision::render(top), b = vision::render(bottom), out;
+  cv::Mat a = render(top), b = render(bottom), out;
   cv::vconcat(a, b, out);
-  vision::write_png(o.plot, out);
+  write_png(o.plot, out);
   std::fprintf(stderr, "segregation: plot -> %s\n", o.plot.c_str());
 }
 

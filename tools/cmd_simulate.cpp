@@ -9,9 +9,9 @@
 #include "shakelab/sim/run_file.hpp"
 #include "shakelab/sim/sim.hpp"
 #include "shakelab/vision/error.hpp"
-#include "shakelab/vision/interrupt.hpp"
+#include "shakelab/tools/interrupt.hpp"
 #include "shakelab/vision/output_file.hpp"
-#include "shakelab/vision/progress.hpp"
+#include "shakelab/tools/progress.hpp"
 
 namespace shakelab::tools {
 namespace {
@@ -72,7 +72,7 @@ void run_simulate(const SimulateOpts& o) {
     runner->write_checkpoint(ckpt);
     rec.flush();
   };
-  vision::Progress bar("simulate", scene.periods, "periods", o.quiet);
+  Progress bar("simulate", scene.periods, "periods", o.quiet);
   const auto wall0 = std::chrono::steady_clock::now();
   const auto seconds = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count(); };
   const std::int64_t events0 = s.stats().events;
@@ -83,7 +83,7 @@ void run_simulate(const SimulateOpts& o) {
     bar.set_detail(d);
     bar.update(done);
   };
-  cb.stop = [] { return vision::interrupt_requested(); };
+  cb.stop = [] { return interrupt_requested(); };
   const bool complete = runner->run(scene.periods, cb);
   bar.finish();
   const double wall_s = seconds();

@@ -11,10 +11,10 @@
 #include "frame_loop.hpp"
 #include "shakelab/vision/drive_frequency.hpp"
 #include "shakelab/vision/hdf5_io.hpp"
-#include "shakelab/vision/interrupt.hpp"
+#include "shakelab/tools/interrupt.hpp"
 #include "shakelab/vision/output_file.hpp"
-#include "shakelab/vision/plot.hpp"
-#include "shakelab/vision/progress.hpp"
+#include "shakelab/tools/plot.hpp"
+#include "shakelab/tools/progress.hpp"
 #include "shakelab/vision/symmetry.hpp"
 #include "shakelab/vision/symmetry_io.hpp"
 
@@ -34,9 +34,9 @@ struct SymmetryOpts {
 cv::Scalar class_color(vision::TemporalClass c) {
   using C = vision::TemporalClass;
   switch (c) {
-    case C::kPeriod2: return vision::palette(1);       // vermillion
-    case C::kPeriod1: return vision::palette(2);       // bluish green
-    case C::kAsynchronous: return vision::palette(0);  // blue
+    case C::kPeriod2: return palette(1);       // vermillion
+    case C::kPeriod1: return palette(2);       // bluish green
+    case C::kAsynchronous: return palette(0);  // blue
     case C::kStatic: return {150, 150, 150};
     default: return {235, 235, 235};
   }
@@ -68,7 +68,7 @@ cv::Mat class_bar(const vision::SymmetryResult& r, int width_px, int image_width
 
 // Short maps (few frames or few frequency bins) are stretched by repeating rows, so
 // that the rendered map is tall enough for its axis labels.
-void stretch_rows(vision::Heatmap& m, int min_rows) {
+void stretch_rows(Heatmap& m, int min_rows) {
   if (m.rows <= 0 || m.rows >= min_rows) return;
   const int k = (min_rows + m.rows - 1) / m.rows;
   std::vector<float> v(static_cast<std::size_t>(m.rows) * k * m.cols);
@@ -93,7 +93,7 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
   std::vector<int> col_of(static_cast<std::size_t>(image_width), 0);
   for (std::size_t c = 0; c < r.columns.size(); ++c)
     for (int x = r.columns[c].begin_px; x < r.columns[c].end_px; ++x) col_of[static_cast<std::size_t>(x)] = static_cast<int>(c);
-  vision::Heatmap st;
+  Heatmap st;
   st.rows = static_cast<int>(shown);
   st.cols = image_width;
   st.values.resize(static_cast<std::size_t>(shown) * image_width);
@@ -127,11 +127,11 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
   st.value_label = "(height - mean) / s.d.";
   st.max_height_px = 700;
   stretch_rows(st, 80);
-  cv::Mat top = vision::render(st);
-  cv::Mat bar = class_bar(r, top.cols, image_width, vision::heatmap_data_box(st));
+  cv::Mat top = render(st);
+  cv::Mat bar = class_bar(r, top.cols, image_width, heatmap_data_box(st));
   std::vector<cv::Mat> parts{top, bar};
   if (!r.frequency_hz.empty()) {
-    vision::Heatmap sp;
+    Heatmap sp;
     sp.rows = static_cast<int>(r.frequency_hz.size());
     sp.cols = image_width;
     sp.values.resize(static_cast<std::size_t>(sp.rows) * image_width);
@@ -156,7 +156,7 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
     stretch_rows(sp, 80);
     sp.y_markers = {{0.5 * r.shake_hz, "f/2"}, {r.shake_hz, "f"}};
     if (2 * r.shake_hz <= r.frequency_hz.back()) sp.y_markers.push_back({2 * r.shake_hz, "2f"});
-    cv::Mat m = vision::render(sp);
+    cv::Mat m = render(sp);
     if (m.cols != top.cols) {
       cv::Mat padded(m.rows, top.cols, CV_8UC3, cv::Scalar(255, 255, 255));
       m(cv::Rect(0, 0, std::min(m.cols, top.cols), m.rows)).copyTo(padded(cv::Rect(0, 0, std::min(m.cols, top.cols), m.rows)));
@@ -172,7 +172,7 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
   parts.push_back(caption);
   cv::Mat all;
   cv::vconcat(parts, all);
-  vision::write_png(path, all);
+  write_png(path, all);
 }
 
 // The analysis options from the command line (messages name the flags).

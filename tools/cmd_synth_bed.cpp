@@ -4,8 +4,8 @@
 
 #include "common.hpp"
 #include "shakelab/vision/frame_sink.hpp"
-#include "shakelab/vision/interrupt.hpp"
-#include "shakelab/vision/progress.hpp"
+#include "shakelab/tools/interrupt.hpp"
+#include "shakelab/tools/progress.hpp"
 #include "shakelab/vision/synthetic.hpp"
 
 namespace shakelab::tools {
@@ -46,13 +46,13 @@ void add_synth_bed_command(CLI::App& app) {
     vision::SyntheticBed bed(o->bed);
     auto sink = vision::open_frame_sink(o->output, o->bed.width_px, o->bed.height_px, o->bed.fps,
                                         {command_line(), "", o->bed.fps});
-    vision::Progress bar("synth-bed", o->frames, "frames", o->quiet);
+    Progress bar("synth-bed", o->frames, "frames", o->quiet);
     vision::Image<std::uint8_t> img;
     for (std::int64_t i = 0; i < o->frames; ++i) {
       bed.render(i, img);
       sink->write(img.view());
       bar.update(i + 1);
-      vision::throw_if_interrupted();
+      throw_if_interrupted();
     }
     bar.finish();
     sink->commit();

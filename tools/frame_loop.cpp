@@ -3,18 +3,18 @@
 #include <cstdio>
 
 #include "shakelab/vision/error.hpp"
-#include "shakelab/vision/interrupt.hpp"
-#include "shakelab/vision/progress.hpp"
+#include "shakelab/tools/interrupt.hpp"
+#include "shakelab/tools/progress.hpp"
 
 namespace shakelab::tools {
 
 LoopResult run_loop(const LoopOptions& opt, const std::function<bool()>& step) {
-  vision::Progress bar(opt.label, opt.total, opt.unit, opt.quiet);
+  Progress bar(opt.label, opt.total, opt.unit, opt.quiet);
   LoopResult r;
   try {
     while (step()) {
       bar.update(++r.items);
-      vision::throw_if_interrupted();
+      throw_if_interrupted();
     }
   } catch (const Interrupted&) {
     r.complete = false;

@@ -7,7 +7,7 @@
 #include "common.hpp"
 #include "shakelab/vision/error.hpp"
 #include "shakelab/vision/hdf5_io.hpp"
-#include "shakelab/vision/interrupt.hpp"
+#include "shakelab/tools/interrupt.hpp"
 
 int main(int argc, char** argv) {
   using namespace shakelab;
@@ -32,7 +32,7 @@ int main(int argc, char** argv) {
   // renderer commands (issue 5)
   tools::add_render_command(app);
   tools::add_compare_command(app);
-  vision::install_interrupt_handler();
+  tools::install_interrupt_handler();
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -7,7 +7,7 @@
 #include <opencv2/imgproc.hpp>
 #include <vector>
 
-#include "shakelab/vision/plot.hpp"
+#include "shakelab/tools/plot.hpp"
 
 namespace shakelab::tools {
 
@@ -87,7 +87,7 @@ cv::Mat render_field(const piv::FloatImage& frame, const piv::VectorField& f, co
                 scale, smax);
   cv::putText(panel, title, {8, 22}, cv::FONT_HERSHEY_SIMPLEX, 0.6, {0, 0, 0}, 1, cv::LINE_AA);
   cv::putText(panel, note, {8, 48}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {0, 0, 0}, 1, cv::LINE_AA);
-  vision::Heatmap m;
+  Heatmap m;
   m.title = "vorticity (> 0 clockwise)";
   m.x_label = "x (px)";
   m.y_label = "y (px, down)";
@@ -107,7 +107,7 @@ cv::Mat render_field(const piv::FloatImage& frame, const piv::VectorField& f, co
   m.y_min = f.y_px.front() - 0.5 * f.step_px;
   m.y_max = f.y_px.back() + 0.5 * f.step_px;
   m.y_down = true;
-  cv::Mat vort = vision::render(m);
+  cv::Mat vort = render(m);
   if (vort.channels() == 1) cv::cvtColor(vort, vort, cv::COLOR_GRAY2BGR);
   cv::resize(vort, vort, cv::Size(static_cast<int>(vort.cols * double(panel.rows) / vort.rows), panel.rows), 0, 0,
              cv::INTER_AREA);

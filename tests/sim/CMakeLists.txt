@@ -8,7 +8,7 @@ shakelab_add_test(sim_render_tests
   LIBS shakelab::sim)
 # --- the simulation file: writer, readers, thin copies
 shakelab_add_test(sim_file_tests
-  SOURCES sim_file_test.cpp pairing_test.cpp
+  SOURCES sim_file_test.cpp pairing_test.cpp scene_test.cpp
   LIBS shakelab::sim)
 # Hand-made simulation files for the docs' pictures (not a test).
 add_executable(make_demo_sim make_demo_sim.cpp)

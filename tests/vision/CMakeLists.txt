@@ -1,5 +1,6 @@
 shakelab_add_test(vision_unit_tests
   SOURCES binarize_test.cpp frame_source_test.cpp profile_test.cpp profile_io_test.cpp base_motion_test.cpp
+          frame_sink_test.cpp
   LIBS shakelab::vision)
 shakelab_add_test(vision_cli_tests
   SOURCES cli_test.cpp

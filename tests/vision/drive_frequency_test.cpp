@@ -69,11 +69,16 @@ TEST(DriveFrequency, RecordedOrGivenFrequencyNeedsOnePass) {
 
 TEST(DriveFrequency, NoFramesNamesTheInput) {
   Opener op;
-  op.frames = 0;
   SymmetryOptions so = options();
   so.shake_hz = kDriveHz;
+  // A pass that reads nothing (as a frame range past every frame would).
+  const SymmetryPass nothing = [](FrameSource&, SymmetryAnalyzer&, std::vector<std::int64_t>& index,
+                                  const std::string&) {
+    index.clear();
+    return true;
+  };
   try {
-    run_symmetry_protocol(std::ref(op), so, "empty.mkv");
+    run_symmetry_protocol(std::ref(op), so, "empty.mkv", nothing);
     FAIL() << "analysed no frames";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("'empty.mkv': the frame range selects no frames"), std::string::npos)

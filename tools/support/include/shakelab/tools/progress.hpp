@@ -6,7 +6,7 @@
 #include <cstdint>
 #include <string>
 
-namespace shakelab::vision {
+namespace shakelab::tools {
 
 class Progress {
  public:
@@ -31,4 +31,4 @@ class Progress {
 // Whether a progress bar would draw for this process (stderr is a terminal).
 bool stderr_is_terminal();
 
-}  // namespace shakelab::vision
+}  // namespace shakelab::tools

@@ -1,4 +1,4 @@
-#include "shakelab/vision/plot.hpp"
+#include "shakelab/tools/plot.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -10,7 +10,7 @@
 #include "shakelab/vision/error.hpp"
 #include "shakelab/vision/output_file.hpp"
 
-namespace shakelab::vision {
+namespace shakelab::tools {
 namespace {
 
 constexpr int kFont = cv::FONT_HERSHEY_SIMPLEX;
@@ -282,7 +282,7 @@ cv::Mat render(const Heatmap& map) {
 }
 
 void write_png(const std::string& path, const cv::Mat& image) {
-  OutputFile out(path);
+  core::OutputFile out(path);
   std::string tmp = out.temp_path().string();
   if (out.temp_path().extension() != ".png") tmp += ".png";
   bool ok = false;
@@ -296,4 +296,4 @@ void write_png(const std::string& path, const cv::Mat& image) {
   out.commit();
 }
 
-}  // namespace shakelab::vision
+}  // namespace shakelab::tools

@@ -1,4 +1,4 @@
-#include "shakelab/vision/interrupt.hpp"
+#include "shakelab/tools/interrupt.hpp"
 
 #include <unistd.h>
 
@@ -7,7 +7,7 @@
 
 #include "shakelab/vision/error.hpp"
 
-namespace shakelab::vision {
+namespace shakelab::tools {
 namespace {
 std::atomic<int> g_signals{0};
 
@@ -28,4 +28,4 @@ void throw_if_interrupted() {
 }
 void set_interrupt_flag(bool value) { g_signals.store(value ? 1 : 0); }
 
-}  // namespace shakelab::vision
+}  // namespace shakelab::tools

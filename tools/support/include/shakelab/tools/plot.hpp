@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-namespace shakelab::vision {
+namespace shakelab::tools {
 
 struct Series {
   std::vector<double> x, y;
@@ -55,4 +55,4 @@ std::vector<double> nice_ticks(double lo, double hi, int target = 6);
 // Write a PNG through a .partial file; throws shakelab::Error naming the path.
 void write_png(const std::string& path, const cv::Mat& image);
 
-}  // namespace shakelab::vision
+}  // namespace shakelab::tools

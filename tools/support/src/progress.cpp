@@ -1,11 +1,11 @@
-#include "shakelab/vision/progress.hpp"
+#include "shakelab/tools/progress.hpp"
 
 #include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
 
-namespace shakelab::vision {
+namespace shakelab::tools {
 
 bool stderr_is_terminal() { return isatty(STDERR_FILENO) == 1; }
 
@@ -68,4 +68,4 @@ void Progress::draw(bool final) {
   std::fflush(stderr);
 }
 
-}  // namespace shakelab::vision
+}  // namespace shakelab::tools
