@@ -12,6 +12,8 @@ add_library(shakelab_sim
   # --- renderer (issue 5): reads simulation files, draws camera-like frames
   src/render.cpp
   src/sim_file.cpp
+  # --- temporal-symmetry truth from particles (issue 16)
+  src/particle_symmetry.cpp
 )
 add_library(shakelab::sim ALIAS shakelab_sim)
 target_include_directories(shakelab_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -10,6 +10,7 @@ add_library(shakelab_vision
   src/profile.cpp
   src/progress.cpp
   src/symmetry.cpp
+  src/symmetry_bed_io.cpp
   src/synthetic.cpp
 )
 add_library(shakelab::vision ALIAS shakelab_vision)

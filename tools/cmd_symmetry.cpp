@@ -8,12 +8,15 @@
 #include <opencv2/imgproc.hpp>
 
 #include "common.hpp"
+#include "shakelab/sim/particle_symmetry.hpp"
 #include "shakelab/vision/hdf5_io.hpp"
 #include "shakelab/vision/interrupt.hpp"
 #include "shakelab/vision/output_file.hpp"
+#include "shakelab/vision/parse.hpp"
 #include "shakelab/vision/plot.hpp"
 #include "shakelab/vision/progress.hpp"
 #include "shakelab/vision/symmetry.hpp"
+#include "shakelab/vision/symmetry_bed_io.hpp"
 
 namespace shakelab::tools {
 namespace {
@@ -26,6 +29,9 @@ struct SymmetryOpts {
   std::string rows, strip_y, method = "otsu";
   std::string output, plot;
   bool no_pictures = false;
+  double bed_window_d = 5;    // bed signals gathered over this width (diameters)
+  double truth_window_d = 5;  // particle truth window (diameters)
+  bool two_sided = false, one_sided = false;
 };
 
 cv::Scalar class_color(vision::TemporalClass c) {
@@ -98,10 +104,10 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
   // gas's large excursions would otherwise swamp the colour scale of a bed's wave.
   std::vector<double> mean(static_cast<std::size_t>(cols), 0.0), sd(static_cast<std::size_t>(cols), 0.0);
   for (std::int64_t t = 0; t < shown; ++t)
-    for (int c = 0; c < cols; ++c) mean[c] += sig.surface_px[static_cast<std::size_t>(t) * cols + c] / double(shown);
+    for (int c = 0; c < cols; ++c) mean[c] += sig.bed_com_px[static_cast<std::size_t>(t) * cols + c] / double(shown);
   for (std::int64_t t = 0; t < shown; ++t)
     for (int c = 0; c < cols; ++c) {
-      const double d = sig.surface_px[static_cast<std::size_t>(t) * cols + c] - mean[c];
+      const double d = sig.bed_com_px[static_cast<std::size_t>(t) * cols + c] - mean[c];
       sd[c] += d * d / double(shown);
     }
   for (auto& v : sd) v = std::sqrt(v) > 1e-6 ? std::sqrt(v) : 1.0;
@@ -109,7 +115,7 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
     for (int x = 0; x < image_width; ++x) {
       const int c = col_of[x];
       st.values[static_cast<std::size_t>(t) * image_width + x] =
-          static_cast<float>((sig.surface_px[static_cast<std::size_t>(t) * cols + c] - mean[c]) / sd[c]);
+          static_cast<float>((sig.bed_com_px[static_cast<std::size_t>(t) * cols + c] - mean[c]) / sd[c]);
     }
   st.value_limits = std::make_pair(-2.0, 2.0);
   st.colormap = cv::COLORMAP_TWILIGHT_SHIFTED;
@@ -118,7 +124,7 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
   st.y_min = 0;
   st.y_max = r.fps > 0 ? shown / r.fps : static_cast<double>(shown);
   st.y_down = true;
-  st.title = "Bed-surface height per column, standardised, space-time (first " + std::to_string(shown) + " frames)";
+  st.title = "Bed centre-of-mass height per column (the deciding signal), standardised, space-time (first " + std::to_string(shown) + " frames)";
   st.x_label = xl;
   st.y_label = "time (s), downward";
   st.value_label = "(height - mean) / s.d.";
@@ -144,7 +150,7 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
     sp.y_min = -0.5 * bin;
     sp.y_max = r.frequency_hz.back() + 0.5 * bin;
     sp.y_down = false;
-    sp.title = "Power spectrum per column (surface, centre of mass, strip intensity; normalised)";
+    sp.title = "Power spectrum per column (bed centre of mass, surface, centre of mass, strip intensity; normalised)";
     sp.x_label = xl;
     sp.y_label = "frequency (Hz)";
     sp.value_label = "log10 power fraction";
@@ -314,13 +320,15 @@ void write_h5(vision::H5Writer& h5, const vision::SymmetryResult& r, const visio
 
 // One pass over the input. Returns false if interrupted.
 bool run_pass(const SymmetryOpts& o, const vision::SymmetryOptions&, const std::string& label,
-              vision::FrameSource& src, vision::SymmetryAnalyzer& a, std::vector<std::int64_t>& frame_index) {
+              vision::FrameSource& src, vision::SymmetryAnalyzer& a, std::vector<std::int64_t>& frame_index,
+              const std::vector<double>& base_row_px = {}) {
   vision::Progress bar(label, src.selected_count(), "frames", o.in.quiet);
   vision::Frame f;
   frame_index.clear();
   try {
     while (src.next(f)) {
-      a.add(f.pixels.view(), f.bit_depth);
+      const bool known = f.index >= 0 && f.index < static_cast<std::int64_t>(base_row_px.size());
+      a.add(f.pixels.view(), f.bit_depth, known ? base_row_px[static_cast<std::size_t>(f.index)] : std::nan(""));
       frame_index.push_back(f.index);
       bar.update(a.frames());
       vision::throw_if_interrupted();
@@ -337,10 +345,6 @@ void run_symmetry(const SymmetryOpts& o) {
   if (o.output.empty()) throw Error("-o/--output is required (an .h5 file)");
   vision::SymmetryOptions so = o.sym;
   so.binarize.method = vision::parse_threshold_method(o.method);
-  if (o.column_d > 0) {
-    if (!(o.diameter_px > 0)) throw Error("--column-d needs --particle-diameter-px (the particle diameter in px)");
-    so.column_px = std::max(1, static_cast<int>(std::lround(o.column_d * o.diameter_px)));
-  }
   if (!o.rows.empty()) {
     const auto [a, b] = vision::parse_int_interval(o.rows, "--rows");
     so.region = {a, b};
@@ -349,7 +353,39 @@ void run_symmetry(const SymmetryOpts& o) {
     const auto [a, b] = vision::parse_int_interval(o.strip_y, "--strip-y");
     so.strip = {a, b};
   }
-  auto src = vision::prefetch(open_input(o.in));
+  // A simulation file gives the container frame (the base row of every snapshot, from
+  // the box position and the camera) and the particle truth.
+  std::unique_ptr<sim::SimFile> simfile;
+  sim::Camera camera;
+  std::vector<double> base_rows;
+  double d_px = o.diameter_px;
+  if (sim::is_simulation_file(o.in.path)) {
+    simfile = std::make_unique<sim::SimFile>(o.in.path);
+    camera = sim::make_camera(simfile->header(), o.in.render);
+    const double roi_y = o.in.roi.empty() ? 0.0 : vision::parse_rect(o.in.roi, "--roi").y;
+    for (double z : simfile->box_z_m()) base_rows.push_back(camera.row(z) - roi_y);
+    if (!(d_px > 0)) d_px = camera.diameter_px;
+    // Steel renders darker and glass lighter than the background.
+    if (!o.one_sided && !o.in.render.binary && simfile->header().n_steel > 0 && simfile->header().n_glass > 0)
+      so.two_sided = true;
+  }
+  if (o.two_sided) so.two_sided = true;
+  if (o.column_d > 0) {
+    if (!(d_px > 0)) throw Error("--column-d needs --particle-diameter-px (the particle diameter in px)");
+    so.column_px = std::max(1, static_cast<int>(std::lround(o.column_d * d_px)));
+  }
+  if (d_px > 0) {
+    so.grain_px = d_px;
+    so.bed_window_px = o.bed_window_d * d_px;
+  }
+  // Simulation input without --roi: the cell between the side walls (the walls
+  // are not bed; sim::cell_columns_px).
+  InputOptions in = o.in;
+  if (simfile && in.roi.empty()) {
+    const auto [x0, x1] = sim::cell_columns_px(camera, simfile->header());
+    in.roi = std::to_string(x0) + ",0," + std::to_string(x1 - x0) + "," + std::to_string(camera.height_px);
+  }
+  auto src = vision::prefetch(open_input(in));
   so.fps = src->fps();
   if (!(so.fps > 0))
     throw Error("'" + o.in.path + "' stores no frame rate: give the recording rate with --fps (frames/s)");
@@ -378,13 +414,13 @@ void run_symmetry(const SymmetryOpts& o) {
       so.shake_hz = drive.shake_hz;
       estimated = true;
       std::fprintf(stderr, "symmetry: drive frequency estimated as %.5g Hz (%s)\n", drive.shake_hz, drive.note.c_str());
-      src = vision::prefetch(open_input(o.in));
+      src = vision::prefetch(open_input(in));
       analyzer.reset();
     }
   }
   if (!analyzer) {
     analyzer = std::make_unique<vision::SymmetryAnalyzer>(so, src->width(), src->height());
-    complete = run_pass(o, so, estimated ? "symmetry 2/2" : "symmetry", *src, *analyzer, frame_index);
+    complete = run_pass(o, so, estimated ? "symmetry 2/2" : "symmetry", *src, *analyzer, frame_index, base_rows);
   }
   if (analyzer->frames() == 0) throw Error("'" + o.in.path + "': the frame range selects no frames");
   vision::SymmetryResult r = analyzer->finish();
@@ -392,13 +428,28 @@ void run_symmetry(const SymmetryOpts& o) {
     r.shake_hz_estimated = true;
     r.drive = drive;
   }
-  const double d_px = o.diameter_px;
   const std::string summary = vision::summarize(r, d_px);
+  std::string truth_line;
   {
     vision::H5Writer h5(out.temp_path().string());
     h5.write_provenance(provenance_for(*src));
-    write_h5(h5, r, analyzer->signals(), frame_index, o, so, d_px, summary, complete, src->frames_lost(),
+    SymmetryOpts used = o;
+    used.in = in;  // the ROI as analysed
+    write_h5(h5, r, analyzer->signals(), frame_index, used, so, d_px, summary, complete, src->frames_lost(),
              analyzer->row_bin_px());
+    vision::write_bed_measures(h5, "/symmetry", r, analyzer->signals(), so, !base_rows.empty());
+    if (simfile && r.determined) {
+      sim::ParticleSymmetryOptions po;
+      po.window_d = o.truth_window_d;
+      po.roi_x_px = vision::parse_rect(in.roi, "--roi").x;
+      vision::SymmetryOptions to = so;
+      to.shake_hz = r.shake_hz;
+      const auto truth = sim::particle_symmetry(*simfile, camera, r.columns, frame_index, to, po);
+      const double agree = vision::class_agreement(r, truth.result);
+      sim::write_particle_symmetry(h5, "/symmetry/particles", truth, agree);
+      truth_line = "particle truth: " + vision::summarize(truth.result, d_px) + "; image and particles agree in " +
+                   std::to_string(static_cast<int>(std::lround(100 * agree))) + " % of columns";
+    }
     h5.close();
   }
   if (!complete) {
@@ -416,6 +467,7 @@ void run_symmetry(const SymmetryOpts& o) {
                estimated ? "estimated" : (from_file ? "from the file" : (r.shake_hz > 0 ? "given" : "unknown")), r.periods, r.columns.size(),
                so.column_px, o.output.c_str(), plot.empty() ? "" : ", ", plot.c_str());
   std::printf("%s\n", summary.c_str());
+  if (!truth_line.empty()) std::printf("%s\n", truth_line.c_str());
 }
 
 }  // namespace
@@ -444,6 +496,15 @@ void add_symmetry_command(CLI::App& app) {
   cmd->add_option("--plot", o->plot, "Picture PNG (default: OUTPUT with .png)");
   cmd->add_flag("--no-pictures", o->no_pictures, "Write only the HDF5 file (and a --plot named explicitly)");
   add_binarize_options(cmd, o->sym.binarize, o->method);
+  cmd->add_option("--bed-window-d", o->bed_window_d,
+                  "Width over which a column's bed signals are gathered, particle diameters (with a known diameter)")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  cmd->add_option("--truth-window-d", o->truth_window_d,
+                  "Simulation input: x window of the particle truth per column, particle diameters")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  auto* ts = cmd->add_flag("--two-sided", o->two_sided,
+                           "Particles both darker and lighter than the background (default for two-species simulations)");
+  cmd->add_flag("--one-sided", o->one_sided, "Never use the two-sided threshold")->excludes(ts);
   cmd->add_option("--min-periods", o->sym.min_periods, "Fewer drive periods recorded: undetermined")
       ->capture_default_str();
   cmd->add_option("--similar", o->sym.similar, "Similarity S above which frames count as alike (0..1)")

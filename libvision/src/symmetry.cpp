@@ -164,6 +164,10 @@ void SymmetryOptions::validate() const {
   if (!(drift_fraction >= 0 && drift_fraction < 0.2)) bad("drift_fraction", drift_fraction, "a fraction in [0, 0.2)");
   if (min_segment_columns < 1) bad("--min-segment-columns", min_segment_columns, ">= 1 column");
   if (!(min_line_strength > 1)) bad("min_line_strength", min_line_strength, "> 1");
+  if (!(grain_px >= 0) || !std::isfinite(grain_px)) bad("--particle-diameter-px", grain_px, "a diameter >= 0 px (0 = column width)");
+  if (!(bed_window_px >= 0) || !std::isfinite(bed_window_px)) bad("--bed-window-d", bed_window_px, "a width >= 0");
+  if (!(dense_fraction > 0 && dense_fraction < 1)) bad("dense_fraction", dense_fraction, "a fraction in (0, 1)");
+  if (!(static_bed_grains >= 0)) bad("static_bed_grains", static_bed_grains, ">= 0 grains");
   binarize.validate();
 }
 
@@ -186,6 +190,11 @@ struct SymmetryAnalyzer::Impl {
   std::vector<double> strip_sum;  // per column, raw levels
   std::vector<double> block;
   std::vector<std::int32_t> counts;  // ncol x region rows
+  // Bed signals: columns gathered per column ([win_lo, win_hi] inclusive), smoothing
+  // length in rows.
+  int win = 0, grain_rows = 1;
+  double grain = 0;
+  std::vector<double> phi, prefix;  // scratch: a window's solid fraction per row
 
   const float* slot(std::int64_t frame) const {
     return ring.data() + static_cast<std::size_t>(frame % ring_size) * ncol * nrb;
@@ -247,6 +256,14 @@ SymmetryAnalyzer::SymmetryAnalyzer(const SymmetryOptions& options, int width, in
   m.strip_sum.resize(static_cast<std::size_t>(m.ncol));
   m.block.resize(nb);
   m.counts.resize(static_cast<std::size_t>(m.ncol) * m.region.rows());
+  m.grain = options.grain_px > 0 ? options.grain_px : options.column_px;
+  m.grain_rows = std::max(1, static_cast<int>(std::lround(m.grain)));
+  // Columns on each side so that the window spans about bed_window_px.
+  m.win = options.bed_window_px > options.column_px
+              ? static_cast<int>(std::lround(0.5 * (options.bed_window_px / options.column_px - 1)))
+              : 0;
+  m.phi.resize(static_cast<std::size_t>(m.region.rows()));
+  m.prefix.resize(static_cast<std::size_t>(m.region.rows()) + 1);
 }
 
 SymmetryAnalyzer::~SymmetryAnalyzer() = default;
@@ -256,6 +273,27 @@ int SymmetryAnalyzer::columns() const { return impl_->ncol; }
 const ColumnSignals& SymmetryAnalyzer::signals() const { return impl_->sig; }
 
 void SymmetryAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth) {
+  add(frame, bit_depth, std::nan(""));
+}
+
+namespace {
+
+// Background level and half-width of the background band for the two-sided
+// threshold: the histogram's mode, and the Otsu level of the histogram folded about
+// it (|v - mode|), so that dark and light particles both lie outside the band.
+std::pair<int, int> two_sided_band(const std::vector<std::uint64_t>& h) {
+  const int n = static_cast<int>(h.size());
+  int mode = 0;
+  for (int v = 1; v < n; ++v)
+    if (h[v] > h[mode]) mode = v;
+  std::vector<std::uint64_t> folded(static_cast<std::size_t>(n), 0);
+  for (int v = 0; v < n; ++v) folded[static_cast<std::size_t>(std::abs(v - mode))] += h[v];
+  return {mode, otsu_level(folded)};
+}
+
+}  // namespace
+
+void SymmetryAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth, double base_row_px) {
   auto& m = *impl_;
   if (frame.width() != m.width || frame.height() != m.height)
     throw Error("symmetry: frame " + std::to_string(m.sig.frames) + " is " + std::to_string(frame.width()) + "x" +
@@ -270,7 +308,14 @@ void SymmetryAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth) {
   const bool inline_threshold = bo.method != ThresholdMethod::kAdaptive && bo.open_radius_px == 0 &&
                                 bo.close_radius_px == 0;
   std::uint32_t level = 0;
-  if (inline_threshold) {
+  // Two-sided: solid where value < lo or value > hi.
+  const bool two_sided = inline_threshold && m.opt.two_sided && bo.method == ThresholdMethod::kOtsu;
+  std::uint32_t lo = 0, hi = 0;
+  if (two_sided) {
+    const auto [mode, half] = two_sided_band(detail::fast_histogram(reg, bit_depth));
+    lo = static_cast<std::uint32_t>(std::max(0, mode - half));
+    hi = static_cast<std::uint32_t>(mode + half);
+  } else if (inline_threshold) {
     const double lv = bo.method == ThresholdMethod::kFixed ? bo.level * full
                                                            : static_cast<double>(otsu_level(detail::fast_histogram(reg, bit_depth)));
     // binarize: particle where value > level (or, inverted, where value <= level).
@@ -296,6 +341,11 @@ void SymmetryAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth) {
         for (int x = x0; x < x1; ++x) {
           s += r[x];
           n += b[x] >> 7;  // binarize writes 0 or 255
+        }
+      } else if (two_sided) {
+        for (int x = x0; x < x1; ++x) {
+          s += r[x];
+          n += (r[x] < lo) | (r[x] > hi);
         }
       } else {
         for (int x = x0; x < x1; ++x) {
@@ -335,6 +385,66 @@ void SymmetryAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth) {
     m.sig.surface_px.push_back(surface);
     m.sig.com_px.push_back(com);
     m.sig.intensity.push_back(static_cast<float>(m.strip_sum[c] / (strip_px * full)));
+  }
+
+  // Bed signals, per column over its window. Rows [0, y_end) of the region lie above
+  // the base (at least 1 px, clear of its soft edge); heights are measured from zb.
+  {
+    const double zb = std::isfinite(base_row_px) ? base_row_px - m.region.row_begin : static_cast<double>(rh);
+    const int y_end = std::clamp(static_cast<int>(std::floor(zb - 1.5)) + 1, 0, rh);
+    const int g = m.grain_rows;
+    for (int c = 0; c < m.ncol; ++c) {
+      const int c0 = std::max(0, c - m.win), c1 = std::min(m.ncol - 1, c + m.win);
+      const double wpx = m.col_begin[c1 + 1] - m.col_begin[c0];
+      for (int y = 0; y < y_end; ++y) {
+        std::int32_t k = 0;
+        for (int cc = c0; cc <= c1; ++cc) k += m.counts[static_cast<std::size_t>(cc) * rh + y];
+        m.phi[y] = k / wpx;
+      }
+      m.prefix[0] = 0;
+      for (int y = 0; y < y_end; ++y) m.prefix[y + 1] = m.prefix[y] + m.phi[y];
+      // Smoothed over g rows (zero outside [0, y_end): nothing below the base).
+      auto smooth = [&](int y) {
+        const int a = std::clamp(y - g / 2, 0, y_end), b = std::clamp(y - g / 2 + g, 0, y_end);
+        return (m.prefix[b] - m.prefix[a]) / g;
+      };
+      double fill = 0;
+      for (int y = 0; y < y_end; ++y) fill = std::max(fill, smooth(y));
+      float surface = 0, com = 0;
+      if (fill > 0) {
+        const double half = m.opt.dense_fraction * fill;
+        // From the base upward: the lowest dense row, then the first row above it
+        // that is no longer dense; gas above that gap does not count.
+        int y = y_end - 1;
+        while (y >= 0 && smooth(y) < half) --y;
+        double prev = smooth(y);
+        int top = y;
+        for (; y >= 0; --y) {
+          const double v = smooth(y);
+          if (v < half) break;
+          prev = v;
+          top = y;
+        }
+        // Crossing between the row `top` (dense) and the one above (or the region top).
+        double z_surf = zb - top;  // top edge of row `top`
+        if (y >= 0) {
+          const double v = smooth(y);
+          z_surf += std::clamp((prev - half) / std::max(prev - v, 1e-12), 0.0, 1.0) - 0.5;
+        }
+        surface = static_cast<float>(z_surf);
+        // Mass up to half a grain above the surface.
+        const int y_lo = std::clamp(static_cast<int>(std::floor(zb - z_surf - 0.5 * m.grain)), 0, y_end);
+        double mass = 0, moment = 0;
+        for (int yy = y_lo; yy < y_end; ++yy) {
+          mass += m.phi[yy];
+          moment += m.phi[yy] * (zb - yy - 0.5);
+        }
+        com = mass > 0 ? static_cast<float>(moment / mass) : 0.0f;
+      }
+      m.sig.bed_surface_px.push_back(surface);
+      m.sig.bed_com_px.push_back(com);
+      m.sig.bed_fill.push_back(static_cast<float>(fill));
+    }
   }
 
   // Block means into the ring, per-block Welford statistics.
@@ -407,12 +517,27 @@ std::vector<double> mean_series(const std::vector<float>& v, int columns, std::i
 
 double clamp01(double v) { return std::clamp(v, 0.0, 1.0); }
 
-void classify(ColumnMeasures& m, const SymmetryOptions& o) {
+std::string format_extent(double a, double b, const char* unit) {
+  char buf[96];
+  auto num = [](double v) {
+    char s[32];
+    std::snprintf(s, sizeof s, "%.1f", v);
+    std::string t(s);
+    if (t.size() > 2 && t.compare(t.size() - 2, 2, ".0") == 0) t.resize(t.size() - 2);
+    return t;
+  };
+  std::snprintf(buf, sizeof buf, "%s\xE2\x80\x93%s %s", num(a).c_str(), num(b).c_str(), unit);
+  return buf;
+}
+
+}  // namespace
+
+void classify_column(ColumnMeasures& m, const SymmetryOptions& o, double static_threshold) {
   using C = TemporalClass;
   const double s1 = m.similarity_1, s2 = m.similarity_2;
-  if (m.motion_rms < o.static_motion) {
+  if (m.bed_motion_px < static_threshold) {
     m.raw_cls = C::kStatic;
-    m.confidence = o.static_motion > 0 ? clamp01((o.static_motion - m.motion_rms) / o.static_motion) : 0.0;
+    m.confidence = static_threshold > 0 ? clamp01((static_threshold - m.bed_motion_px) / static_threshold) : 0.0;
   } else if (s2 >= o.similar && s2 - s1 >= o.period2_gap && m.power_half >= o.half_line) {
     m.raw_cls = C::kPeriod2;
     m.confidence = clamp01(std::min({(s2 - o.similar) / (1 - o.similar), (s2 - s1 - o.period2_gap) / o.period2_gap,
@@ -431,20 +556,79 @@ void classify(ColumnMeasures& m, const SymmetryOptions& o) {
   m.cls = m.raw_cls;
 }
 
-std::string format_extent(double a, double b, const char* unit) {
-  char buf[96];
-  auto num = [](double v) {
-    char s[32];
-    std::snprintf(s, sizeof s, "%.1f", v);
-    std::string t(s);
-    if (t.size() > 2 && t.compare(t.size() - 2, 2, ".0") == 0) t.resize(t.size() - 2);
-    return t;
-  };
-  std::snprintf(buf, sizeof buf, "%s\xE2\x80\x93%s %s", num(a).c_str(), num(b).c_str(), unit);
-  return buf;
+double class_agreement(const SymmetryResult& a, const SymmetryResult& b) {
+  if (a.columns.empty() || a.columns.size() != b.columns.size()) return std::nan("");
+  std::size_t same = 0;
+  for (std::size_t i = 0; i < a.columns.size(); ++i) same += a.columns[i].cls == b.columns[i].cls;
+  return static_cast<double>(same) / a.columns.size();
 }
 
-}  // namespace
+struct SeriesMeasurer::Impl {
+  std::int64_t n = 0;
+  double fps = 0, shake_hz = 0, drift = 0;
+  std::unique_ptr<detail::RealFft> fft;
+  std::vector<double> p;
+};
+
+SeriesMeasurer::SeriesMeasurer(std::int64_t frames, double fps, double shake_hz, double drift_fraction)
+    : impl_(std::make_unique<Impl>()) {
+  impl_->n = frames;
+  impl_->fps = fps;
+  impl_->shake_hz = shake_hz;
+  impl_->drift = drift_fraction;
+  if (frames >= 16) impl_->fft = std::make_unique<detail::RealFft>(static_cast<int>(frames));
+}
+SeriesMeasurer::~SeriesMeasurer() = default;
+
+SeriesMeasures SeriesMeasurer::measure(const std::vector<double>& h, std::vector<double>* power) {
+  auto& m = *impl_;
+  SeriesMeasures r;
+  const std::int64_t n = std::min<std::int64_t>(m.n, static_cast<std::int64_t>(h.size()));
+  if (power) power->clear();
+  if (n < 2 || !(m.shake_hz > 0)) return r;
+  double mean = 0;
+  for (std::int64_t t = 0; t < n; ++t) mean += h[t];
+  mean /= n;
+  double var = 0;
+  for (std::int64_t t = 0; t < n; ++t) var += (h[t] - mean) * (h[t] - mean);
+  var /= n;
+  if (!(var > 0)) return r;
+  const double tau = m.fps / m.shake_hz;
+  const int i1 = static_cast<int>(std::floor(tau)), i2 = static_cast<int>(std::floor(2 * tau));
+  const double w1 = tau - i1, w2 = 2 * tau - i2;
+  double d1 = 0, dt = 0, d2t = 0;
+  std::int64_t k = 0;
+  // The same frames enter every lag (from i2 + 1 on), as in the block similarity.
+  for (std::int64_t t = i2 + 1; t < n; ++t, ++k) {
+    const double v = h[t];
+    const double e1 = v - h[t - 1];
+    const double et = v - ((1 - w1) * h[t - i1] + w1 * h[t - i1 - 1]);
+    const double e2 = v - ((1 - w2) * h[t - i2] + w2 * h[t - i2 - 1]);
+    d1 += e1 * e1;
+    dt += et * et;
+    d2t += e2 * e2;
+  }
+  if (k == 0) return r;
+  r.varies = true;
+  r.similarity_1 = 1 - dt / k / (2 * var);
+  r.similarity_2 = 1 - d2t / k / (2 * var);
+  r.motion_rms = std::sqrt(std::max(0.0, var - 0.5 * d1 / k));
+  if (m.fft && m.fft->power(h, m.p)) {
+    const double bin_hz = m.fps / m.n, f = m.shake_hz;
+    r.power_half = detail::band_power(m.p, 0.5 * f, bin_hz, m.drift, nullptr);
+    r.power_1 = detail::band_power(m.p, f, bin_hz, m.drift, nullptr);
+    r.power_2 = detail::band_power(m.p, 2 * f, bin_hz, m.drift, nullptr);
+    std::vector<char> used(m.p.size(), 0);
+    for (int hh = 1; hh <= 8 && 0.5 * hh * f < 0.5 * m.fps; ++hh)
+      detail::band_power(m.p, 0.5 * hh * f, bin_hz, m.drift, &used);
+    double lines = 0;
+    for (std::size_t i = 1; i < m.p.size(); ++i)
+      if (used[i]) lines += m.p[i];
+    r.broadband = clamp01(1 - lines);
+    if (power) *power = m.p;
+  }
+  return r;
+}
 
 DriveEstimate estimate_drive_frequency(const ColumnSignals& s, double fps, const SymmetryOptions& o) {
   DriveEstimate d;
@@ -521,11 +705,13 @@ std::vector<Segment> segment_columns(std::vector<ColumnMeasures>& cols, int min_
     changed = false;
     auto r = runs();
     // A node of a standing wave moves with the base only (period 1, or static on a
-    // still base): a period-1 or static run between two period-2 runs, narrower than
-    // both, is part of the wave.
+    // still base), or hardly at all, so that its measures decide nothing
+    // (undetermined): such a run between two period-2 runs, narrower than the wider
+    // of them, is part of the wave.
     for (std::size_t i = 1; i + 1 < r.size() && !changed; ++i) {
       const auto width = [&](std::size_t j) { return r[j].last_column - r[j].first_column + 1; };
-      if ((r[i].cls == TemporalClass::kPeriod1 || r[i].cls == TemporalClass::kStatic) &&
+      if ((r[i].cls == TemporalClass::kPeriod1 || r[i].cls == TemporalClass::kStatic ||
+           r[i].cls == TemporalClass::kUndetermined) &&
           r[i - 1].cls == TemporalClass::kPeriod2 && r[i + 1].cls == TemporalClass::kPeriod2 &&
           width(i) < std::max(width(i - 1), width(i + 1))) {
         for (int c = r[i].first_column; c <= r[i].last_column; ++c) cols[c].cls = TemporalClass::kPeriod2;
@@ -643,7 +829,13 @@ SymmetryResult SymmetryAnalyzer::finish() const {
     r.spectrum.assign(static_cast<std::size_t>(m.ncol) * map_bins, 0.0f);
   }
   std::vector<double> comb, p;
-  std::vector<char> used;
+  std::unique_ptr<SeriesMeasurer> bed;
+  if (r.shake_hz > 0) bed = std::make_unique<SeriesMeasurer>(n, o.fps, r.shake_hz, o.drift_fraction);
+  // A bed centre of mass moving less than this (coherent rms) is static: a few
+  // hundredths of a grain, far below any bed's flight or wave (>= 0.1 grain in
+  // every labelled case, docs/symmetry.md) and above the flicker of a still bed's
+  // surface pixels, which the lag-1 covariance removes anyway.
+  const double static_px = o.static_bed_grains * m.grain;
   for (int c = 0; c < m.ncol; ++c) {
     ColumnMeasures cm;
     cm.begin_px = m.col_begin[c];
@@ -656,34 +848,40 @@ SymmetryResult SymmetryAnalyzer::finish() const {
     const double cov1 = var - 0.5 * m.d1[c] / lf;
     cm.motion_rms = std::sqrt(std::max(0.0, cov1) / m.nrb);
     if (var > 0 && m.lag_frames > 0 && similarity_ok) {
-      cm.similarity_1 = 1 - m.dt[c] / lf / (2 * var);
-      cm.similarity_2 = 1 - m.d2t[c] / lf / (2 * var);
+      cm.pixel_similarity_1 = 1 - m.dt[c] / lf / (2 * var);
+      cm.pixel_similarity_2 = 1 - m.d2t[c] / lf / (2 * var);
     }
-    if (spectra) {
-      comb.assign(static_cast<std::size_t>(fft->bins()), 0.0);
-      int k = 0;
-      for (const auto* v : {&m.sig.surface_px, &m.sig.com_px, &m.sig.intensity})
-        if (fft->power(column_series(*v, m.ncol, n, c), p)) {
+    // The deciding measures: the bed's centre of mass (docs/symmetry.md says why).
+    if (bed) {
+      const SeriesMeasures b = bed->measure(column_series(m.sig.bed_com_px, m.ncol, n, c), spectra ? &p : nullptr);
+      if (similarity_ok) {
+        cm.similarity_1 = b.similarity_1;
+        cm.similarity_2 = b.similarity_2;
+      }
+      cm.bed_motion_px = b.motion_rms;
+      cm.power_half = b.power_half;
+      cm.power_1 = b.power_1;
+      cm.power_2 = b.power_2;
+      cm.broadband = b.broadband;
+      if (spectra) {
+        // Map: the mean of the normalised spectra of all four signals.
+        comb.assign(static_cast<std::size_t>(fft->bins()), 0.0);
+        int k = 0;
+        if (b.varies && !p.empty()) {
           for (std::size_t i = 0; i < p.size(); ++i) comb[i] += p[i];
           ++k;
         }
-      if (k > 0) {
-        for (auto& v : comb) v /= k;
-        used.assign(comb.size(), 0);
-        const double f = r.shake_hz;
-        cm.power_half = detail::band_power(comb, 0.5 * f, bin_hz, o.drift_fraction, nullptr);
-        cm.power_1 = detail::band_power(comb, f, bin_hz, o.drift_fraction, nullptr);
-        cm.power_2 = detail::band_power(comb, 2 * f, bin_hz, o.drift_fraction, nullptr);
-        double lines = 0;
-        for (int h = 1; h <= 8 && 0.5 * h * f < 0.5 * o.fps; ++h)
-          detail::band_power(comb, 0.5 * h * f, bin_hz, o.drift_fraction, &used);
-        for (std::size_t i = 1; i < comb.size(); ++i)
-          if (used[i]) lines += comb[i];
-        cm.broadband = clamp01(1 - lines);
-        for (int b = 0; b < map_bins; ++b) r.spectrum[static_cast<std::size_t>(c) * map_bins + b] = static_cast<float>(comb[b]);
+        for (const auto* v : {&m.sig.surface_px, &m.sig.com_px, &m.sig.intensity})
+          if (fft->power(column_series(*v, m.ncol, n, c), p)) {
+            for (std::size_t i = 0; i < p.size(); ++i) comb[i] += p[i];
+            ++k;
+          }
+        if (k > 0)
+          for (int bb = 0; bb < map_bins; ++bb)
+            r.spectrum[static_cast<std::size_t>(c) * map_bins + bb] = static_cast<float>(comb[bb] / k);
       }
     }
-    if (ok) classify(cm, o);
+    if (ok) classify_column(cm, o, static_px);
     r.columns.push_back(cm);
   }
   r.min_segment_columns = o.min_segment_columns;

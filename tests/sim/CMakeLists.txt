@@ -14,3 +14,7 @@ target_link_libraries(make_demo_sim PRIVATE shakelab::vision)
 shakelab_add_test(sim_piv_render_tests
   SOURCES piv_render_test.cpp
   LIBS shakelab::sim shakelab::piv)
+# --- temporal symmetry of rendered granular scenes against particle truth (issue 16)
+shakelab_add_test(sim_particle_symmetry_tests
+  SOURCES particle_symmetry_test.cpp
+  LIBS shakelab::sim)

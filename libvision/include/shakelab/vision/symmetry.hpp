@@ -64,10 +64,29 @@ struct SymmetryOptions {
   // Surface: the row above which this fraction of the column's solid pixels lies
   // (a quantile, so a few gas particles above the bed do not move it much).
   double surface_quantile = 0.05;
+  // Granular-bed signals (docs/symmetry.md, "Bed signals"). grain_px: the particle
+  // diameter in px (0 = column_px), the length over which a column's solid-fraction
+  // profile is smoothed in height. bed_window_px: the width over which a column's bed
+  // signals are gathered, centred on the column (0 or <= column_px = the column
+  // alone); a window of a few grains holds enough grains that one grain's jump
+  // does not move the bed's centre of mass. dense_fraction: the dense-bed surface is
+  // where the smoothed solid fraction, going up from the bed, first drops below
+  // this fraction of the column's densest value.
+  double grain_px = 0;
+  double bed_window_px = 0;
+  double dense_fraction = 0.5;
+  // Two-sided threshold for two species (steel darker, glass lighter than the
+  // background): the background level is the mode of the region's histogram, and a
+  // pixel is solid when it differs from it by more than the Otsu level of the
+  // folded histogram |v - mode|. Applies with the Otsu method only.
+  bool two_sided = false;
   // Decision rules (docs/symmetry.md explains each number).
   double min_periods = 10;           // fewer drive periods recorded: undetermined
   double min_frames_per_period = 4;  // fps below this x f: undetermined
   double static_motion = 0.005;      // motion_rms below this (fraction of full scale): static
+  // Bed centre of mass: coherent rms motion below this fraction of a grain is static
+  // (a node of a wave, a still bed); see docs/symmetry.md.
+  double static_bed_grains = 0.02;
   double similar = 0.6;              // S above this: "similar"
   double period2_gap = 0.2;          // period 2 needs S(2 tau) - S(tau) at least this
   double half_line = 0.1;            // ... and at least this fraction of power at f/2
@@ -85,6 +104,41 @@ struct ColumnSignals {
   std::vector<float> surface_px;    // bed-surface height, px above the region bottom
   std::vector<float> com_px;        // centre-of-mass height of the solid pixels, px
   std::vector<float> intensity;     // mean strip intensity, fraction of full scale
+  // Bed signals, heights in px above the base (the container frame) when the frame's
+  // base row is given to add(), else above the region bottom; gathered over the
+  // column's bed window.
+  std::vector<float> bed_surface_px;  // dense-bed surface (see dense_fraction)
+  std::vector<float> bed_com_px;      // centre of mass of the solid pixels below the
+                                      // dense-bed surface + half a grain
+  std::vector<float> bed_fill;        // densest smoothed solid fraction of the column
+};
+
+// Measures of one scalar time series (a column's bed centre of mass, or a particle
+// truth), the same definitions as the block similarity: S(L) = 1 - <(h(t) -
+// h(t - L))^2>_t / (2 var h), t from floor(2 tau) + 1 on, h(t - L) interpolated;
+// motion_rms = sqrt(lag-1 autocovariance) in the series' units; line fractions of
+// the detrended Hann-windowed spectrum.
+struct SeriesMeasures {
+  double similarity_1 = 0, similarity_2 = 0;
+  double motion_rms = 0;
+  double power_half = 0, power_1 = 0, power_2 = 0, broadband = 0;
+  bool varies = false;  // false: constant series (all measures 0)
+};
+
+// Measures series of one length at one rate and drive frequency. Holds an FFTW plan:
+// not thread-safe; make it outside loops.
+class SeriesMeasurer {
+ public:
+  SeriesMeasurer(std::int64_t frames, double fps, double shake_hz, double drift_fraction);
+  ~SeriesMeasurer();
+  SeriesMeasurer(const SeriesMeasurer&) = delete;
+  SeriesMeasurer& operator=(const SeriesMeasurer&) = delete;
+  // `power` (optional) receives the normalised power spectrum, bins 0..n/2.
+  SeriesMeasures measure(const std::vector<double>& h, std::vector<double>* power = nullptr);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
 };
 
 struct ColumnMeasures {
@@ -95,7 +149,13 @@ struct ColumnMeasures {
   double similarity_1 = 0, similarity_2 = 0;  // S(tau), S(2 tau)
   double motion_rms = 0;                      // fraction of full scale
   double power_half = 0, power_1 = 0, power_2 = 0, broadband = 0;  // fractions of power
+  // The deciding measures above are those of the bed centre of mass (bed_*); the
+  // grey-level block similarity of the column's pixels is kept beside them.
+  double pixel_similarity_1 = 0, pixel_similarity_2 = 0;
+  double bed_motion_px = 0;  // coherent rms motion of the bed centre of mass, px
 };
+
+
 
 struct Segment {
   TemporalClass cls = TemporalClass::kUndetermined;
@@ -129,6 +189,14 @@ struct SymmetryResult {
   std::vector<float> spectrum;
 };
 
+// Per-column classification from deciding measures (the rules of docs/symmetry.md).
+// static_motion: the column's motion scale (here bed_motion_px) and its threshold.
+void classify_column(ColumnMeasures& m, const SymmetryOptions& options, double static_threshold);
+
+// Fraction of columns of `a` whose class equals that of `b` (same column count);
+// columns undetermined in both count as agreeing. NaN when either is empty.
+double class_agreement(const SymmetryResult& a, const SymmetryResult& b);
+
 class SymmetryAnalyzer {
  public:
   // width, height: size of the frames that will be added. Throws shakelab::Error
@@ -140,6 +208,11 @@ class SymmetryAnalyzer {
 
   // One frame (same size every time), in time order at the constant rate fps.
   void add(ImageView<std::uint16_t> frame, int bit_depth);
+  // The same, with the row of the base's top surface in this frame (continuous, rows
+  // of `frame`, growing downward; NaN = not known): the bed signals are then heights
+  // above the base, and rows below it are not bed. A base-plate detector or the
+  // simulation file's box position supplies it.
+  void add(ImageView<std::uint16_t> frame, int bit_depth, double base_row_px);
   std::int64_t frames() const;
   int columns() const;
   int row_bin_px() const;  // block height used

@@ -1,0 +1,191 @@
+// Tests for libsim/src/particle_symmetry.cpp and, through it, the granular-bed
+// signals of libvision/src/symmetry.cpp (issue 16): rendered simulation files whose
+// class is known, analysed from the images and from the particles.
+//
+// Cases: the shared real simulation of a standing f/2 wave (sim_uw_period2, skipped
+// when absent), and manufactured scenes (granular_scenes.hpp): a bouncing bed, a
+// gas, a wave beside a gas, a wave under a sparse gas, a wave through a noisy lit
+// render. In each, the particle truth must give the class the scene was made with,
+// and the image analysis must agree with the truth in >= 80 % of the columns (the
+// issue's "done" criterion).
+#include "shakelab/sim/particle_symmetry.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <sstream>
+
+#include "granular_scenes.hpp"
+#include "shakelab/sim/render.hpp"
+#include "shakelab/vision/error.hpp"
+#include "test_support.hpp"
+
+namespace ss = shakelab::sim;
+namespace sv = shakelab::vision;
+namespace st = shakelab::test;
+using sv::TemporalClass;
+
+namespace {
+
+std::string dump(const ss::SimulationSymmetry& a) {
+  std::ostringstream os;
+  os << "agreement " << a.agreement << "\n image: " << sv::summarize(a.image, a.diameter_px)
+     << "\n truth: " << sv::summarize(a.truth.result, a.diameter_px) << "\n";
+  for (std::size_t c = 0; c < a.image.columns.size(); ++c) {
+    const auto& i = a.image.columns[c];
+    const auto& t = a.truth.result.columns[c];
+    char buf[240];
+    std::snprintf(buf, sizeof buf,
+                  "  col %3zu x %4d  image %-12s S1 %6.2f S2 %6.2f ph %5.2f mot %6.2f | truth %-12s S1 %6.2f S2 %6.2f "
+                  "ph %5.2f mot %6.2f\n",
+                  c, i.begin_px, sv::to_string(i.cls), i.similarity_1, i.similarity_2, i.power_half, i.bed_motion_px,
+                  sv::to_string(t.cls), t.similarity_1, t.similarity_2, t.power_half, t.bed_motion_px);
+    os << buf;
+  }
+  return os.str();
+}
+
+double fraction_of(const sv::SymmetryResult& r, TemporalClass c) {
+  int k = 0;
+  for (const auto& m : r.columns) k += m.cls == c;
+  return r.columns.empty() ? 0.0 : static_cast<double>(k) / r.columns.size();
+}
+
+// A 40 d x 5.5 d x 30 d cell at 10 px per diameter, f = 20 Hz, 1000 frames/s, 12
+// periods (600 frames: the method needs 10; the shared case has 12).
+st::GranularScene base_scene(st::GranularPart left, st::GranularPart right, double split_d) {
+  st::GranularScene sc;
+  sc.box.length_d = 40;
+  sc.box.depth_d = 5.5;
+  sc.box.height_d = 30;
+  sc.box.shake_hz = 20;
+  sc.box.fps = 1000;
+  sc.box.frames = 600;
+  sc.box.gamma = 3;
+  sc.box.steel_fraction = 0.5;
+  sc.box.seed = st::test_seed(16);
+  sc.left = left;
+  sc.right = right;
+  sc.split_d = split_d;
+  return sc;
+}
+
+ss::RenderOptions render_10px() {
+  ss::RenderOptions r;
+  r.width_px = 416;  // 40 d at 10 px/d plus the 8 px margins
+  return r;
+}
+
+ss::SimulationSymmetry analyse(const st::GranularScene& sc, const ss::RenderOptions& render) {
+  const auto dir = st::scratch_dir();
+  const std::string path = (dir / "scene.h5").string();
+  st::write_granular_file(path, sc);
+  sv::SymmetryOptions o;
+  o.column_px = 10;  // one diameter
+  return ss::analyse_simulation(path, render, o);
+}
+
+}  // namespace
+
+TEST(ParticleSymmetry, BouncingBedIsPeriod1ByParticlesAndImages) {
+  const auto a = analyse(base_scene(st::GranularPart::kBounce, st::GranularPart::kBounce, 0), render_10px());
+  ASSERT_TRUE(a.image.determined) << dump(a);
+  // Truth by construction: an inelastic bed at Gamma = 3 repeats every period.
+  EXPECT_GE(fraction_of(a.truth.result, TemporalClass::kPeriod1), 0.95) << dump(a);
+  EXPECT_GE(fraction_of(a.image, TemporalClass::kPeriod1), 0.8) << dump(a);
+  EXPECT_GE(a.agreement, 0.8) << dump(a);
+}
+
+TEST(ParticleSymmetry, GasIsAsynchronousByParticlesAndImages) {
+  auto sc = base_scene(st::GranularPart::kGas, st::GranularPart::kGas, 0);
+  sc.layers = 1;  // a dilute gas: ~130 grains over the cell's height
+  const auto a = analyse(sc, render_10px());
+  ASSERT_TRUE(a.image.determined) << dump(a);
+  EXPECT_GE(fraction_of(a.truth.result, TemporalClass::kAsynchronous), 0.95) << dump(a);
+  EXPECT_GE(fraction_of(a.image, TemporalClass::kAsynchronous), 0.8) << dump(a);
+  EXPECT_GE(a.agreement, 0.8) << dump(a);
+}
+
+TEST(ParticleSymmetry, WaveBesideGasIsPeriod2BesideAsynchronous) {
+  auto sc = base_scene(st::GranularPart::kGas, st::GranularPart::kWave, 10);
+  sc.wave_length_d = 30;
+  const auto a = analyse(sc, render_10px());
+  ASSERT_TRUE(a.image.determined) << dump(a);
+  EXPECT_GE(a.agreement, 0.8) << dump(a);
+  // Class of each side, away from the boundary (the truth window is 5 d wide).
+  for (std::size_t c = 0; c < a.image.columns.size(); ++c) {
+    const double x_d = (a.image.columns[c].begin_px + 5) / a.diameter_px;
+    if (x_d < 7) EXPECT_EQ(a.truth.result.columns[c].cls, TemporalClass::kAsynchronous) << c << "\n" << dump(a);
+    if (x_d > 13) EXPECT_EQ(a.truth.result.columns[c].cls, TemporalClass::kPeriod2) << c << "\n" << dump(a);
+  }
+}
+
+TEST(ParticleSymmetry, WaveUnderASparseGasIsPeriod2) {
+  auto sc = base_scene(st::GranularPart::kWave, st::GranularPart::kWave, 0);
+  sc.gas_above = 40;  // one grain per diameter of cell length, flying 10-30 d up
+  const auto a = analyse(sc, render_10px());
+  ASSERT_TRUE(a.image.determined) << dump(a);
+  EXPECT_GE(fraction_of(a.truth.result, TemporalClass::kPeriod2), 0.9) << dump(a);
+  EXPECT_GE(fraction_of(a.image, TemporalClass::kPeriod2), 0.8) << dump(a);
+  EXPECT_GE(a.agreement, 0.8) << dump(a);
+}
+
+TEST(ParticleSymmetry, WaveThroughANoisyLitRenderIsPeriod2) {
+  auto sc = base_scene(st::GranularPart::kWave, st::GranularPart::kWave, 0);
+  sc.gas_above = 20;
+  auto render = render_10px();
+  render.noise_sigma = 8;     // 3 % of full scale per pixel
+  render.gradient_x = 0.25;   // uneven lighting across and up the cell
+  render.gradient_z = 0.15;
+  render.edge_px = 2;         // blurred grain edges
+  const auto a = analyse(sc, render);
+  ASSERT_TRUE(a.image.determined) << dump(a);
+  EXPECT_GE(fraction_of(a.image, TemporalClass::kPeriod2), 0.8) << dump(a);
+  EXPECT_GE(a.agreement, 0.8) << dump(a);
+}
+
+// The shared real simulation (SOURCE.md): a standing f/2 wave of grains over the
+// whole cell. >= 80 % of the columns period-2 from the images; the others within two
+// columns of a node (a column where the particles' f/2 line holds < half_line of
+// the power or the particles do not call it period-2) or undetermined.
+TEST(ParticleSymmetry, SharedRealWaveIsPeriod2) {
+  const auto path = st::shared_data("sim_uw_period2/uw_period2.h5");
+  if (path.empty()) GTEST_SKIP() << "shared data sim_uw_period2/uw_period2.h5 is absent";
+  sv::SymmetryOptions o;
+  o.column_px = 10;
+  const auto a = ss::analyse_simulation(path.string(), ss::RenderOptions{}, o);
+  ASSERT_TRUE(a.image.determined) << dump(a);
+  const auto& img = a.image.columns;
+  const auto& tr = a.truth.result.columns;
+  const int nc = static_cast<int>(img.size());
+  std::vector<char> node(static_cast<std::size_t>(nc), 0);
+  for (int c = 0; c < nc; ++c)
+    node[c] = tr[c].raw_cls != TemporalClass::kPeriod2 || tr[c].power_half < o.half_line;
+  int p2 = 0, bad = 0;
+  for (int c = 0; c < nc; ++c) {
+    if (img[c].cls == TemporalClass::kPeriod2) {
+      ++p2;
+      continue;
+    }
+    bool near = img[c].cls == TemporalClass::kUndetermined;
+    for (int k = std::max(0, c - 2); k <= std::min(nc - 1, c + 2); ++k) near = near || node[k];
+    if (!near) ++bad;
+    EXPECT_TRUE(near) << "column " << c << " is " << sv::to_string(img[c].cls) << ", not near a node\n" << dump(a);
+  }
+  EXPECT_GE(static_cast<double>(p2) / nc, 0.8) << dump(a);
+  EXPECT_GE(fraction_of(a.truth.result, TemporalClass::kPeriod2), 0.8) << dump(a);
+  EXPECT_GE(a.agreement, 0.8) << dump(a);
+  std::printf("shared wave: %d of %d columns period-2 from images, agreement with particles %.2f\n", p2, nc,
+              a.agreement);
+}
+
+TEST(ParticleSymmetry, TruthWindowIsValidated) {
+  ss::ParticleSymmetryOptions po;
+  po.window_d = -1;
+  try {
+    po.validate();
+    FAIL() << "no error";
+  } catch (const shakelab::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("window_d"), std::string::npos) << e.what();
+  }
+}
