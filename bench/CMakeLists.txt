@@ -16,6 +16,10 @@ target_link_libraries(sim_bench PRIVATE shakelab::sim benchmark::benchmark)
 add_executable(symmetry_bench symmetry_bench.cpp)
 target_compile_options(symmetry_bench PRIVATE ${SHAKELAB_WARNINGS})
 target_link_libraries(symmetry_bench PRIVATE shakelab::vision)
+# Which per-column signal agrees best with the particle truth (issue 16).
+add_executable(symmetry_signals symmetry_signals.cpp)
+target_compile_options(symmetry_signals PRIVATE ${SHAKELAB_WARNINGS})
+target_link_libraries(symmetry_signals PRIVATE shakelab::vision)
 # --- renderer benchmark (issue 5) --------------------------------------------
 add_executable(render_bench render_bench.cpp)
 target_compile_options(render_bench PRIVATE ${SHAKELAB_WARNINGS})

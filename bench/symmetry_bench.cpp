@@ -9,13 +9,15 @@
 //   profile:  decode (prefetch thread) + strip_profile + ProfileStatistics + HDF5 append
 //             (what `shakelab profile` does per frame)
 //   symmetry: decode (prefetch thread) + SymmetryAnalyzer::add + finish()
-//             (binarize, column signals, ring buffer, similarity, spectra)
+//             (binarize, column signals, granular-bed signals over a 5 d window
+//             in the container frame, ring buffer, similarity, spectra)
 #include <chrono>
 #include <ctime>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include "shakelab/vision/frame_sink.hpp"
 #include "shakelab/vision/frame_source.hpp"
@@ -58,17 +60,27 @@ Timing run_profile(const std::string& movie, const std::string& h5_path) {
   return {seconds_since(t0), cpu_seconds() - c0};
 }
 
-Timing run_symmetry(const std::string& movie, std::string* summary) {
+// The options of a granular run: 1 d columns, bed signals over a 5 d window, in
+// the container frame (the base row of every frame given, as a simulation file or a
+// base detector supplies it).
+sv::SymmetryOptions granular_options(double fps) {
+  sv::SymmetryOptions o;
+  o.fps = fps;
+  o.shake_hz = 27.3;
+  o.column_px = 10;  // 1 d at 10 px/d
+  o.grain_px = 10;
+  o.bed_window_px = 50;
+  return o;
+}
+
+Timing run_symmetry(const std::string& movie, const std::vector<double>& base_rows, std::string* summary) {
   const auto t0 = Clock::now();
   const double c0 = cpu_seconds();
   auto src = sv::prefetch(sv::open_movie(movie));
-  sv::SymmetryOptions o;
-  o.fps = src->fps();
-  o.shake_hz = 27.3;
-  o.column_px = 10;  // 1 d at 10 px/d
+  const sv::SymmetryOptions o = granular_options(src->fps());
   sv::SymmetryAnalyzer a(o, src->width(), src->height());
   sv::Frame f;
-  while (src->next(f)) a.add(f.pixels.view(), f.bit_depth);
+  while (src->next(f)) a.add(f.pixels.view(), f.bit_depth, base_rows[static_cast<std::size_t>(f.index)]);
   const auto r = a.finish();
   *summary = sv::summarize(r, 10.0);
   return {seconds_since(t0), cpu_seconds() - c0};
@@ -79,13 +91,10 @@ double analysis_only_fps(const std::string& movie, int frames) {
   auto src = sv::open_movie(movie);
   std::vector<sv::Frame> in(static_cast<std::size_t>(std::min(frames, 60)));
   for (auto& f : in) src->next(f);
-  sv::SymmetryOptions o;
-  o.fps = 1000;
-  o.shake_hz = 27.3;
-  o.column_px = 10;
+  const sv::SymmetryOptions o = granular_options(1000);
   sv::SymmetryAnalyzer a(o, in[0].width(), in[0].height());
   const auto t0 = Clock::now();
-  for (int i = 0; i < frames; ++i) a.add(in[static_cast<std::size_t>(i) % in.size()].pixels.view(), 8);
+  for (int i = 0; i < frames; ++i) a.add(in[static_cast<std::size_t>(i) % in.size()].pixels.view(), 8, 960.0);
   return frames / seconds_since(t0);
 }
 
@@ -116,6 +125,7 @@ int main(int argc, char** argv) {
   if (dir.empty()) dir = (std::filesystem::temp_directory_path() / "shakelab_symmetry_bench").string();
   std::filesystem::create_directories(dir);
   const std::string movie = dir + "/bed1016.mkv";
+  std::vector<double> base_rows;
   {
     sv::SyntheticBedOptions b;
     b.width_px = 1016;
@@ -132,6 +142,7 @@ int main(int argc, char** argv) {
     for (int i = 0; i < frames; ++i) {
       bed.render(i, img);
       sink->write(img.view());
+      base_rows.push_back(bed.base_row(i / b.fps));
     }
     sink->commit();
   }
@@ -141,7 +152,7 @@ int main(int argc, char** argv) {
   std::string summary;
   for (int k = 0; k < repeats; ++k) {
     const Timing p = run_profile(movie, dir + "/profile.h5");
-    const Timing q = run_symmetry(movie, &summary);
+    const Timing q = run_symmetry(movie, base_rows, &summary);
     bp = {std::min(bp.wall_s, p.wall_s), std::min(bp.cpu_s, p.cpu_s)};
     bs = {std::min(bs.wall_s, q.wall_s), std::min(bs.cpu_s, q.cpu_s)};
   }

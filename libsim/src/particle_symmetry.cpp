@@ -68,6 +68,7 @@ ParticleSymmetry particle_symmetry(const SimFile& file, const Camera& camera,
   }
   // Measures and classes, as the image's bed signal.
   auto& r = t.result;
+  r.container_frame = true;
   r.fps = o.fps;
   r.shake_hz = o.shake_hz;
   r.frames = nf;
@@ -97,7 +98,7 @@ ParticleSymmetry particle_symmetry(const SimFile& file, const Camera& camera,
       cm.power_2 = s.power_2;
       cm.broadband = s.broadband;
     }
-    if (r.determined) vision::classify_column(cm, o, static_px);
+    if (r.determined) vision::classify_column(cm, o, cm.bed_motion_px, static_px);
     r.columns.push_back(cm);
   }
   r.segments = vision::segment_columns(r.columns, o.min_segment_columns);

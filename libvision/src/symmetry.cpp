@@ -185,6 +185,7 @@ struct SymmetryAnalyzer::Impl {
   std::vector<double> mean, m2;  // Welford per block
   std::vector<double> d1, dt, d2t;  // per column sums of squared differences
   std::int64_t lag_frames = 0;      // frames that entered d1/dt/d2t
+  std::int64_t base_frames = 0;     // frames added with a base row
   // scratch
   Image<std::uint8_t> bin;
   std::vector<double> strip_sum;  // per column, raw levels
@@ -390,6 +391,7 @@ void SymmetryAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth, double
   // Bed signals, per column over its window. Rows [0, y_end) of the region lie above
   // the base (at least 1 px, clear of its soft edge); heights are measured from zb.
   {
+    if (std::isfinite(base_row_px)) ++m.base_frames;
     const double zb = std::isfinite(base_row_px) ? base_row_px - m.region.row_begin : static_cast<double>(rh);
     const int y_end = std::clamp(static_cast<int>(std::floor(zb - 1.5)) + 1, 0, rh);
     const int g = m.grain_rows;
@@ -414,14 +416,20 @@ void SymmetryAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth, double
       if (fill > 0) {
         const double half = m.opt.dense_fraction * fill;
         // From the base upward: the lowest dense row, then the first row above it
-        // that is no longer dense; gas above that gap does not count.
+        // that starts a gap of at least a grain (g rows not dense, or the region
+        // top); a shorter dip is a hole in the bed. Gas above that gap does not count.
         int y = y_end - 1;
         while (y >= 0 && smooth(y) < half) --y;
         double prev = smooth(y);
         int top = y;
         for (; y >= 0; --y) {
           const double v = smooth(y);
-          if (v < half) break;
+          if (v < half) {
+            int k = 1;
+            while (k < g && y - k >= 0 && smooth(y - k) < half) ++k;
+            if (k >= g || y - k < 0) break;
+            continue;  // a hole: the bed goes on above it
+          }
           prev = v;
           top = y;
         }
@@ -532,12 +540,12 @@ std::string format_extent(double a, double b, const char* unit) {
 
 }  // namespace
 
-void classify_column(ColumnMeasures& m, const SymmetryOptions& o, double static_threshold) {
+void classify_column(ColumnMeasures& m, const SymmetryOptions& o, double motion, double static_threshold) {
   using C = TemporalClass;
   const double s1 = m.similarity_1, s2 = m.similarity_2;
-  if (m.bed_motion_px < static_threshold) {
+  if (motion < static_threshold) {
     m.raw_cls = C::kStatic;
-    m.confidence = static_threshold > 0 ? clamp01((static_threshold - m.bed_motion_px) / static_threshold) : 0.0;
+    m.confidence = static_threshold > 0 ? clamp01((static_threshold - motion) / static_threshold) : 0.0;
   } else if (s2 >= o.similar && s2 - s1 >= o.period2_gap && m.power_half >= o.half_line) {
     m.raw_cls = C::kPeriod2;
     m.confidence = clamp01(std::min({(s2 - o.similar) / (1 - o.similar), (s2 - s1 - o.period2_gap) / o.period2_gap,
@@ -828,14 +836,14 @@ SymmetryResult SymmetryAnalyzer::finish() const {
     for (int k = 0; k < map_bins; ++k) r.frequency_hz.push_back(k * bin_hz);
     r.spectrum.assign(static_cast<std::size_t>(m.ncol) * map_bins, 0.0f);
   }
-  std::vector<double> comb, p;
+  std::vector<double> comb, p, pb;
+  std::vector<char> used;
   std::unique_ptr<SeriesMeasurer> bed;
   if (r.shake_hz > 0) bed = std::make_unique<SeriesMeasurer>(n, o.fps, r.shake_hz, o.drift_fraction);
-  // A bed centre of mass moving less than this (coherent rms) is static: a few
-  // hundredths of a grain, far below any bed's flight or wave (>= 0.1 grain in
-  // every labelled case, docs/symmetry.md) and above the flicker of a still bed's
-  // surface pixels, which the lag-1 covariance removes anyway.
-  const double static_px = o.static_bed_grains * m.grain;
+  // The container frame is known when every frame came with its base row: then the
+  // bed's centre of mass decides; else the grey-level blocks do (docs/symmetry.md,
+  // "Which signals decide").
+  r.container_frame = n > 0 && m.base_frames == n;
   for (int c = 0; c < m.ncol; ++c) {
     ColumnMeasures cm;
     cm.begin_px = m.col_begin[c];
@@ -851,37 +859,56 @@ SymmetryResult SymmetryAnalyzer::finish() const {
       cm.pixel_similarity_1 = 1 - m.dt[c] / lf / (2 * var);
       cm.pixel_similarity_2 = 1 - m.d2t[c] / lf / (2 * var);
     }
-    // The deciding measures: the bed's centre of mass (docs/symmetry.md says why).
-    if (bed) {
-      const SeriesMeasures b = bed->measure(column_series(m.sig.bed_com_px, m.ncol, n, c), spectra ? &p : nullptr);
+    SeriesMeasures b;
+    if (bed) b = bed->measure(column_series(m.sig.bed_com_px, m.ncol, n, c), spectra ? &pb : nullptr);
+    cm.bed_motion_px = b.motion_rms;
+    // The lab-frame spectra: surface, centre of mass, strip intensity, averaged.
+    if (spectra) {
+      comb.assign(static_cast<std::size_t>(fft->bins()), 0.0);
+      int k = 0;
+      for (const auto* v : {&m.sig.surface_px, &m.sig.com_px, &m.sig.intensity})
+        if (fft->power(column_series(*v, m.ncol, n, c), p)) {
+          for (std::size_t i = 0; i < p.size(); ++i) comb[i] += p[i];
+          ++k;
+        }
+      if (k > 0) {
+        for (auto& v : comb) v /= k;
+        if (!r.container_frame) {
+          used.assign(comb.size(), 0);
+          const double f = r.shake_hz;
+          cm.power_half = detail::band_power(comb, 0.5 * f, bin_hz, o.drift_fraction, nullptr);
+          cm.power_1 = detail::band_power(comb, f, bin_hz, o.drift_fraction, nullptr);
+          cm.power_2 = detail::band_power(comb, 2 * f, bin_hz, o.drift_fraction, nullptr);
+          double lines = 0;
+          for (int h = 1; h <= 8 && 0.5 * h * f < 0.5 * o.fps; ++h)
+            detail::band_power(comb, 0.5 * h * f, bin_hz, o.drift_fraction, &used);
+          for (std::size_t i = 1; i < comb.size(); ++i)
+            if (used[i]) lines += comb[i];
+          cm.broadband = clamp01(1 - lines);
+        }
+      }
+      // Map: in the container frame the bed's spectrum joins the three (weight 1 of 4).
+      const bool with_bed = r.container_frame && b.varies && !pb.empty();
+      const double wk = k + (with_bed ? 1 : 0);
+      if (wk > 0)
+        for (int bb = 0; bb < map_bins; ++bb)
+          r.spectrum[static_cast<std::size_t>(c) * map_bins + bb] =
+              static_cast<float>((comb[bb] * k + (with_bed ? pb[bb] : 0.0)) / wk);
+    }
+    if (r.container_frame) {
       if (similarity_ok) {
         cm.similarity_1 = b.similarity_1;
         cm.similarity_2 = b.similarity_2;
       }
-      cm.bed_motion_px = b.motion_rms;
       cm.power_half = b.power_half;
       cm.power_1 = b.power_1;
       cm.power_2 = b.power_2;
       cm.broadband = b.broadband;
-      if (spectra) {
-        // Map: the mean of the normalised spectra of all four signals.
-        comb.assign(static_cast<std::size_t>(fft->bins()), 0.0);
-        int k = 0;
-        if (b.varies && !p.empty()) {
-          for (std::size_t i = 0; i < p.size(); ++i) comb[i] += p[i];
-          ++k;
-        }
-        for (const auto* v : {&m.sig.surface_px, &m.sig.com_px, &m.sig.intensity})
-          if (fft->power(column_series(*v, m.ncol, n, c), p)) {
-            for (std::size_t i = 0; i < p.size(); ++i) comb[i] += p[i];
-            ++k;
-          }
-        if (k > 0)
-          for (int bb = 0; bb < map_bins; ++bb)
-            r.spectrum[static_cast<std::size_t>(c) * map_bins + bb] = static_cast<float>(comb[bb] / k);
-      }
+    } else {
+      cm.similarity_1 = cm.pixel_similarity_1;
+      cm.similarity_2 = cm.pixel_similarity_2;
     }
-    if (ok) classify_column(cm, o, static_px);
+    if (ok) classify_column(cm, o, cm.motion_rms, o.static_motion);
     r.columns.push_back(cm);
   }
   r.min_segment_columns = o.min_segment_columns;

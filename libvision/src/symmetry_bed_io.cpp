@@ -4,6 +4,7 @@ namespace shakelab::vision {
 
 void write_bed_measures(H5Writer& h5, const std::string& g, const SymmetryResult& r, const ColumnSignals& sig,
                         const SymmetryOptions& o, bool base_given) {
+  base_given = base_given && r.container_frame;
   const std::size_t nc = r.columns.size();
   std::vector<float> ps1(nc), ps2(nc), mot(nc);
   for (std::size_t i = 0; i < nc; ++i) {
@@ -40,7 +41,7 @@ void write_bed_measures(H5Writer& h5, const std::string& g, const SymmetryResult
                    {"two_sided", std::int64_t{o.two_sided ? 1 : 0}},
                    {"static_bed_grains", o.static_bed_grains},
                    {"base_frame", std::string(base_given ? "box" : "region bottom")},
-                   {"deciding_signal", std::string("bed_com_height_px")}});
+                   {"deciding_signal", std::string(r.container_frame ? "bed_com_height_px" : "grey-level blocks")}});
 }
 
 }  // namespace shakelab::vision

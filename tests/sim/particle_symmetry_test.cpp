@@ -115,8 +115,12 @@ TEST(ParticleSymmetry, WaveBesideGasIsPeriod2BesideAsynchronous) {
   // Class of each side, away from the boundary (the truth window is 5 d wide).
   for (std::size_t c = 0; c < a.image.columns.size(); ++c) {
     const double x_d = (a.image.columns[c].begin_px + 5) / a.diameter_px;
-    if (x_d < 7) EXPECT_EQ(a.truth.result.columns[c].cls, TemporalClass::kAsynchronous) << c << "\n" << dump(a);
-    if (x_d > 13) EXPECT_EQ(a.truth.result.columns[c].cls, TemporalClass::kPeriod2) << c << "\n" << dump(a);
+    if (x_d < 7) {
+      EXPECT_EQ(a.truth.result.columns[c].cls, TemporalClass::kAsynchronous) << c << "\n" << dump(a);
+    }
+    if (x_d > 13) {
+      EXPECT_EQ(a.truth.result.columns[c].cls, TemporalClass::kPeriod2) << c << "\n" << dump(a);
+    }
   }
 }
 

@@ -439,3 +439,183 @@ TEST(SymmetryCli, BadOptionsFailWithOneLineAndNoOutput) {
   EXPECT_NE(r.output.find("missing.h5"), std::string::npos) << r.output;
   EXPECT_EQ(shakelab::test::list_dir(dir), std::vector<std::string>{"bed.h5"});
 }
+
+// ---------------------------------------------------------------- granular beds (issue 16)
+
+// The scalar-series measures have the meaning of the block similarity: a motion at f
+// repeats after tau (S = 1), one at f/2 is reversed after tau (S = -1) and repeats
+// after 2 tau; white noise has no memory (S ~ 0) and no coherent motion.
+TEST(SymmetrySeries, MeasuresOfPureMotionsAndOfNoise) {
+  const double fps = 1000, f = 27.3;
+  const std::int64_t n = 1100;  // 30 periods
+  sv::SeriesMeasurer m(n, fps, f, 0.02);
+  std::vector<double> h1(n), h2(n), hn(n);
+  std::mt19937_64 rng(test_seed(7));
+  std::normal_distribution<double> g(0, 1);
+  for (std::int64_t t = 0; t < n; ++t) {
+    h1[t] = 5 * std::sin(2 * kPi * f * t / fps);
+    h2[t] = 5 * std::cos(kPi * f * t / fps);
+    hn[t] = g(rng);
+  }
+  const auto a = m.measure(h1), b = m.measure(h2), c = m.measure(hn);
+  // Linear interpolation over tau = 36.63 frames of a sine sampled 36.6 times per
+  // period errs by < (2 pi / 36.6)^2 / 8 ~ 0.4 % of its amplitude.
+  EXPECT_NEAR(a.similarity_1, 1, 0.01);
+  EXPECT_NEAR(a.similarity_2, 1, 0.01);
+  EXPECT_GT(a.power_1, 0.95);
+  EXPECT_NEAR(b.similarity_1, -1, 0.02);
+  EXPECT_NEAR(b.similarity_2, 1, 0.01);
+  EXPECT_GT(b.power_half, 0.95);
+  // Noise: the frame L earlier is interpolated, (1 - w) h_a + w h_b, whose variance
+  // is ((1 - w)^2 + w^2) var, so S(L) = w (1 - w) instead of 0: 0.233 at tau = 36.63
+  // frames (w = 0.63), 0.192 at 2 tau (w = 0.26); the s.d. over ~1000 frames is
+  // ~1/sqrt(1000) = 0.03, so 0.1 is three of them. (Signals smooth over a frame
+  // have no such bias; a gas's S is raised by at most 0.25.)
+  EXPECT_NEAR(c.similarity_1, 0.233, 0.1);
+  EXPECT_NEAR(c.similarity_2, 0.192, 0.1);
+  EXPECT_LT(c.motion_rms, 0.2);  // sqrt(|lag-1 covariance|) of unit noise ~ sqrt(0.03)
+  EXPECT_GT(c.broadband, 0.5);
+  // A motion at f (4.7 % of the time in the motion's amplitude units per frame) is
+  // coherent: motion_rms ~ its s.d. 5 / sqrt(2) = 3.5.
+  EXPECT_NEAR(a.motion_rms, 3.54, 0.1);
+}
+
+namespace {
+
+// One frame: a packed bed of disks (radius 4 px) from the base row up to bed_px,
+// with random holes (a fraction `holes` of the places left empty: 15 % leaves
+// whole rows of a 4-grain column half empty now and then), and `gas` disks
+// high above it.
+sv::Image<std::uint16_t> bed_frame(int w, int h, double base_row, double bed_px, double holes, int gas,
+                                   std::uint64_t seed, std::uint8_t bg = 20, std::uint8_t grain = 230) {
+  sv::Image<std::uint8_t> img;
+  img.resize(w, h);
+  img.fill(bg);
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(0, 1);
+  std::vector<sv::Disk> disks;
+  for (double z = 4; z + 4 <= bed_px + 0.01; z += 7)
+    for (double x = 4 + (static_cast<int>(z) % 2) * 3.5; x + 4 <= w; x += 8)
+      if (u(rng) >= holes) disks.push_back({x, base_row - z, 4.0, grain});
+  for (int i = 0; i < gas; ++i) disks.push_back({4 + u(rng) * (w - 8), base_row - bed_px - 40 - u(rng) * 40, 4.0, grain});
+  sv::draw_disks(img, disks, 1.0);
+  sv::Image<std::uint16_t> out;
+  out.resize(w, h);
+  for (std::size_t i = 0; i < img.size(); ++i) out.data()[i] = img.data()[i];
+  return out;
+}
+
+}  // namespace
+
+// The dense-bed surface and the bed's centre of mass ignore grains flying above a gap
+// and holes between grains; the old topmost-quantile surface and the plain centre of
+// mass do not.
+TEST(SymmetryBed, DenseSurfaceIgnoresSparseGasAndHoles) {
+  sv::SymmetryOptions o;
+  o.fps = 1000;
+  o.column_px = 32;
+  o.grain_px = 8;
+  sv::SymmetryAnalyzer a(o, 128, 200);
+  const double base = 190, bed = 46;
+  a.add(bed_frame(128, 200, base, bed, 0.15, 12, test_seed(3)).view(), 8, base);
+  const auto& s = a.signals();
+  for (int c = 0; c < s.columns; ++c) {
+    // The top layer's disks reach bed +- 3.5 px (rows alternate by half a spacing);
+    // the smoothed profile's half level lies within a grain radius of that edge, or
+    // one layer (7 px) lower where holes took half of the top layer's grains.
+    EXPECT_NEAR(s.bed_surface_px[c], bed - 2, 7.5) << "column " << c;
+    // A uniform bed from 0 to ~bed has its centre at ~bed / 2; holes move it by
+    // less than a grain radius.
+    EXPECT_NEAR(s.bed_com_px[c], bed / 2, 4) << "column " << c;
+  }
+  // Twelve gas disks 40-80 px above the bed (~1/10 of the solid pixels) pull the
+  // plain centre of mass up by several px in some column.
+  double worst = 0;
+  for (int c = 0; c < s.columns; ++c) worst = std::max(worst, s.com_px[c] - (200 - base) - s.bed_com_px[c]);
+  EXPECT_GT(worst, 4);
+}
+
+// Heights are in the box frame when the base row is given: the same bed on a base
+// 17.5 px higher gives the same bed signals.
+TEST(SymmetryBed, BaseRowGivesTheContainerFrame) {
+  sv::SymmetryOptions o;
+  o.fps = 1000;
+  o.column_px = 16;
+  o.grain_px = 8;
+  sv::SymmetryAnalyzer a(o, 64, 160);
+  a.add(bed_frame(64, 160, 150, 30, 0, 0, 5).view(), 8, 150);
+  a.add(bed_frame(64, 160, 132.5, 30, 0, 0, 5).view(), 8, 132.5);
+  const auto& s = a.signals();
+  for (int c = 0; c < s.columns; ++c) {
+    // Disk edges are drawn anti-aliased at sub-pixel positions: the binary image
+    // shifts by whole pixels, so heights agree to ~half a pixel.
+    EXPECT_NEAR(s.bed_surface_px[s.columns + c], s.bed_surface_px[c], 0.75) << c;
+    EXPECT_NEAR(s.bed_com_px[s.columns + c], s.bed_com_px[c], 0.75) << c;
+  }
+}
+
+// Two species: dark and light grains on a mid-grey background are both solid with
+// the two-sided threshold; with Otsu alone one of them is lost.
+TEST(SymmetryBed, TwoSidedThresholdSeesDarkAndLightGrains) {
+  sv::Image<std::uint8_t> img;
+  img.resize(64, 100);
+  img.fill(90);
+  std::vector<sv::Disk> d;
+  for (double x = 4; x + 4 <= 64; x += 8) {
+    d.push_back({x, 95, 4.0, 35});   // a dark row at the bottom
+    d.push_back({x, 87, 4.0, 220});  // a light row on it
+  }
+  sv::draw_disks(img, d, 1.0);
+  sv::Image<std::uint16_t> f;
+  f.resize(64, 100);
+  for (std::size_t i = 0; i < img.size(); ++i) f.data()[i] = img.data()[i];
+  sv::SymmetryOptions o;
+  o.fps = 1000;
+  o.column_px = 64;
+  o.grain_px = 8;
+  o.two_sided = true;
+  sv::SymmetryAnalyzer two(o, 64, 100);
+  two.add(f.view(), 8);
+  o.two_sided = false;
+  sv::SymmetryAnalyzer one(o, 64, 100);
+  one.add(f.view(), 8);
+  // Both rows: the dense bed reaches the light row's top, 16 px, and its centre is
+  // ~8 px up; one species alone gives a bed 8 px thick.
+  EXPECT_NEAR(two.signals().bed_surface_px[0], 16, 1.5);
+  EXPECT_NEAR(two.signals().bed_com_px[0], 8, 1.5);
+  EXPECT_LT(one.signals().bed_surface_px[0] - one.signals().bed_com_px[0], 6);
+}
+
+TEST(SymmetryBed, ClassAgreementCountsEqualColumns) {
+  sv::SymmetryResult a, b;
+  for (int i = 0; i < 4; ++i) {
+    sv::ColumnMeasures m;
+    m.cls = i < 3 ? TemporalClass::kPeriod2 : TemporalClass::kPeriod1;
+    a.columns.push_back(m);
+    m.cls = TemporalClass::kPeriod2;
+    b.columns.push_back(m);
+  }
+  EXPECT_DOUBLE_EQ(sv::class_agreement(a, b), 0.75);
+  b.columns.pop_back();
+  EXPECT_TRUE(std::isnan(sv::class_agreement(a, b)));
+}
+
+// A node whose measures decide nothing (undetermined: alike after 2 tau, without the
+// f/2 line) between two wave runs is part of the wave, as a period-1 node is.
+TEST(Symmetry, UndeterminedNodesJoinTheWave) {
+  using C = TemporalClass;
+  std::vector<C> seq;
+  for (auto [c, n] : {std::pair{C::kPeriod2, 6}, {C::kUndetermined, 4}, {C::kPeriod2, 6}, {C::kAsynchronous, 6}})
+    seq.insert(seq.end(), n, c);
+  std::vector<sv::ColumnMeasures> cols(seq.size());
+  for (std::size_t i = 0; i < seq.size(); ++i) {
+    cols[i].begin_px = static_cast<int>(i) * 4;
+    cols[i].end_px = cols[i].begin_px + 4;
+    cols[i].cls = cols[i].raw_cls = seq[i];
+  }
+  const auto seg = sv::segment_columns(cols, 3);
+  ASSERT_EQ(seg.size(), 2u);
+  EXPECT_EQ(seg[0].cls, C::kPeriod2);
+  EXPECT_EQ(seg[0].last_column, 15);
+  EXPECT_EQ(cols[7].raw_cls, C::kUndetermined);
+}

@@ -84,8 +84,8 @@ struct SymmetryOptions {
   double min_periods = 10;           // fewer drive periods recorded: undetermined
   double min_frames_per_period = 4;  // fps below this x f: undetermined
   double static_motion = 0.005;      // motion_rms below this (fraction of full scale): static
-  // Bed centre of mass: coherent rms motion below this fraction of a grain is static
-  // (a node of a wave, a still bed); see docs/symmetry.md.
+  // Particle truth: a centre of mass whose coherent rms motion is below this
+  // fraction of a grain is static (images use static_motion on the pixels).
   double static_bed_grains = 0.02;
   double similar = 0.6;              // S above this: "similar"
   double period2_gap = 0.2;          // period 2 needs S(2 tau) - S(tau) at least this
@@ -149,8 +149,9 @@ struct ColumnMeasures {
   double similarity_1 = 0, similarity_2 = 0;  // S(tau), S(2 tau)
   double motion_rms = 0;                      // fraction of full scale
   double power_half = 0, power_1 = 0, power_2 = 0, broadband = 0;  // fractions of power
-  // The deciding measures above are those of the bed centre of mass (bed_*); the
-  // grey-level block similarity of the column's pixels is kept beside them.
+  // The deciding measures above are those of the bed's centre of mass when the
+  // container frame is known (SymmetryResult::container_frame), else those of the
+  // grey-level blocks and the three lab-frame signals; both kinds are kept.
   double pixel_similarity_1 = 0, pixel_similarity_2 = 0;
   double bed_motion_px = 0;  // coherent rms motion of the bed centre of mass, px
 };
@@ -179,6 +180,9 @@ struct SymmetryResult {
   double periods = 0;           // drive periods recorded
   double frames_per_period = 0;
   bool determined = false;      // false: every column is undetermined (see warnings)
+  // true: every frame came with its base row, heights are in the box frame and the
+  // bed's centre of mass decided; false: the grey-level blocks decided.
+  bool container_frame = false;
   std::vector<std::string> warnings;
   std::vector<ColumnMeasures> columns;
   std::vector<Segment> segments;
@@ -189,9 +193,11 @@ struct SymmetryResult {
   std::vector<float> spectrum;
 };
 
-// Per-column classification from deciding measures (the rules of docs/symmetry.md).
-// static_motion: the column's motion scale (here bed_motion_px) and its threshold.
-void classify_column(ColumnMeasures& m, const SymmetryOptions& options, double static_threshold);
+// Per-column classification from the deciding measures in `m` (similarity_1/2,
+// power_half, broadband; the rules of docs/symmetry.md): static when `motion` <
+// `static_threshold` (images: motion_rms and static_motion; particles: the centre
+// of mass's motion in px and static_bed_grains x the diameter in px).
+void classify_column(ColumnMeasures& m, const SymmetryOptions& options, double motion, double static_threshold);
 
 // Fraction of columns of `a` whose class equals that of `b` (same column count);
 // columns undetermined in both count as agreeing. NaN when either is empty.
