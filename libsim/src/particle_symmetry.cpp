@@ -36,9 +36,15 @@ ParticleSymmetry particle_symmetry(const SimFile& file, const Camera& camera,
     x_hi[c] = (mid + half - camera.x0_px) / camera.px_per_m;
   }
   t.com_px.assign(static_cast<std::size_t>(nc * nf), 0.0f);
+  t.com_all_px.assign(static_cast<std::size_t>(nc * nf), 0.0f);
   t.count.assign(static_cast<std::size_t>(nc * nf), 0);
   std::vector<float> xyz;
   std::vector<double> mass(static_cast<std::size_t>(nc)), moment(static_cast<std::size_t>(nc));
+  // Per column, the particles' centre heights (px above the base) of one frame.
+  std::vector<std::vector<double>> heights(static_cast<std::size_t>(nc));
+  const double d_px = camera.diameter_px;
+  const int g = std::max(1, static_cast<int>(std::lround(d_px)));
+  std::vector<double> hist, prefix;
   const auto& box = file.box_z_m();
   for (std::int64_t i = 0; i < nf; ++i) {
     const std::int64_t f = frame_index[i];
@@ -48,6 +54,7 @@ ParticleSymmetry particle_symmetry(const SimFile& file, const Camera& camera,
     file.read_positions(f, xyz);
     std::fill(mass.begin(), mass.end(), 0.0);
     std::fill(moment.begin(), moment.end(), 0.0);
+    for (auto& h : heights) h.clear();
     const double zb = box[static_cast<std::size_t>(f)];
     const std::size_t n = xyz.size() / 3;
     // Columns are ordered along x: the windows containing x form one range.
@@ -58,12 +65,52 @@ ParticleSymmetry particle_symmetry(const SimFile& file, const Camera& camera,
         if (x >= x_hi[c]) continue;
         mass[c] += 1;
         moment[c] += z;
+        heights[static_cast<std::size_t>(c)].push_back(z);
       }
     }
     for (int c = 0; c < nc; ++c) {
       const std::size_t k = static_cast<std::size_t>(i) * nc + c;
       t.count[k] = static_cast<std::int32_t>(mass[c]);
-      t.com_px[k] = mass[c] > 0 ? static_cast<float>(moment[c] / mass[c]) : 0.0f;
+      t.com_all_px[k] = mass[c] > 0 ? static_cast<float>(moment[c] / mass[c]) : 0.0f;
+      // The dense bed, as the image's bed signal defines it: the count of centres
+      // per px of height, smoothed over a grain; from the base up, the lowest dense
+      // height, then the first gap of a grain where it is below dense_fraction of
+      // its largest value. The centre of mass of the particles below that surface
+      // + half a grain: a sparse gas above the bed does not move it.
+      const auto& hs = heights[static_cast<std::size_t>(c)];
+      if (hs.empty()) continue;
+      const double top = *std::max_element(hs.begin(), hs.end());
+      const int nz = std::max(1, static_cast<int>(std::ceil(top)) + 1);
+      hist.assign(static_cast<std::size_t>(nz), 0.0);
+      for (double z : hs) hist[static_cast<std::size_t>(std::clamp(static_cast<int>(std::floor(z)), 0, nz - 1))] += 1;
+      prefix.assign(static_cast<std::size_t>(nz) + 1, 0.0);
+      for (int z = 0; z < nz; ++z) prefix[z + 1] = prefix[z] + hist[z];
+      auto smooth = [&](int z) {
+        const int a = std::clamp(z - g / 2, 0, nz), b = std::clamp(z - g / 2 + g, 0, nz);
+        return prefix[b] - prefix[a];
+      };
+      double fill = 0;
+      for (int z = 0; z < nz; ++z) fill = std::max(fill, smooth(z));
+      const double half = o.dense_fraction * fill;
+      int z = 0;
+      while (z < nz && smooth(z) < half) ++z;
+      int surf = z;
+      for (; z < nz; ++z) {
+        if (smooth(z) < half) {
+          int q = 1;
+          while (q < g && z + q < nz && smooth(z + q) < half) ++q;
+          if (q >= g || z + q >= nz) break;
+          continue;
+        }
+        surf = z;
+      }
+      // Particle centres up to the surface + half a grain (as the image keeps solid
+      // pixels up to half a grain above its surface, i.e. grains centred near it).
+      const double lim = surf + 1 + 0.5 * d_px;
+      double mm = 0, mo = 0;
+      for (double h : hs)
+        if (h <= lim) mm += 1, mo += h;
+      t.com_px[k] = mm > 0 ? static_cast<float>(mo / mm) : 0.0f;
     }
   }
   // Measures and classes, as the image's bed signal.
@@ -146,8 +193,11 @@ void write_particle_symmetry(vision::H5Writer& h5, const std::string& g, const P
     const std::vector<hsize_t> dims{static_cast<hsize_t>(t.frames), static_cast<hsize_t>(nc)};
     h5.write(g + "/com_height_px", t.com_px.data(), dims,
              {{"axes", std::string("frame, column")}, {"units", std::string("px")},
-              {"definition", std::string("centre-of-mass height of the particles in the column's window, above the "
-                                         "base (box frame)")}});
+              {"definition", std::string("centre-of-mass height above the base (box frame) of the particles of the "
+                                         "column's window in its dense bed (the deciding truth)")}});
+    h5.write(g + "/com_all_height_px", t.com_all_px.data(), dims,
+             {{"axes", std::string("frame, column")}, {"units", std::string("px")},
+              {"definition", std::string("centre-of-mass height above the base of all particles in the window")}});
     h5.write(g + "/count", t.count.data(), dims,
              {{"axes", std::string("frame, column")}, {"units", std::string("particles")}});
   }

@@ -5,7 +5,10 @@
 //
 // For each image column, the centre-of-mass height of the particles whose centres
 // lie in a window of x centred on the column (window_d diameters wide, at least the
-// column), in the box's frame (z - box_z), in px of the camera; then the same
+// column) and in its dense bed (below the first gap of a grain where the particles'
+// height density drops below dense_fraction of its largest value: the particles'
+// version of the image's dense-bed surface, so that a sparse gas above does not
+// count), in the box's frame (z - box_z), in px of the camera; then the same
 // measures as the image's bed signal (vision::SeriesMeasurer: S(tau), S(2 tau),
 // f/2, f, 2f line fractions, coherent motion), the same classification
 // (vision::classify_column) and segment clean-up (vision::segment_columns).
@@ -39,7 +42,10 @@ struct ParticleSymmetry {
   vision::SymmetryResult result;  // columns as the image's (extents copied), classes from particles
   int columns = 0;
   std::int64_t frames = 0;
-  std::vector<float> com_px;      // [frame * columns + column], height above the base, px
+  // [frame * columns + column], heights above the base, px: the centre of mass of
+  // the window's dense bed (deciding; defined as the image's bed signal, see
+  // particle_symmetry.cpp) and of all its particles (gas included).
+  std::vector<float> com_px, com_all_px;
   std::vector<std::int32_t> count;  // [frame * columns + column], particles in the window
   double window_px = 0;
 };
