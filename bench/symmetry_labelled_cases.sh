@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
 # Labelled granular cases for `shakelab symmetry` (issue 16): real simulations of
-# the sample scenes, rendered and analysed, each compared with the truth from its
-# own particles (the tool prints the agreement). Not a CI test: ~1-2 min per case on
-# one core of a quiet machine. Results: docs/symmetry.md, "Labelled cases".
+# the sample wave-plus-gas scene, rendered and analysed over their last 12 drive
+# periods, each compared with the truth from its own particles (the tool prints
+# the agreement). Not a CI test: minutes per case. Results: docs/symmetry.md,
+# "Labelled cases".
 #
 # Usage: bench/symmetry_labelled_cases.sh [BUILD_DIR] [WORK_DIR]
+# The simulation files (snapshots of the whole run at 1000 frames/s, 0.1-3 GB each)
+# stay in WORK_DIR.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 build="${1:-$root/build/release}"
@@ -12,26 +15,25 @@ work="${2:-$(mktemp -d)}"
 shakelab="$build/shakelab"
 mkdir -p "$work"
 scene="$root/sample_data/scenes/wave_gas.toml"
-dissipative=(--set collisions.glass_glass.e_n=0.7 --set collisions.glass_glass.mu=0.5
-             --set collisions.steel_glass.e_n=0.7 --set collisions.steel_glass.mu=0.5
-             --set collisions.steel_steel.e_n=0.7 --set collisions.steel_steel.mu=0.5
-             --set collisions.wall.e_n=0.7 --set collisions.wall.mu=0.5)
 
-case_run() {  # NAME SETTLE_PERIODS ARGS...: settle, then 12 periods of 1000 frames/s snapshots
-  local name="$1" settle="$2"; shift 2
+case_run() {  # NAME PERIODS ARGS...: simulate PERIODS periods, analyse the last 12
+  local name="$1" periods="$2"; shift 2
   local run="$work/$name.h5"
-  "$shakelab" simulate "$scene" -o "$work/${name}_settle.h5" --periods "$settle" -q "$@"
-  "$shakelab" simulate "$scene" -o "$run" --resume "$work/${name}_settle.ckpt.h5" \
-      --periods "$((settle + 12))" --frames-fps 1000 -q "$@"
-  echo "== $name"
-  "$shakelab" symmetry "$run" --column-d 1 -o "$work/${name}_sym.h5" -q
+  [[ -f "$run" ]] || "$shakelab" simulate "$scene" -o "$run" --periods "$periods" --frames-fps 1000 -q "$@"
+  local total hz first
+  total="$("$shakelab" info "$run" | awk '/^frames:/ {print $2}')"
+  hz="$(h5dump -a /sim/shake_hz "$run" | awk '/\(0\)/ {print $2}')"
+  first="$(awk -v t="$total" -v hz="$hz" 'BEGIN { n = int(12 * 1000 / hz + 0.5); print t - n }')"
+  echo "== $name ($*): frames $first:$total of $run"
+  "$shakelab" symmetry "$run" --frames "$first:" --column-d 1 -o "$work/${name}_sym.h5" -q
 }
 
-# Bouncing beds: Gamma = 3.5, F_g = F_s = 2.5, 3, 3.65 (the issue's cases).
-for F in 2.5 3 3.65; do
-  case_run "bounce_F$F" 800 --set drive.gamma=3.5 --set drive.match=acceleration \
-      --set fill.glass_layers="$F" --set fill.steel_layers="$F"
-done
-# The sample wave-plus-gas scene as it is (Gamma = 9, F = 1.5): gas beside a wave.
-case_run wave_gas 400
+# A bouncing bed: Gamma = 3.5 (matched in acceleration), F_g = F_s = 2.5 (one of
+# the issue's three cases), 812 periods.
+case_run bounce_F2.5 812 --set drive.gamma=3.5 --set drive.match=acceleration \
+    --set fill.glass_layers=2.5 --set fill.steel_layers=2.5
+# A gas: the sample scene's drive (Gamma = 9) with F_g = F_s = 0.5, 212 periods.
+case_run gas_F0.5 212 --set fill.glass_layers=0.5 --set fill.steel_layers=0.5
+# The sample scene as it is (Gamma = 9, F_g = F_s = 1.5), 212 periods.
+case_run wave_gas 212
 echo "bench/symmetry_labelled_cases.sh: done (files in $work)"

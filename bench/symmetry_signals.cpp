@@ -8,6 +8,7 @@
 //   symmetry_signals SYM.h5 [SYM2.h5 ...]
 //
 // Results: docs/symmetry.md, "Which signals decide".
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -88,6 +89,31 @@ int main(int argc, char** argv) {
       int same = 0;
       for (std::size_t c = 0; c < p1.size(); ++c) same += static_cast<int>(r.columns[c].cls) == truth_cls[c];
       std::printf("  %-24s %8.0f %%\n", "grey-level blocks", 100.0 * same / static_cast<double>(p1.size()));
+      // Margins: the deciding measures (image, then particles) over the columns of
+      // each raw particle class, as ranges [min, max].
+      for (const char* who : {"/symmetry", "/symmetry/particles"}) {
+        const std::string w = who;
+        const auto s1 = h5.read<float>(w + "/similarity_1"), s2 = h5.read<float>(w + "/similarity_2");
+        const auto phh = h5.read<float>(w + "/power_half");
+        const auto raw = h5.read<std::int8_t>("/symmetry/particles/raw_class");
+        for (int k = 2; k <= 4; ++k) {
+          double lo1 = 9, hi1 = -9, lo2 = 9, hi2 = -9, log = 9, hig = -9, loh = 9, hih = -9;
+          int cnt = 0;
+          for (std::size_t c = 0; c < s1.size(); ++c) {
+            if (raw[c] != k) continue;
+            ++cnt;
+            lo1 = std::min(lo1, double(s1[c])), hi1 = std::max(hi1, double(s1[c]));
+            lo2 = std::min(lo2, double(s2[c])), hi2 = std::max(hi2, double(s2[c]));
+            log = std::min(log, double(s2[c] - s1[c])), hig = std::max(hig, double(s2[c] - s1[c]));
+            loh = std::min(loh, double(phh[c])), hih = std::max(hih, double(phh[c]));
+          }
+          if (cnt)
+            std::printf("  %-10s on %3d raw-%-12s columns: S1 [%5.2f, %5.2f]  S2 [%5.2f, %5.2f]  S2-S1 [%5.2f, %5.2f]  "
+                        "f/2 [%4.2f, %4.2f]\n",
+                        w == "/symmetry" ? "image" : "particles", cnt,
+                        sv::to_string(static_cast<sv::TemporalClass>(k)), lo1, hi1, lo2, hi2, log, hig, loh, hih);
+        }
+      }
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "symmetry_signals: %s\n", e.what());

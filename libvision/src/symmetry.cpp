@@ -195,7 +195,8 @@ struct SymmetryAnalyzer::Impl {
   // length in rows.
   int win = 0, grain_rows = 1;
   double grain = 0;
-  std::vector<double> phi, prefix;  // scratch: a window's solid fraction per row
+  std::vector<double> phi, prefix, smooth;  // scratch: a window's solid fraction per row
+  std::vector<std::int32_t> wsum;          // scratch: a window's solid pixels per row
 
   const float* slot(std::int64_t frame) const {
     return ring.data() + static_cast<std::size_t>(frame % ring_size) * ncol * nrb;
@@ -265,6 +266,8 @@ SymmetryAnalyzer::SymmetryAnalyzer(const SymmetryOptions& options, int width, in
               : 0;
   m.phi.resize(static_cast<std::size_t>(m.region.rows()));
   m.prefix.resize(static_cast<std::size_t>(m.region.rows()) + 1);
+  m.smooth.resize(static_cast<std::size_t>(m.region.rows()));
+  m.wsum.resize(static_cast<std::size_t>(m.region.rows()));
 }
 
 SymmetryAnalyzer::~SymmetryAnalyzer() = default;
@@ -395,23 +398,34 @@ void SymmetryAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth, double
     const double zb = std::isfinite(base_row_px) ? base_row_px - m.region.row_begin : static_cast<double>(rh);
     const int y_end = std::clamp(static_cast<int>(std::floor(zb - 1.5)) + 1, 0, rh);
     const int g = m.grain_rows;
+    // The window's solid-pixel count per row, kept as a running sum across columns
+    // (add the column entering on the right, drop the one leaving on the left).
+    std::fill(m.wsum.begin(), m.wsum.begin() + y_end, 0);
+    int w_lo = 0, w_hi = -1;  // columns in wsum: [w_lo, w_hi]
     for (int c = 0; c < m.ncol; ++c) {
       const int c0 = std::max(0, c - m.win), c1 = std::min(m.ncol - 1, c + m.win);
-      const double wpx = m.col_begin[c1 + 1] - m.col_begin[c0];
-      for (int y = 0; y < y_end; ++y) {
-        std::int32_t k = 0;
-        for (int cc = c0; cc <= c1; ++cc) k += m.counts[static_cast<std::size_t>(cc) * rh + y];
-        m.phi[y] = k / wpx;
+      for (; w_hi < c1; ++w_hi) {
+        const std::int32_t* k = m.counts.data() + static_cast<std::size_t>(w_hi + 1) * rh;
+        for (int y = 0; y < y_end; ++y) m.wsum[y] += k[y];
       }
+      for (; w_lo < c0; ++w_lo) {
+        const std::int32_t* k = m.counts.data() + static_cast<std::size_t>(w_lo) * rh;
+        for (int y = 0; y < y_end; ++y) m.wsum[y] -= k[y];
+      }
+      const double inv_w = 1.0 / (m.col_begin[c1 + 1] - m.col_begin[c0]);
       m.prefix[0] = 0;
-      for (int y = 0; y < y_end; ++y) m.prefix[y + 1] = m.prefix[y] + m.phi[y];
+      for (int y = 0; y < y_end; ++y) {
+        m.phi[y] = m.wsum[y] * inv_w;
+        m.prefix[y + 1] = m.prefix[y] + m.phi[y];
+      }
       // Smoothed over g rows (zero outside [0, y_end): nothing below the base).
-      auto smooth = [&](int y) {
-        const int a = std::clamp(y - g / 2, 0, y_end), b = std::clamp(y - g / 2 + g, 0, y_end);
-        return (m.prefix[b] - m.prefix[a]) / g;
-      };
       double fill = 0;
-      for (int y = 0; y < y_end; ++y) fill = std::max(fill, smooth(y));
+      for (int y = 0; y < y_end; ++y) {
+        const int a = std::max(y - g / 2, 0), b = std::min(y - g / 2 + g, y_end);
+        m.smooth[y] = (m.prefix[b] - m.prefix[a]) / g;
+        fill = std::max(fill, m.smooth[y]);
+      }
+      auto smooth = [&](int y) { return m.smooth[y]; };
       float surface = 0, com = 0;
       if (fill > 0) {
         const double half = m.opt.dense_fraction * fill;
