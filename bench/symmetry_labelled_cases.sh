@@ -32,6 +32,9 @@ case_run() {  # NAME PERIODS ARGS...: simulate PERIODS periods, analyse the last
 # the three cases), 812 periods.
 case_run bounce_F2.5 812 --set drive.gamma=3.5 --set drive.match=acceleration \
     --set fill.glass_layers=2.5 --set fill.steel_layers=2.5
+# A bouncing bed at lower acceleration: Gamma = 2.5, F_g = F_s = 2.5, 212 periods.
+case_run bounce_G2.5_F2.5 212 --set drive.gamma=2.5 --set drive.match=acceleration \
+    --set fill.glass_layers=2.5 --set fill.steel_layers=2.5
 # A gas: the sample scene's drive (Gamma = 9) with F_g = F_s = 0.5, 212 periods.
 case_run gas_F0.5 212 --set fill.glass_layers=0.5 --set fill.steel_layers=0.5
 # The sample scene as it is (Gamma = 9, F_g = F_s = 1.5), 212 periods.
