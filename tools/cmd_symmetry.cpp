@@ -87,6 +87,9 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
   const double xs = d_px > 0 ? d_px : 1.0;
   const std::string xl = d_px > 0 ? "x (particle diameters)" : "x (px)";
   const int cols = sig.columns;
+  // The signal shown: the deciding one in the container frame (the bed's centre of
+  // mass), else the lab-frame surface height.
+  const std::vector<float>& shown_sig = r.container_frame ? sig.bed_com_px : sig.surface_px;
   // Space-time diagram of the surface height over the first ~8 periods at the full
   // frame rate (longer spans would be averaged away by the picture's resolution).
   const std::int64_t shown = std::min<std::int64_t>(
@@ -104,10 +107,10 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
   // gas's large excursions would otherwise swamp the colour scale of a bed's wave.
   std::vector<double> mean(static_cast<std::size_t>(cols), 0.0), sd(static_cast<std::size_t>(cols), 0.0);
   for (std::int64_t t = 0; t < shown; ++t)
-    for (int c = 0; c < cols; ++c) mean[c] += sig.bed_com_px[static_cast<std::size_t>(t) * cols + c] / double(shown);
+    for (int c = 0; c < cols; ++c) mean[c] += shown_sig[static_cast<std::size_t>(t) * cols + c] / double(shown);
   for (std::int64_t t = 0; t < shown; ++t)
     for (int c = 0; c < cols; ++c) {
-      const double d = sig.bed_com_px[static_cast<std::size_t>(t) * cols + c] - mean[c];
+      const double d = shown_sig[static_cast<std::size_t>(t) * cols + c] - mean[c];
       sd[c] += d * d / double(shown);
     }
   for (auto& v : sd) v = std::sqrt(v) > 1e-6 ? std::sqrt(v) : 1.0;
@@ -115,7 +118,7 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
     for (int x = 0; x < image_width; ++x) {
       const int c = col_of[x];
       st.values[static_cast<std::size_t>(t) * image_width + x] =
-          static_cast<float>((sig.bed_com_px[static_cast<std::size_t>(t) * cols + c] - mean[c]) / sd[c]);
+          static_cast<float>((shown_sig[static_cast<std::size_t>(t) * cols + c] - mean[c]) / sd[c]);
     }
   st.value_limits = std::make_pair(-2.0, 2.0);
   st.colormap = cv::COLORMAP_TWILIGHT_SHIFTED;
@@ -124,7 +127,8 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
   st.y_min = 0;
   st.y_max = r.fps > 0 ? shown / r.fps : static_cast<double>(shown);
   st.y_down = true;
-  st.title = "Bed centre-of-mass height per column (the deciding signal), standardised, space-time (first " + std::to_string(shown) + " frames)";
+  st.title = std::string(r.container_frame ? "Bed centre-of-mass height above the base" : "Bed-surface height") +
+             " per column, standardised, space-time (first " + std::to_string(shown) + " frames)";
   st.x_label = xl;
   st.y_label = "time (s), downward";
   st.value_label = "(height - mean) / s.d.";
@@ -150,7 +154,9 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
     sp.y_min = -0.5 * bin;
     sp.y_max = r.frequency_hz.back() + 0.5 * bin;
     sp.y_down = false;
-    sp.title = "Power spectrum per column (bed centre of mass, surface, centre of mass, strip intensity; normalised)";
+    sp.title = r.container_frame
+                   ? "Power spectrum per column (bed centre of mass, surface, centre of mass, strip intensity; normalised)"
+                   : "Power spectrum per column (surface, centre of mass, strip intensity; normalised)";
     sp.x_label = xl;
     sp.y_label = "frequency (Hz)";
     sp.value_label = "log10 power fraction";

@@ -193,3 +193,26 @@ TEST(ParticleSymmetry, TruthWindowIsValidated) {
     EXPECT_NE(std::string(e.what()).find("window_d"), std::string::npos) << e.what();
   }
 }
+
+// End to end: `shakelab symmetry` on a simulation file prints the truth line with
+// the agreement and writes the truth and the bed signals beside the image measures.
+TEST(ParticleSymmetryCli, SimulationInputReportsAgreementWithTheParticles) {
+  const auto dir = st::scratch_dir();
+  const std::string sim = (dir / "bounce.h5").string(), out = (dir / "sym.h5").string();
+  st::write_granular_file(sim, base_scene(st::GranularPart::kBounce, st::GranularPart::kBounce, 0));
+  const auto r = st::run_cli({"symmetry", sim, "--render-width", "416", "--column-d", "1", "-o", out, "--no-pictures",
+                              "-q"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("period-1 bed for x in 0\xE2\x80\x93" "40 d"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("particle truth: period-1 bed"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("agree in 100 % of columns"), std::string::npos) << r.output;
+  sv::H5Reader h5(out);
+  EXPECT_EQ(h5.read<std::int8_t>("/symmetry/particles/class").size(), 40u);  // 400 px cell in 10 px columns
+  EXPECT_DOUBLE_EQ(h5.attr_double("/symmetry/particles", "agreement"), 1.0);
+  EXPECT_EQ(h5.dims("/symmetry/signals/bed_com_height_px"), (std::vector<hsize_t>{600, 40}));
+  EXPECT_EQ(h5.dims("/symmetry/particles/com_height_px"), (std::vector<hsize_t>{600, 40}));
+  EXPECT_EQ(h5.attr_string("/symmetry", "base_frame"), "box");
+  EXPECT_EQ(h5.attr_string("/symmetry", "deciding_signal"), "bed_com_height_px");
+  EXPECT_EQ(h5.attr_int("/symmetry", "two_sided"), 1);
+  for (const auto& name : st::list_dir(dir)) EXPECT_EQ(name.find(".partial"), std::string::npos) << name;
+}
