@@ -10,6 +10,7 @@
 #include <fstream>
 #include <numbers>
 #include <random>
+#include <tuple>
 
 #include "shakelab/vision/error.hpp"
 #include "shakelab/vision/hdf5_io.hpp"
@@ -618,4 +619,27 @@ TEST(Symmetry, UndeterminedNodesJoinTheWave) {
   EXPECT_EQ(seg[0].cls, C::kPeriod2);
   EXPECT_EQ(seg[0].last_column, 15);
   EXPECT_EQ(cols[7].raw_cls, C::kUndetermined);
+}
+
+// The kinematic cases in the container frame (the base row given for every frame, so
+// the bed's centre of mass decides): the same classes and boundaries as the
+// grey-level blocks give without it. Thresholds are not changed for this.
+TEST(SymmetryBed, KinematicCasesInTheContainerFrame) {
+  for (auto [left, right, want_l, want_r] :
+       {std::tuple{Part::kGas, Part::kWave, TemporalClass::kAsynchronous, TemporalClass::kPeriod2},
+        std::tuple{Part::kBounce, Part::kStatic, TemporalClass::kPeriod1, TemporalClass::kStatic}}) {
+    Scene s;
+    s.left = left;
+    s.right = right;
+    SceneMovie movie(s);
+    sv::SymmetryAnalyzer a(options_for(s, s.shake_hz), s.width, s.height);
+    sv::Image<std::uint16_t> f;
+    for (std::int64_t i = 0; i < s.frames(); ++i) {
+      movie.render(i, f);
+      a.add(f.view(), 8, kBaseRow);
+    }
+    const auto r = a.finish();
+    EXPECT_TRUE(r.container_frame);
+    expect_two_parts(r, s, want_l, want_r);
+  }
 }
