@@ -730,13 +730,21 @@ std::vector<Segment> segment_columns(std::vector<ColumnMeasures>& cols, int min_
     // still base), or hardly at all, so that its measures decide nothing
     // (undetermined): such a run between two period-2 runs, narrower than the wider
     // of them, is part of the wave.
+    // A node may hold runs of several of these classes side by side (period-1 where
+    // the base's motion is left, undetermined where nothing decides): the whole
+    // stretch between the two period-2 runs counts.
+    const auto node_like = [](TemporalClass c) {
+      return c == TemporalClass::kPeriod1 || c == TemporalClass::kStatic || c == TemporalClass::kUndetermined;
+    };
+    const auto width = [&](std::size_t j) { return r[j].last_column - r[j].first_column + 1; };
     for (std::size_t i = 1; i + 1 < r.size() && !changed; ++i) {
-      const auto width = [&](std::size_t j) { return r[j].last_column - r[j].first_column + 1; };
-      if ((r[i].cls == TemporalClass::kPeriod1 || r[i].cls == TemporalClass::kStatic ||
-           r[i].cls == TemporalClass::kUndetermined) &&
-          r[i - 1].cls == TemporalClass::kPeriod2 && r[i + 1].cls == TemporalClass::kPeriod2 &&
-          width(i) < std::max(width(i - 1), width(i + 1))) {
-        for (int c = r[i].first_column; c <= r[i].last_column; ++c) cols[c].cls = TemporalClass::kPeriod2;
+      if (!node_like(r[i].cls) || r[i - 1].cls != TemporalClass::kPeriod2) continue;
+      std::size_t j = i;
+      while (j + 1 < r.size() && node_like(r[j + 1].cls)) ++j;
+      if (j + 1 >= r.size() || r[j + 1].cls != TemporalClass::kPeriod2) continue;
+      const int w = r[j].last_column - r[i].first_column + 1;
+      if (w < std::max(width(i - 1), width(j + 1))) {
+        for (int c = r[i].first_column; c <= r[j].last_column; ++c) cols[c].cls = TemporalClass::kPeriod2;
         changed = true;
       }
     }

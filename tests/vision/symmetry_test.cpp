@@ -606,7 +606,10 @@ TEST(SymmetryBed, ClassAgreementCountsEqualColumns) {
 TEST(Symmetry, UndeterminedNodesJoinTheWave) {
   using C = TemporalClass;
   std::vector<C> seq;
-  for (auto [c, n] : {std::pair{C::kPeriod2, 6}, {C::kUndetermined, 4}, {C::kPeriod2, 6}, {C::kAsynchronous, 6}})
+  // The node: period-1 columns next to an undetermined one (as the particles see
+  // the shared wave's node at 81-84 d).
+  for (auto [c, n] : {std::pair{C::kPeriod2, 6}, {C::kPeriod1, 3}, {C::kUndetermined, 1}, {C::kPeriod2, 6},
+                      {C::kAsynchronous, 6}})
     seq.insert(seq.end(), n, c);
   std::vector<sv::ColumnMeasures> cols(seq.size());
   for (std::size_t i = 0; i < seq.size(); ++i) {
@@ -618,7 +621,8 @@ TEST(Symmetry, UndeterminedNodesJoinTheWave) {
   ASSERT_EQ(seg.size(), 2u);
   EXPECT_EQ(seg[0].cls, C::kPeriod2);
   EXPECT_EQ(seg[0].last_column, 15);
-  EXPECT_EQ(cols[7].raw_cls, C::kUndetermined);
+  EXPECT_EQ(cols[9].raw_cls, C::kUndetermined);
+  EXPECT_EQ(cols[7].cls, C::kPeriod2);
 }
 
 // The kinematic cases in the container frame (the base row given for every frame, so

@@ -240,9 +240,10 @@ DriveEstimate estimate_drive_frequency(const ColumnSignals& signals, double fps,
                                        const SymmetryOptions& options);
 
 // Runs of equal class, after absorbing (1) runs shorter than min_segment_columns
-// that lie between two runs of one class (a stray column), and (2) period-1 or
-// static runs between two period-2 runs and narrower than the wider of them: the
-// nodes of a standing wave, which move with the base only. (A genuinely period-1
+// that lie between two runs of one class (a stray column), and (2) stretches of
+// period-1, static or undetermined runs between two period-2 runs and narrower than
+// the wider of them: the nodes of a standing wave, which move with the base only or
+// too little to decide. (A genuinely period-1
 // cluster between two wave segments, narrower than one of them, would be absorbed
 // too: a stated limitation.)
 // Updates cls in `columns` and returns the segments.
