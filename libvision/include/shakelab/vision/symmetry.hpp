@@ -26,6 +26,13 @@
 // normalised to unit power, then averaged), with the fractions of power in lines at
 // f/2, f, 2f and the broadband remainder outside all lines k f/2 (k = 1..8).
 //
+// Granular beds (issue 16): when every frame comes with its base row (add(frame,
+// depth, base_row_px)), heights are in the container frame and the per-column bed
+// signals (solid fraction per row over a window of columns, smoothed over a grain;
+// the dense-bed surface and the centre of mass below it) decide instead: S(tau),
+// S(2 tau) and the line fractions are then those of the bed's centre of mass
+// (SeriesMeasurer). Without base rows the block similarity decides, as above.
+//
 // Thread-safety: an analyser is used by one thread at a time; distinct analysers
 // are independent.
 #include <cstdint>
