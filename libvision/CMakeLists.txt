@@ -12,6 +12,7 @@ add_library(shakelab_vision
   src/profile.cpp
   src/profile_io.cpp
   src/symmetry.cpp
+  src/symmetry_bed_io.cpp
   src/symmetry_io.cpp
   src/synthetic.cpp
 )

@@ -9,6 +9,7 @@
 
 #include "common.hpp"
 #include "frame_loop.hpp"
+#include "shakelab/sim/particle_symmetry.hpp"
 #include "shakelab/vision/drive_frequency.hpp"
 #include "shakelab/vision/hdf5_io.hpp"
 #include "shakelab/tools/interrupt.hpp"
@@ -16,6 +17,7 @@
 #include "shakelab/tools/plot.hpp"
 #include "shakelab/tools/progress.hpp"
 #include "shakelab/vision/symmetry.hpp"
+#include "shakelab/vision/symmetry_bed_io.hpp"
 #include "shakelab/vision/symmetry_io.hpp"
 
 namespace shakelab::tools {
@@ -29,6 +31,9 @@ struct SymmetryOpts {
   std::string rows, strip_y, method = "otsu";
   std::string output, plot;
   bool no_pictures = false;
+  double bed_window_d = 5;    // bed signals gathered over this width (diameters)
+  double truth_window_d = 5;  // particle truth window (diameters)
+  bool two_sided = false, one_sided = false;
 };
 
 cv::Scalar class_color(vision::TemporalClass c) {
@@ -84,6 +89,9 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
   const double xs = d_px > 0 ? d_px : 1.0;
   const std::string xl = d_px > 0 ? "x (particle diameters)" : "x (px)";
   const int cols = sig.columns;
+  // The signal shown: the deciding one in the container frame (the bed's centre of
+  // mass), else the lab-frame surface height.
+  const std::vector<float>& shown_sig = r.container_frame ? sig.bed_com_px : sig.surface_px;
   // Space-time diagram of the surface height over the first ~8 periods at the full
   // frame rate (longer spans would be averaged away by the picture's resolution).
   const std::int64_t shown = std::min<std::int64_t>(
@@ -101,10 +109,10 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
   // gas's large excursions would otherwise swamp the colour scale of a bed's wave.
   std::vector<double> mean(static_cast<std::size_t>(cols), 0.0), sd(static_cast<std::size_t>(cols), 0.0);
   for (std::int64_t t = 0; t < shown; ++t)
-    for (int c = 0; c < cols; ++c) mean[c] += sig.surface_px[static_cast<std::size_t>(t) * cols + c] / double(shown);
+    for (int c = 0; c < cols; ++c) mean[c] += shown_sig[static_cast<std::size_t>(t) * cols + c] / double(shown);
   for (std::int64_t t = 0; t < shown; ++t)
     for (int c = 0; c < cols; ++c) {
-      const double d = sig.surface_px[static_cast<std::size_t>(t) * cols + c] - mean[c];
+      const double d = shown_sig[static_cast<std::size_t>(t) * cols + c] - mean[c];
       sd[c] += d * d / double(shown);
     }
   for (auto& v : sd) v = std::sqrt(v) > 1e-6 ? std::sqrt(v) : 1.0;
@@ -112,7 +120,7 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
     for (int x = 0; x < image_width; ++x) {
       const int c = col_of[x];
       st.values[static_cast<std::size_t>(t) * image_width + x] =
-          static_cast<float>((sig.surface_px[static_cast<std::size_t>(t) * cols + c] - mean[c]) / sd[c]);
+          static_cast<float>((shown_sig[static_cast<std::size_t>(t) * cols + c] - mean[c]) / sd[c]);
     }
   st.value_limits = std::make_pair(-2.0, 2.0);
   st.colormap = cv::COLORMAP_TWILIGHT_SHIFTED;
@@ -121,7 +129,8 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
   st.y_min = 0;
   st.y_max = r.fps > 0 ? shown / r.fps : static_cast<double>(shown);
   st.y_down = true;
-  st.title = "Bed-surface height per column, standardised, space-time (first " + std::to_string(shown) + " frames)";
+  st.title = std::string(r.container_frame ? "Bed centre-of-mass height above the base" : "Bed-surface height") +
+             " per column, standardised, space-time (first " + std::to_string(shown) + " frames)";
   st.x_label = xl;
   st.y_label = "time (s), downward";
   st.value_label = "(height - mean) / s.d.";
@@ -147,7 +156,9 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
     sp.y_min = -0.5 * bin;
     sp.y_max = r.frequency_hz.back() + 0.5 * bin;
     sp.y_down = false;
-    sp.title = "Power spectrum per column (surface, centre of mass, strip intensity; normalised)";
+    sp.title = r.container_frame
+                   ? "Power spectrum per column (bed centre of mass, surface, centre of mass, strip intensity; normalised)"
+                   : "Power spectrum per column (surface, centre of mass, strip intensity; normalised)";
     sp.x_label = xl;
     sp.y_label = "frequency (Hz)";
     sp.value_label = "log10 power fraction";
@@ -180,10 +191,6 @@ vision::SymmetryOptions symmetry_options(const SymmetryOpts& o) {
   if (o.output.empty()) throw Error("-o/--output is required (an .h5 file)");
   vision::SymmetryOptions so = o.sym;
   so.binarize.method = vision::parse_threshold_method(o.method);
-  if (o.column_d > 0) {
-    if (!(o.diameter_px > 0)) throw Error("--column-d needs --particle-diameter-px (the particle diameter in px)");
-    so.column_px = std::max(1, static_cast<int>(std::lround(o.column_d * o.diameter_px)));
-  }
   if (!o.rows.empty()) {
     const auto [a, b] = vision::parse_int_interval(o.rows, "--rows");
     so.region = {a, b};
@@ -195,20 +202,82 @@ vision::SymmetryOptions symmetry_options(const SymmetryOpts& o) {
   return so;
 }
 
+// A simulation file gives the container frame (the base row of every snapshot, from the
+// box position and the camera), the particle diameter and the particle truth.
+struct SimInput {
+  std::unique_ptr<sim::SimFile> file;
+  sim::Camera camera;
+  std::vector<double> base_rows;  // per source frame; empty for a movie
+  InputOptions in;                // the input as analysed (ROI between the side walls)
+  double d_px = 0;
+};
+
+SimInput prepare_input(const SymmetryOpts& o, vision::SymmetryOptions& so) {
+  SimInput s;
+  s.in = o.in;
+  s.d_px = o.diameter_px;
+  if (sim::is_simulation_file(o.in.path)) {
+    s.file = std::make_unique<sim::SimFile>(o.in.path);
+    s.camera = sim::make_camera(s.file->header(), o.in.render);
+    const double roi_y = o.in.roi.empty() ? 0.0 : vision::parse_rect(o.in.roi, "--roi").y;
+    for (double z : s.file->box_z_m()) s.base_rows.push_back(s.camera.row(z) - roi_y);
+    if (!(s.d_px > 0)) s.d_px = s.camera.diameter_px;
+    // Steel renders darker and glass lighter than the background.
+    if (!o.one_sided && !o.in.render.binary && s.file->header().n_steel > 0 && s.file->header().n_glass > 0)
+      so.two_sided = true;
+    // Without --roi: the cell between the side walls (the walls are not bed).
+    if (s.in.roi.empty()) {
+      const auto [x0, x1] = sim::cell_columns_px(s.camera, s.file->header());
+      s.in.roi = std::to_string(x0) + ",0," + std::to_string(x1 - x0) + "," + std::to_string(s.camera.height_px);
+    }
+  }
+  if (o.two_sided) so.two_sided = true;
+  if (o.column_d > 0) {
+    if (!(s.d_px > 0)) throw Error("--column-d needs --particle-diameter-px (the particle diameter in px)");
+    so.column_px = std::max(1, static_cast<int>(std::lround(o.column_d * s.d_px)));
+  }
+  if (s.d_px > 0) {
+    so.grain_px = s.d_px;
+    so.bed_window_px = o.bed_window_d * s.d_px;
+  }
+  return s;
+}
+
+// The particle truth of a simulation input, written under /symmetry/particles; returns
+// the line printed after the summary ("" for a movie).
+std::string write_truth(vision::H5Writer& h5, const SymmetryOpts& o, const SimInput& s, const vision::SymmetryRun& run) {
+  const vision::SymmetryResult& r = run.result;
+  if (!s.file || !r.determined) return "";
+  sim::ParticleSymmetryOptions po;
+  po.window_d = o.truth_window_d;
+  po.roi_x_px = vision::parse_rect(s.in.roi, "--roi").x;
+  vision::SymmetryOptions to = run.options;
+  to.shake_hz = r.shake_hz;
+  const auto truth = sim::particle_symmetry(*s.file, s.camera, r.columns, run.frame_index, to, po);
+  const double agree = vision::class_agreement(r, truth.result);
+  sim::write_particle_symmetry(h5, "/symmetry/particles", truth, agree);
+  return "particle truth: " + vision::summarize(truth.result, s.d_px) + "; image and particles agree in " +
+         std::to_string(static_cast<int>(std::lround(100 * agree))) + " % of columns";
+}
+
 void run_symmetry(const SymmetryOpts& o) {
   vision::SymmetryOptions so = symmetry_options(o);
-  auto first = vision::prefetch(open_input(o.in));
+  const SimInput sim_in = prepare_input(o, so);
+  auto first = vision::prefetch(open_input(sim_in.in));
   so.fps = first->fps();
   if (!(so.fps > 0))
     throw Error("'" + o.in.path + "' stores no frame rate: give the recording rate with --fps (frames/s)");
   so.validate();
   vision::OutputFile out(o.output);  // checks the directory before the long pass
   // The frame loop of each pass: progress bar and interrupt checks.
-  const auto pass = [&o](vision::FrameSource& src, vision::SymmetryAnalyzer& a, std::vector<std::int64_t>& frame_index,
-                         const std::string& label) {
+  const auto& base_rows = sim_in.base_rows;
+  const auto pass = [&o, &base_rows](vision::FrameSource& src, vision::SymmetryAnalyzer& a,
+                                     std::vector<std::int64_t>& frame_index, const std::string& label) {
     frame_index.clear();
     return for_each_frame(src, {label, src.selected_count(), "frames", o.in.quiet}, [&](const vision::Frame& f) {
-             a.add(f.pixels.view(), f.bit_depth);
+             const bool known = f.index >= 0 && f.index < static_cast<std::int64_t>(base_rows.size());
+             a.add(f.pixels.view(), f.bit_depth,
+                   known ? base_rows[static_cast<std::size_t>(f.index)] : std::nan(""));
              frame_index.push_back(f.index);
              return true;
            }).complete;
@@ -223,17 +292,20 @@ void run_symmetry(const SymmetryOpts& o) {
   };
   // The first source is used by the first pass; a second pass opens a fresh one.
   const auto open = [&]() -> std::unique_ptr<vision::FrameSource> {
-    return first ? std::move(first) : vision::prefetch(open_input(o.in));
+    return first ? std::move(first) : vision::prefetch(open_input(sim_in.in));
   };
   vision::SymmetryRun run = vision::run_symmetry_protocol(open, so, o.in.path, pass, notice);
   const vision::SymmetryResult& r = run.result;
-  const double d_px = o.diameter_px;
+  const double d_px = sim_in.d_px;
   const std::string summary = vision::summarize(r, d_px);
+  std::string truth_line;
   {
     vision::H5Writer h5(out.temp_path().string());
     h5.write_provenance(provenance_for(*run.source));
     vision::write_symmetry(h5, r, run.analyzer->signals(), run.frame_index, run.options,
-                           {d_px, summary, run.complete, run.source->frames_lost(), run.analyzer->row_bin_px(), o.in.roi});
+                           {d_px, summary, run.complete, run.source->frames_lost(), run.analyzer->row_bin_px(), sim_in.in.roi});
+    vision::write_bed_measures(h5, "/symmetry", r, run.analyzer->signals(), run.options, !base_rows.empty());
+    truth_line = write_truth(h5, o, sim_in, run);
     h5.close();
   }
   const std::string plot = !o.plot.empty() ? o.plot : (o.no_pictures ? "" : sibling(o.output, ".png"));
@@ -248,6 +320,7 @@ void run_symmetry(const SymmetryOpts& o) {
                static_cast<long long>(r.frames), r.shake_hz, source, r.periods, r.columns.size(), run.options.column_px,
                o.output.c_str(), plot.empty() ? "" : ", ", plot.c_str());
   std::printf("%s\n", summary.c_str());
+  if (!truth_line.empty()) std::printf("%s\n", truth_line.c_str());
 }
 
 }  // namespace
@@ -276,6 +349,15 @@ void add_symmetry_command(CLI::App& app) {
   cmd->add_option("--plot", o->plot, "Picture PNG (default: OUTPUT with .png)");
   cmd->add_flag("--no-pictures", o->no_pictures, "Write only the HDF5 file (and a --plot named explicitly)");
   add_binarize_options(cmd, o->sym.binarize, o->method);
+  cmd->add_option("--bed-window-d", o->bed_window_d,
+                  "Width over which a column's bed signals are gathered, particle diameters (with a known diameter)")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  cmd->add_option("--truth-window-d", o->truth_window_d,
+                  "Simulation input: x window of the particle truth per column, particle diameters")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  auto* ts = cmd->add_flag("--two-sided", o->two_sided,
+                           "Particles both darker and lighter than the background (default for two-species simulations)");
+  cmd->add_flag("--one-sided", o->one_sided, "Never use the two-sided threshold")->excludes(ts);
   cmd->add_option("--min-periods", o->sym.min_periods, "Fewer drive periods recorded: undetermined")
       ->capture_default_str();
   cmd->add_option("--similar", o->sym.similar, "Similarity S above which frames count as alike (0..1)")

@@ -26,6 +26,13 @@
 // normalised to unit power, then averaged), with the fractions of power in lines at
 // f/2, f, 2f and the broadband remainder outside all lines k f/2 (k = 1..8).
 //
+// Granular beds (issue 16): when every frame comes with its base row (add(frame,
+// depth, base_row_px)), heights are in the container frame and the per-column bed
+// signals (solid fraction per row over a window of columns, smoothed over a grain;
+// the dense-bed surface and the centre of mass below it) decide instead: S(tau),
+// S(2 tau) and the line fractions are then those of the bed's centre of mass
+// (SeriesMeasurer). Without base rows the block similarity decides, as above.
+//
 // Thread-safety: an analyser is used by one thread at a time; distinct analysers
 // are independent.
 #include <cstdint>
@@ -64,10 +71,29 @@ struct SymmetryOptions {
   // Surface: the row above which this fraction of the column's solid pixels lies
   // (a quantile, so a few gas particles above the bed do not move it much).
   double surface_quantile = 0.05;
+  // Granular-bed signals (docs/symmetry.md, "Bed signals"). grain_px: the particle
+  // diameter in px (0 = column_px), the length over which a column's solid-fraction
+  // profile is smoothed in height. bed_window_px: the width over which a column's bed
+  // signals are gathered, centred on the column (0 or <= column_px = the column
+  // alone); a window of a few grains holds enough grains that one grain's jump
+  // does not move the bed's centre of mass. dense_fraction: the dense-bed surface is
+  // where the smoothed solid fraction, going up from the bed, first drops below
+  // this fraction of the column's densest value.
+  double grain_px = 0;
+  double bed_window_px = 0;
+  double dense_fraction = 0.5;
+  // Two-sided threshold for two species (steel darker, glass lighter than the
+  // background): the background level is the mode of the region's histogram, and a
+  // pixel is solid when it differs from it by more than the Otsu level of the
+  // folded histogram |v - mode|. Applies with the Otsu method only.
+  bool two_sided = false;
   // Decision rules (docs/symmetry.md explains each number).
   double min_periods = 10;           // fewer drive periods recorded: undetermined
   double min_frames_per_period = 4;  // fps below this x f: undetermined
   double static_motion = 0.005;      // motion_rms below this (fraction of full scale): static
+  // Particle truth: a centre of mass whose coherent rms motion is below this
+  // fraction of a grain is static (images use static_motion on the pixels).
+  double static_bed_grains = 0.02;
   double similar = 0.6;              // S above this: "similar"
   double period2_gap = 0.2;          // period 2 needs S(2 tau) - S(tau) at least this
   double half_line = 0.1;            // ... and at least this fraction of power at f/2
@@ -85,6 +111,41 @@ struct ColumnSignals {
   std::vector<float> surface_px;    // bed-surface height, px above the region bottom
   std::vector<float> com_px;        // centre-of-mass height of the solid pixels, px
   std::vector<float> intensity;     // mean strip intensity, fraction of full scale
+  // Bed signals, heights in px above the base (the container frame) when the frame's
+  // base row is given to add(), else above the region bottom; gathered over the
+  // column's bed window.
+  std::vector<float> bed_surface_px;  // dense-bed surface (see dense_fraction)
+  std::vector<float> bed_com_px;      // centre of mass of the solid pixels below the
+                                      // dense-bed surface + half a grain
+  std::vector<float> bed_fill;        // densest smoothed solid fraction of the column
+};
+
+// Measures of one scalar time series (a column's bed centre of mass, or a particle
+// truth), the same definitions as the block similarity: S(L) = 1 - <(h(t) -
+// h(t - L))^2>_t / (2 var h), t from floor(2 tau) + 1 on, h(t - L) interpolated;
+// motion_rms = sqrt(lag-1 autocovariance) in the series' units; line fractions of
+// the detrended Hann-windowed spectrum.
+struct SeriesMeasures {
+  double similarity_1 = 0, similarity_2 = 0;
+  double motion_rms = 0;
+  double power_half = 0, power_1 = 0, power_2 = 0, broadband = 0;
+  bool varies = false;  // false: constant series (all measures 0)
+};
+
+// Measures series of one length at one rate and drive frequency. Holds an FFTW plan:
+// not thread-safe; make it outside loops.
+class SeriesMeasurer {
+ public:
+  SeriesMeasurer(std::int64_t frames, double fps, double shake_hz, double drift_fraction);
+  ~SeriesMeasurer();
+  SeriesMeasurer(const SeriesMeasurer&) = delete;
+  SeriesMeasurer& operator=(const SeriesMeasurer&) = delete;
+  // `power` (optional) receives the normalised power spectrum, bins 0..n/2.
+  SeriesMeasures measure(const std::vector<double>& h, std::vector<double>* power = nullptr);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
 };
 
 struct ColumnMeasures {
@@ -95,7 +156,14 @@ struct ColumnMeasures {
   double similarity_1 = 0, similarity_2 = 0;  // S(tau), S(2 tau)
   double motion_rms = 0;                      // fraction of full scale
   double power_half = 0, power_1 = 0, power_2 = 0, broadband = 0;  // fractions of power
+  // The deciding measures above are those of the bed's centre of mass when the
+  // container frame is known (SymmetryResult::container_frame), else those of the
+  // grey-level blocks and the three lab-frame signals; both kinds are kept.
+  double pixel_similarity_1 = 0, pixel_similarity_2 = 0;
+  double bed_motion_px = 0;  // coherent rms motion of the bed centre of mass, px
 };
+
+
 
 struct Segment {
   TemporalClass cls = TemporalClass::kUndetermined;
@@ -119,6 +187,9 @@ struct SymmetryResult {
   double periods = 0;           // drive periods recorded
   double frames_per_period = 0;
   bool determined = false;      // false: every column is undetermined (see warnings)
+  // true: every frame came with its base row, heights are in the box frame and the
+  // bed's centre of mass decided; false: the grey-level blocks decided.
+  bool container_frame = false;
   std::vector<std::string> warnings;
   std::vector<ColumnMeasures> columns;
   std::vector<Segment> segments;
@@ -128,6 +199,16 @@ struct SymmetryResult {
   std::vector<double> frequency_hz;
   std::vector<float> spectrum;
 };
+
+// Per-column classification from the deciding measures in `m` (similarity_1/2,
+// power_half, broadband; the rules of docs/symmetry.md): static when `motion` <
+// `static_threshold` (images: motion_rms and static_motion; particles: the centre
+// of mass's motion in px and static_bed_grains x the diameter in px).
+void classify_column(ColumnMeasures& m, const SymmetryOptions& options, double motion, double static_threshold);
+
+// Fraction of columns of `a` whose class equals that of `b` (same column count);
+// columns undetermined in both count as agreeing. NaN when either is empty.
+double class_agreement(const SymmetryResult& a, const SymmetryResult& b);
 
 class SymmetryAnalyzer {
  public:
@@ -140,6 +221,11 @@ class SymmetryAnalyzer {
 
   // One frame (same size every time), in time order at the constant rate fps.
   void add(ImageView<std::uint16_t> frame, int bit_depth);
+  // The same, with the row of the base's top surface in this frame (continuous, rows
+  // of `frame`, growing downward; NaN = not known): the bed signals are then heights
+  // above the base, and rows below it are not bed. A base-plate detector or the
+  // simulation file's box position supplies it.
+  void add(ImageView<std::uint16_t> frame, int bit_depth, double base_row_px);
   std::int64_t frames() const;
   int columns() const;
   int row_bin_px() const;  // block height used
@@ -161,9 +247,10 @@ DriveEstimate estimate_drive_frequency(const ColumnSignals& signals, double fps,
                                        const SymmetryOptions& options);
 
 // Runs of equal class, after absorbing (1) runs shorter than min_segment_columns
-// that lie between two runs of one class (a stray column), and (2) period-1 or
-// static runs between two period-2 runs and narrower than the wider of them: the
-// nodes of a standing wave, which move with the base only. (A genuinely period-1
+// that lie between two runs of one class (a stray column), and (2) stretches of
+// period-1, static or undetermined runs between two period-2 runs and narrower than
+// the wider of them: the nodes of a standing wave, which move with the base only or
+// too little to decide. (A genuinely period-1
 // cluster between two wave segments, narrower than one of them, would be absorbed
 // too: a stated limitation.)
 // Updates cls in `columns` and returns the segments.
