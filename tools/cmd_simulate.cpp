@@ -33,7 +33,10 @@ const std::map<std::string, std::string>& column_units() {
       {"energy_ratio", "1 (E_s / E_g)"}, {"ke_trans_glass_J", "J"}, {"ke_trans_steel_J", "J"},
       {"ke_rot_glass_J", "J"}, {"ke_rot_steel_J", "J"}, {"com_z_glass_m", "m"}, {"com_z_steel_m", "m"},
       {"granular_temperature_m2_s2", "m^2/s^2"}, {"events", "events since the previous row"},
-      {"collisions", "collisions since the previous row"}, {"tc_fraction", "1 (TC collisions / collisions)"}};
+      {"collisions", "collisions since the previous row"}, {"tc_fraction", "1 (TC collisions / collisions)"},
+      {"box_work_J", "J (work of the moving box on the particles since the previous row)"},
+      {"loss_J", "J (kinetic energy lost in collisions since the previous row)"},
+      {"energy_ratio_cycle", "1 (E_s / E_g of the period's cycle means; NaN in sampled rows)"}};
   return u;
 }
 
@@ -75,13 +78,12 @@ void run_simulate(const SimulateOpts& o) {
   const int n = s.size();
   const double f = scene.shake_hz();
   const double a_bp = s.drive().amplitude_bp_m();
-  const double gamma_bp = 32.0 * a_bp * f * f / scene.gravity_m_s2;
+  const double gamma_bp = s.drive().peak_acceleration_m_s2() / scene.gravity_m_s2;
   if (!o.quiet)
     std::fprintf(stderr,
-                 "simulate: %d spheres, f = %.4g Hz, A = %.4g m; Gamma nominal %.4g, bi-parabolic %.4g "
-                 "(match %s); rest height %.3g d (phi %.3f)\n",
-                 n, f, scene.amplitude_m(), scene.gamma, gamma_bp,
-                 scene.match_acceleration ? "acceleration" : "amplitude",
+                 "simulate: %d spheres, f = %.4g Hz, A = %.4g m; Gamma nominal %.4g, of the drive %.4g "
+                 "(%s); rest height %.3g d (phi %.3f)\n",
+                 n, f, scene.amplitude_m(), scene.gamma, gamma_bp, scene.drive_label().c_str(),
                  runner->rest_height_m() / scene.diameter_m, runner->rest_packing_fraction());
 
   vision::H5Writer h5(out.temp_path().string());
@@ -180,7 +182,7 @@ void run_simulate(const SimulateOpts& o) {
                         {"amplitude_bp_m", a_bp},
                         {"gamma", scene.gamma},
                         {"gamma_bp", gamma_bp},
-                        {"drive_match", std::string(scene.match_acceleration ? "acceleration" : "amplitude")},
+                        {"drive_match", scene.drive_label()},
                         {"gravity_m_s2", scene.gravity_m_s2},
                         {"periodic_y", std::int64_t{scene.periodic_y ? 1 : 0}},
                         {"seed", scene.seed},

@@ -61,6 +61,7 @@ Observation observe(const Simulation& sim, double t) {
     c2 += cc;
   }
   for (int s = 0; s < 2; ++s) o.com_z_m[s] = count[s] > 0 ? o.com_z_m[s] / count[s] : nan;
+  for (int s = 0; s < 2; ++s) o.mean_mc2_J[s] = count[s] > 0 ? mc2[s] / count[s] : nan;
   o.energy_ratio = (count[0] > 0 && count[1] > 0 && mc2[0] > 0) ? (mc2[1] / count[1]) / (mc2[0] / count[0]) : nan;
   o.granular_temperature_m2_s2 = n > 0 ? c2 / (3.0 * n) : 0.0;
   const double d = cfg.diameter_m;

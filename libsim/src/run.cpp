@@ -1,7 +1,9 @@
 #include "shakelab/sim/run.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <filesystem>
 
 #include "shakelab/vision/error.hpp"
@@ -18,7 +20,8 @@ std::vector<double> stats_vector(const Stats& s) {
   return {static_cast<double>(s.events), static_cast<double>(s.pair_collisions),
           static_cast<double>(s.wall_collisions), static_cast<double>(s.base_collisions),
           static_cast<double>(s.tc_collisions), static_cast<double>(s.cell_crossings),
-          static_cast<double>(s.stale), static_cast<double>(s.segment_events), s.pair_virial_J};
+          static_cast<double>(s.stale), static_cast<double>(s.segment_events), s.pair_virial_J,
+          s.base_work_J, s.wall_loss_J, s.pair_loss_J};
 }
 
 Stats stats_from(const std::vector<double>& v) {
@@ -32,6 +35,11 @@ Stats stats_from(const std::vector<double>& v) {
   s.stale = static_cast<std::int64_t>(v.at(6));
   s.segment_events = static_cast<std::int64_t>(v.at(7));
   s.pair_virial_J = v.at(8);
+  if (v.size() >= 12) {  // energy budget (absent in checkpoints from before it existed)
+    s.base_work_J = v[9];
+    s.wall_loss_J = v[10];
+    s.pair_loss_J = v[11];
+  }
   return s;
 }
 
@@ -45,9 +53,23 @@ std::vector<SeriesRow> read_rows(const vision::H5Reader& r, const std::string& n
   std::vector<hsize_t> dims;
   const auto flat = r.read<double>(name, &dims);
   std::vector<SeriesRow> rows(dims.empty() ? 0 : dims[0]);
-  for (std::size_t i = 0; i < rows.size(); ++i)
-    std::memcpy(rows[i].data(), flat.data() + i * kSeriesColumns.size(), sizeof(SeriesRow));
+  // Older checkpoints have fewer columns (the energy budget came later): NaN there.
+  const std::size_t cols = dims.size() > 1 ? std::min<std::size_t>(dims[1], kSeriesColumns.size()) : 0;
+  const std::size_t stride = dims.size() > 1 ? dims[1] : 0;
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    rows[i].fill(std::numeric_limits<double>::quiet_NaN());
+    std::memcpy(rows[i].data(), flat.data() + i * stride, cols * sizeof(double));
+  }
   return rows;
+}
+
+// Smallest k >= k_min with k / rate >= t (k_min when rate <= 0).
+std::int64_t first_tick_at_or_after(double t, double rate, std::int64_t k_min) {
+  if (!(rate > 0)) return k_min;
+  auto k = static_cast<std::int64_t>(std::floor(t * rate));
+  while (static_cast<double>(k) / rate < t) ++k;
+  while (k > 0 && static_cast<double>(k - 1) / rate >= t) --k;
+  return std::max(k, k_min);
 }
 
 }  // namespace
@@ -68,7 +90,7 @@ Runner::Runner(const Scene& scene, std::string canonical_scene, const FillResult
   settle_events_ = fill.settle_events;
 }
 
-SeriesRow Runner::row(double t, Stats& last) const {
+SeriesRow Runner::row(double t, Stats& last, double cycle_ratio) const {
   const Observation o = observe(*sim_, t);
   const Stats& s = sim_->stats();
   const double f = sim_->drive().shake_hz();
@@ -92,7 +114,10 @@ SeriesRow Runner::row(double t, Stats& last) const {
               o.granular_temperature_m2_s2,
               static_cast<double>(s.events - last.events),
               coll,
-              coll > 0 ? tc / coll : 0.0};
+              coll > 0 ? tc / coll : 0.0,
+              s.base_work_J - last.base_work_J,
+              (s.wall_loss_J + s.pair_loss_J) - (last.wall_loss_J + last.pair_loss_J),
+              cycle_ratio};
   last = s;
   return r;
 }
@@ -115,18 +140,23 @@ bool Runner::run(std::int64_t target_periods, const Callbacks& cb) {
         ++frame_index_;
       }
       if (t == t_sample) {
-        sampled_rows_.push_back(row(t, last_sample_stats_));
+        sampled_rows_.push_back(row(t, last_sample_stats_, std::numeric_limits<double>::quiet_NaN()));
         ++sample_index_;
       }
       if (t == t_field) {
         fields_.add(sim, t);
+        // Cycle means of <m C^2> per species over the same 20 phases.
+        const Observation o = observe(sim, t);
+        for (int k = 0; k < 2; ++k) cycle_mc2_[static_cast<std::size_t>(k)] += o.mean_mc2_J[k];
         ++field_index_;
       }
       if (t >= t_end) break;
     }
     field_index_ = 0;
     ++periods_done_;
-    period_rows_.push_back(row(t_end, last_period_stats_));
+    const double cycle_ratio = cycle_mc2_[0] > 0 ? cycle_mc2_[1] / cycle_mc2_[0] : std::numeric_limits<double>::quiet_NaN();
+    cycle_mc2_ = {0, 0};
+    period_rows_.push_back(row(t_end, last_period_stats_, cycle_ratio));
     if (cb.progress) cb.progress(periods_done_);
     if (cb.checkpoint && scene_.checkpoint_every_periods > 0 &&
         periods_done_ % scene_.checkpoint_every_periods == 0)
@@ -283,6 +313,21 @@ std::unique_ptr<Runner> Runner::resume(const std::string& path, const Scene& sce
   run->rest_height_m_ = rd.attr_double("/checkpoint", "rest_height_m");
   run->rest_phi_ = rd.attr_double("/checkpoint", "rest_packing_fraction");
   run->settle_events_ = rd.attr_int("/checkpoint", "settle_events");
+  // Output clocks: the frame and sample indices count on from the checkpoint only if
+  // it was written at the same rates; otherwise (e.g. --frames-fps added to a run
+  // made without snapshots) they restart at the first tick at or after the resume
+  // time, never before it (free flight backwards from the stored states is not the
+  // trajectory).
+  double old_fps = -1, old_rate = -1;
+  try {
+    const Scene old = parse_scene(old_scene, path);
+    old_fps = old.frames_fps;
+    old_rate = old.sample_hz;
+  } catch (const Error&) {
+  }
+  run->frame_index_ = first_tick_at_or_after(s.now, scene.frames_fps, old_fps == scene.frames_fps ? run->frame_index_ : 0);
+  if (old_rate != scene.sample_hz && scene.sample_hz > 0)
+    run->sample_index_ = first_tick_at_or_after(s.now, scene.sample_hz, 0) - 1;  // sample k is at (k + 1) / rate
   return run;
 }
 

@@ -36,6 +36,7 @@ const std::vector<Key>& schema() {
       {"drive.gamma", T::kDouble, "9.0"},
       {"drive.amplitude_d", T::kDouble, "3.0"},
       {"drive.match", T::kString, "\"amplitude\""},
+      {"drive.shape", T::kString, "\"biparabola\""},
       {"collisions.tc_s", T::kDouble, "1e-5"},
       {"collisions.glass_glass.e_n", T::kDouble, "0.95"},
       {"collisions.glass_glass.e_t", T::kDouble, "0.95"},
@@ -183,6 +184,13 @@ double Scene::shake_hz() const {
   return std::sqrt(gamma * gravity_m_s2 / (4.0 * kPi * kPi * amplitude_m()));
 }
 
+std::string Scene::drive_label() const {
+  if (drive_shape == DriveShape::kSine) return "sine";
+  return std::string("biparabola/") + (drive_match == DriveMatch::kAcceleration ? "acceleration"
+                                       : drive_match == DriveMatch::kVelocity   ? "velocity"
+                                                                                : "amplitude");
+}
+
 int Scene::n_glass() const {
   return static_cast<int>(std::lround(layer_count(glass_layers, packing_fraction, length_d, depth_d)));
 }
@@ -206,7 +214,9 @@ SystemConfig Scene::system() const {
   c.tc_s = tc_s;
   c.drive.amplitude_m = amplitude_m();
   c.drive.shake_hz = shake_hz();
-  c.drive.match_acceleration = match_acceleration;
+  c.drive.shape = drive_shape;
+  c.drive.match = drive_match;
+  c.drive.gravity_m_s2 = gravity_m_s2;
   if (sweep) {
     c.drive.sweep_rate_hz_per_s = sweep_rate_hz_s;
     c.drive.sweep_end_hz = std::sqrt(sweep_to_gamma * gravity_m_s2 / (4.0 * kPi * kPi * amplitude_m()));
@@ -276,9 +286,20 @@ Scene parse_scene(const std::string& toml_text, const std::string& source,
   s.gamma = get_d(tbl, "drive.gamma");
   s.amplitude_d = get_d(tbl, "drive.amplitude_d");
   const std::string match = get_s(tbl, "drive.match");
-  if (match != "amplitude" && match != "acceleration")
-    throw Error(where + ": key 'drive.match' = \"" + match + "\": expected \"amplitude\" or \"acceleration\"");
-  s.match_acceleration = match == "acceleration";
+  if (match != "amplitude" && match != "acceleration" && match != "velocity")
+    throw Error(where + ": key 'drive.match' = \"" + match +
+                "\": expected \"amplitude\", \"acceleration\" or \"velocity\"");
+  s.drive_match = match == "acceleration" ? DriveMatch::kAcceleration
+                  : match == "velocity"   ? DriveMatch::kVelocity
+                                          : DriveMatch::kAmplitude;
+  s.match_acceleration = s.drive_match == DriveMatch::kAcceleration;
+  const std::string shape = get_s(tbl, "drive.shape");
+  if (shape != "biparabola" && shape != "sine")
+    throw Error(where + ": key 'drive.shape' = \"" + shape + "\": expected \"biparabola\" or \"sine\"");
+  s.drive_shape = shape == "sine" ? DriveShape::kSine : DriveShape::kBiparabola;
+  if (s.drive_shape == DriveShape::kSine && s.drive_match != DriveMatch::kAmplitude)
+    throw Error(where + ": key 'drive.match' = \"" + match +
+                "\": the sine drive is the reference itself; drive.match applies to drive.shape = \"biparabola\" only");
   s.tc_s = get_d(tbl, "collisions.tc_s");
   auto pair = [&](const std::string& name, PairParams& p) {
     const std::string base = "collisions." + name + ".";

@@ -63,6 +63,7 @@ void SystemConfig::validate() const {
 
 Simulation::Simulation(SystemConfig cfg) : cfg_(std::move(cfg)) {
   cfg_.validate();
+  cfg_.drive.gravity_m_s2 = cfg_.gravity_m_s2;
   drive_ = Drive(cfg_.drive);
   radius_ = 0.5 * cfg_.diameter_m;
   sigma_ = cfg_.diameter_m;
@@ -306,17 +307,21 @@ void Simulation::predict(int i) {
     consider(best, t + contact_time(r[k] - radius_, v[k], 0.0), EventKind::kWall, 2 * k, 0);
     consider(best, t + contact_time(L - radius_ - r[k], -v[k], 0.0), EventKind::kWall, 2 * k + 1, 0);
   }
-  // Base and lid: parabola against parabola within the current drive segment.
+  // Base and lid: within the current drive segment (Drive::wall_contact_time: one
+  // quadratic for the bi-parabola, a bracketed root for the sine).
   if (!cfg_.periodic[2]) {
     const double g = cfg_.gravity_m_s2;
-    const double zb = drive_.z(t), vb = drive_.v(t), ab = drive_.a(t);
     const bool moving = drive_.amplitude_bp_m() > 0 && drive_.shake_hz() > 0;
-    const double t_seg = moving ? drive_.segment_end_s(drive_.segment(t)) : kInf;
-    const double tb = t + contact_time(r.z - radius_ - zb, v.z - vb, -g - ab);
-    if (tb < t_seg) consider(best, tb, EventKind::kWall, kBase, 0);
-    const double tl = t + contact_time(zb + cfg_.height_m - radius_ - r.z, vb - v.z, ab + g);
-    if (tl < t_seg) consider(best, tl, EventKind::kWall, kLid, 0);
-    if (t_seg < kInf) consider(best, t_seg, EventKind::kSegment, 0, 0);
+    if (moving) {
+      const double t_seg = drive_.segment_end_s(drive_.segment(t));
+      consider(best, drive_.wall_contact_time(t, r.z, v.z, g, radius_, false), EventKind::kWall, kBase, 0);
+      consider(best, drive_.wall_contact_time(t, r.z, v.z, g, cfg_.height_m - radius_, true), EventKind::kWall,
+               kLid, 0);
+      consider(best, t_seg, EventKind::kSegment, 0, 0);
+    } else {
+      consider(best, t + contact_time(r.z - radius_, v.z, -g), EventKind::kWall, kBase, 0);
+      consider(best, t + contact_time(cfg_.height_m - radius_ - r.z, -v.z, g), EventKind::kWall, kLid, 0);
+    }
   }
   ev_[static_cast<std::size_t>(i)] = best;
   cross_[static_cast<std::size_t>(i)] = next_crossing(i, t, r, v);
@@ -387,6 +392,11 @@ void Simulation::process(int i) {
   }
 }
 
+double Simulation::kinetic_energy(const Particle& p) const {
+  const double m = cfg_.mass_kg[static_cast<std::size_t>(p.species)];
+  return 0.5 * m * (norm2(p.v) + cfg_.inertia_factor * radius_ * radius_ * norm2(p.w));
+}
+
 void Simulation::collide_pair(int i, int j) {
   advance(i, now_);
   advance(j, now_);
@@ -395,11 +405,13 @@ void Simulation::collide_pair(int i, int j) {
   const Vec3 dr = min_image(a.r - b.r);
   const Vec3 n = (1.0 / std::sqrt(norm2(dr))) * dr;
   const bool tc = cfg_.tc_s > 0 && (now_ - a.t_coll < cfg_.tc_s || now_ - b.t_coll < cfg_.tc_s);
+  const double ke_before = kinetic_energy(a) + kinetic_energy(b);
   const CollisionOutcome out =
       collide({&a.v, &a.w, 1.0 / cfg_.mass_kg[static_cast<std::size_t>(a.species)], radius_},
               {&b.v, &b.w, 1.0 / cfg_.mass_kg[static_cast<std::size_t>(b.species)], radius_}, n,
               cfg_.law(a.species, b.species), cfg_.inertia_factor, tc);
   stats_.pair_virial_J += dot(dr, out.impulse);
+  stats_.pair_loss_J += ke_before - kinetic_energy(a) - kinetic_energy(b);
   ++stats_.pair_collisions;
   if (tc) ++stats_.tc_collisions;
   ++a.count;
@@ -422,10 +434,17 @@ void Simulation::collide_wall(int i, int wall) {
   const double floor_speed = cfg_.tc_s > 0 ? std::max(0.0, -a_gap) * 0.5 * cfg_.tc_s : 0.0;
   const bool tc = cfg_.tc_s > 0 && now_ - a.t_coll < cfg_.tc_s;
   Vec3 dummy_w;
+  const double ke_before = kinetic_energy(a);
   const CollisionOutcome out =
       collide({&a.v, &a.w, 1.0 / cfg_.mass_kg[static_cast<std::size_t>(a.species)], radius_},
               {nullptr, &dummy_w, 0.0, 0.0}, normals[wall], cfg_.wall_law, cfg_.inertia_factor, tc,
               floor_speed, {0, 0, vb});
+  // The whole box moves with (0, 0, v_box): its force does work J . v_wall on the
+  // particle (side walls too, through friction); what is lost is the kinetic energy
+  // change in the wall's frame: J . v_wall - dKE_lab.
+  const double work = out.impulse.z * vb;
+  stats_.base_work_J += work;
+  stats_.wall_loss_J += work - (kinetic_energy(a) - ke_before);
   ++stats_.wall_collisions;
   if (wall == kBase) ++stats_.base_collisions;
   if (tc) ++stats_.tc_collisions;

@@ -25,7 +25,7 @@ TEST(Drive, BiParabolaMatchesSineAmplitudeZerosAndPeriod) {
   EXPECT_NEAR(d.a(0.1 * T), -32 * 3e-3 * c.shake_hz * c.shake_hz, 1e-9);
   EXPECT_NEAR(d.a(0.6 * T), 32 * 3e-3 * c.shake_hz * c.shake_hz, 1e-9);
   // Acceleration matching scales the stroke by pi^2/8.
-  c.match_acceleration = true;
+  c.match = DriveMatch::kAcceleration;
   EXPECT_NEAR(Drive(c).amplitude_bp_m(), 3e-3 * kPi * kPi / 8, 1e-18);
 }
 

@@ -4,6 +4,8 @@
 //
 // Frame: lab frame, SI units. x along the cell length, y across its depth, z
 // vertical and upward; z = 0 is the base's mean (rest) height. Gravity is -g z.
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -67,49 +69,106 @@ inline double pair_contact_time(Vec3 dr, Vec3 dv, double sigma) {
   return contact_time(norm2(dr) - sigma * sigma, 2.0 * dot(dr, dv), 2.0 * norm2(dv));
 }
 
-// The box's vertical motion: a bi-parabolic interpolation of A sin(2 pi f t)
-// (Rivas et al., New J. Phys. 13, 055018, 2011). Each half period is one parabola
-// through the sine's zero crossings and its extremum:
-//   first half  (phase u = f (t - t0) in [0, 1/2)): z = 16 A u (1/2 - u),
-//   second half (u in [1/2, 1)):                    z = -16 A (u - 1/2)(1 - u),
-// so the interpolation matches the sine's amplitude, zero crossings and period
-// exactly; its acceleration is a constant -/+ 32 A f^2 in each half, i.e. an
-// effective Gamma_bp = 32 A f^2 / g = (8 / pi^2) Gamma = 0.811 Gamma for the
-// nominal Gamma = 4 pi^2 A f^2 / g. DriveConfig::match_acceleration instead scales
-// A by pi^2/8 so that the constant acceleration equals the sine's peak (Gamma_bp =
-// Gamma, amplitude 1.234 A). The peak box speed is 8 A f (sine: 2 pi A f).
+// The box's vertical motion. Two shapes (DriveConfig::shape):
+//
+// * kBiparabola (default): a bi-parabolic interpolation of A sin(2 pi f t) (Rivas et
+//   al., New J. Phys. 13, 055018, 2011). Each half period is one parabola through
+//   the sine's zero crossings and its extremum, with stroke amplitude A_bp:
+//     first half  (phase u = f (t - t0) in [0, 1/2)): z = 16 A_bp u (1/2 - u),
+//     second half (u in [1/2, 1)):                    z = -16 A_bp (u - 1/2)(1 - u),
+//   constant acceleration -/+ 32 A_bp f^2 per half and peak box speed 8 A_bp f.
+//   DriveConfig::match picks A_bp:
+//     kAmplitude:    A_bp = A            (Gamma_bp = 32 A f^2/g = 0.811 Gamma, peak speed 1.27 x sine)
+//     kAcceleration: A_bp = pi^2 A / 8   (Gamma_bp = Gamma, peak speed 1.57 x sine)
+//     kVelocity:     A_bp = pi A / 4     (peak speed 2 pi A f = sine's, Gamma_bp = 0.637 Gamma)
+//   with Gamma = 4 pi^2 A f^2 / g the nominal (sine) value.
+// * kSine: z = A sin(2 pi f (t - t0)) exactly. Base and lid contacts are then roots
+//   of a transcendental gap; contact_time() finds them by splitting each period where
+//   the gap's curvature changes sign (sin = 1/Gamma), so that on every piece the gap's
+//   derivative is monotone, and bracketing the root (safeguarded Newton, to adjacent
+//   doubles).
 //
 // The frequency is constant within a period; a sweep changes it at period starts
 // (z = 0 there), by sweep_rate_hz_per_s times the period just finished.
+enum class DriveShape { kBiparabola, kSine };
+enum class DriveMatch { kAmplitude, kAcceleration, kVelocity };
+
 struct DriveConfig {
-  double amplitude_m = 0.0;  // A of the sine (the bi-parabola's amplitude unless match_acceleration)
+  double amplitude_m = 0.0;  // A of the sine
   double shake_hz = 0.0;     // f; 0 = static box
-  bool match_acceleration = false;
+  DriveShape shape = DriveShape::kBiparabola;
+  DriveMatch match = DriveMatch::kAmplitude;  // bi-parabola only
+  double gravity_m_s2 = 9.81;  // places the sine's curvature split points (set by Simulation)
   double sweep_rate_hz_per_s = 0.0;  // 0 = fixed frequency
   double sweep_end_hz = 0.0;         // up-sweep stops (or turns) here
   bool sweep_return = false;         // after reaching sweep_end_hz, sweep back down to the start
 };
 
+// Safeguarded Newton on a bracket [lo, hi] with f(lo) > 0 >= f(hi) (df: f's
+// derivative): returns a point within an ulp or two of the sign change (as exact as
+// f can be evaluated). Newton steps that leave the shrinking bracket or do not halve
+// it every other step become bisections, so it always terminates: at most ~64
+// bisections of a double interval, typically 4-6 Newton steps.
+template <class F, class DF>
+double bracket_root(F f, DF df, double lo, double hi) {
+  double x = 0.5 * (lo + hi), width_old = hi - lo;
+  for (int it = 0; it < 200; ++it) {
+    const double fx = f(x);
+    if (fx > 0) lo = x;
+    else hi = x;
+    if (!(std::nextafter(lo, hi) < hi)) return hi;
+    const double d = df(x);
+    const double xn = d != 0 ? x - fx / d : x;
+    if (xn > lo && xn < hi && std::abs(xn - x) <= 0.5 * width_old) {
+      if (std::abs(xn - x) <= 2.5e-16 * std::abs(x)) return xn;  // Newton converged to an ulp
+      width_old = std::abs(xn - x);
+      x = xn;
+    } else {
+      width_old = hi - lo;
+      x = lo + 0.5 * (hi - lo);
+    }
+  }
+  return hi;
+}
+
 class Drive {
  public:
   Drive() = default;
   explicit Drive(const DriveConfig& c);
-  // Bi-parabola amplitude actually used (m).
+  // Stroke amplitude actually used (m): A_bp for the bi-parabola, A for the sine.
   double amplitude_bp_m() const { return a_bp_; }
   double shake_hz() const { return f_; }
+  DriveShape shape() const { return cfg_.shape; }
+  // Largest |box acceleration| of the current period (m/s^2): 32 A_bp f^2 or 4 pi^2 A f^2.
+  double peak_acceleration_m_s2() const;
+  // Largest box speed of the current period (m/s): 8 A_bp f or 2 pi A f.
+  double peak_speed_m_s() const;
   std::int64_t period_index() const { return period_; }
   double period_start_s() const { return t0_; }
   // End of the current period (kInf for a static box).
   double period_end_s() const { return t_end_; }
   // Moves to the next period (call exactly at period_end_s()).
   void advance_period();
-  // Segment (0 = first half, 1 = second half) containing t of the current period.
-  int segment(double t) const { return t >= t_half_ ? 1 : 0; }
-  double segment_end_s(int seg) const { return seg == 0 ? t_half_ : t_end_; }
+  // Segments of the current period: the bi-parabola's two halves; for the sine the
+  // pieces between the phases where the box acceleration is -g (sin = 1/Gamma), on
+  // each of which a free particle's gap to the base or lid has curvature of one sign.
+  int segment(double t) const {
+    int k = 0;
+    while (k + 1 < nseg_ && t >= seg_end_[static_cast<std::size_t>(k)]) ++k;
+    return k;
+  }
+  double segment_end_s(int seg) const { return seg_end_[static_cast<std::size_t>(seg)]; }
   // Position, velocity, acceleration of the box at time t (t in the current period).
   double z(double t) const;
   double v(double t) const;
-  double a(double t) const { return f_ == 0 ? 0.0 : (segment(t) == 0 ? -acc_ : acc_); }
+  double a(double t) const;
+  // Earliest time s in [t, end of t's segment] at which a free particle at height zp
+  // with vertical velocity vp at time t (gravity g) touches the base (lid = false:
+  // gap = zp(s) - z_box(s) - offset_m) or the lid (lid = true: gap = z_box(s) +
+  // offset_m - zp(s)) while approaching, by the stable-detection rules of
+  // contact_time (overlapping and approaching: now; overlapping and receding: when
+  // the gap starts to close). kInf when that does not happen within the segment.
+  double wall_contact_time(double t, double zp, double vp, double g, double offset_m, bool lid) const;
   // Full state for checkpoints.
   struct State {
     double f = 0, t0 = 0, rate = 0, end_hz = 0, start_hz = 0;
@@ -122,8 +181,10 @@ class Drive {
  private:
   void refresh();
   DriveConfig cfg_;
-  double a_bp_ = 0, f_ = 0, t0_ = 0, t_half_ = kInf, t_end_ = kInf, acc_ = 0;
+  double a_bp_ = 0, f_ = 0, t0_ = 0, t_half_ = kInf, t_end_ = kInf, acc_ = 0, omega_ = 0;
   double rate_ = 0, end_hz_ = 0, start_hz_ = 0;
+  std::array<double, 3> seg_end_{kInf, kInf, kInf};
+  int nseg_ = 1;
   std::int64_t period_ = 0;
   bool returning_ = false;
 };

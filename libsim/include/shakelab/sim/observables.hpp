@@ -21,6 +21,7 @@ struct Observation {
   double time_s = 0, box_z_m = 0;
   double delta_x = 0, delta_z = 0;  // NaN when a species is absent
   double energy_ratio = 0;          // E_s / E_g = <m_s C_s^2> / <m_g C_g^2>; NaN if a species absent
+  double mean_mc2_J[2] = {0, 0};    // <m C^2> per species (glass, steel); NaN if absent
   double ke_trans_J[2] = {0, 0};    // per species (glass, steel), sum over particles
   double ke_rot_J[2] = {0, 0};
   double com_z_m[2] = {0, 0};       // mean height per species, lab frame

@@ -20,10 +20,14 @@
 namespace shakelab::sim {
 
 // Columns of a time-series row (docs/formats.md gives units).
-inline constexpr std::array<const char*, 18> kSeriesColumns = {
+// energy_ratio is E_s/E_g at the row's instant (drive phase 0 for the per-period
+// rows); energy_ratio_cycle (per-period rows only, NaN in sampled rows) is the ratio of
+// the cycle means of <m C^2> over the 20 field phases of that period.
+inline constexpr std::array<const char*, 21> kSeriesColumns = {
     "time_s", "period", "shake_hz", "gamma", "box_z_m", "delta_x", "delta_z", "energy_ratio",
     "ke_trans_glass_J", "ke_trans_steel_J", "ke_rot_glass_J", "ke_rot_steel_J", "com_z_glass_m",
-    "com_z_steel_m", "granular_temperature_m2_s2", "events", "collisions", "tc_fraction"};
+    "com_z_steel_m", "granular_temperature_m2_s2", "events", "collisions", "tc_fraction",
+    "box_work_J", "loss_J", "energy_ratio_cycle"};
 using SeriesRow = std::array<double, kSeriesColumns.size()>;
 
 class Runner {
@@ -61,7 +65,7 @@ class Runner {
 
  private:
   Runner(const Scene& scene, std::string canonical_scene);
-  SeriesRow row(double t, Stats& last) const;
+  SeriesRow row(double t, Stats& last, double cycle_ratio) const;
 
   Scene scene_;
   std::string canonical_;
@@ -72,6 +76,7 @@ class Runner {
   Stats last_period_stats_, last_sample_stats_;
   double rest_height_m_ = 0, rest_phi_ = 0;
   std::int64_t settle_events_ = 0;
+  std::array<double, 2> cycle_mc2_{0, 0};  // sums of <m C^2> per species over this period's field phases
 };
 
 }  // namespace shakelab::sim

@@ -31,7 +31,9 @@ struct Scene {
   // [drive]
   double gamma = 9.0;         // nominal 4 pi^2 A f^2 / g
   double amplitude_d = 3.0;   // A / d
-  bool match_acceleration = false;  // drive.match = "amplitude" (default) | "acceleration"
+  DriveShape drive_shape = DriveShape::kBiparabola;  // drive.shape = "biparabola" (default) | "sine"
+  DriveMatch drive_match = DriveMatch::kAmplitude;   // drive.match = "amplitude" | "acceleration" | "velocity"
+  bool match_acceleration = false;  // drive_match == kAcceleration (kept for older callers)
   // [collisions]
   PairParams glass_glass{0.95, 0.95, 0.1}, steel_steel{0.85, 0.85, 0.1}, steel_glass{0.9, 0.9, 0.1},
       wall{0.95, 0.95, 0.1};
@@ -55,6 +57,8 @@ struct Scene {
   double field_cell_d = 2.0;
 
   double shake_hz() const;      // from gamma and amplitude (0 if gamma = 0)
+  // "biparabola/amplitude", "biparabola/acceleration", "biparabola/velocity" or "sine".
+  std::string drive_label() const;
   double amplitude_m() const { return amplitude_d * diameter_m; }
   int n_glass() const;
   int n_steel() const;

@@ -92,6 +92,10 @@ struct Stats {
   std::int64_t stale = 0;
   std::int64_t segment_events = 0;
   double pair_virial_J = 0.0;  // sum over pair collisions of r_ij . J_i (J s m ... units kg m^2/s)
+  // Energy budget (J, sums over collisions; kinetic energy incl. rotation):
+  double base_work_J = 0.0;  // work of the moving box (base, lid, side walls) on the particles: sum J_z v_box
+  double wall_loss_J = 0.0;  // kinetic energy lost at wall/base/lid collisions, in the wall's frame (>= 0)
+  double pair_loss_J = 0.0;  // kinetic energy lost at pair collisions (>= 0)
 };
 
 // What the state checker found.
@@ -185,6 +189,7 @@ class Simulation {
     queue_->set(i, std::min(ev_[ii].t, cross_[ii].t));
   }
   void process(int i);
+  double kinetic_energy(const Particle& p) const;  // translation + rotation at the stored state
   void collide_pair(int i, int j);
   void collide_wall(int i, int wall);
   void cross_cell(int i, int code);
