@@ -121,6 +121,17 @@ double Drive::wall_contact_time(double t, double zp, double vp, double g, double
   // Sine: gap h(s) = sgn (zp + vp (s - t) - g (s - t)^2 / 2 - A sin(w (s - t0)) - offset).
   const double sgn = lid ? -1.0 : 1.0;
   const double A = a_bp_, w = omega_, t0 = t0_;
+  {
+    // Cheap rejection (no sine evaluated): |z_box| <= A, and the particle's height
+    // over the segment lies between its values at the ends and (for the lid) its apex.
+    const double d = t_seg - t, z_end = zp + (vp - 0.5 * g * d) * d;
+    if (!lid && std::min(zp, z_end) - offset_m - A > 0) return kInf;
+    if (lid) {
+      double z_top = std::max(zp, z_end);
+      if (vp > 0 && g > 0 && vp / g < d) z_top = zp + 0.5 * vp * vp / g;
+      if (offset_m - A - z_top > 0) return kInf;
+    }
+  }
   auto h = [&](double s) {
     const double d = s - t;
     return sgn * (zp + (vp - 0.5 * g * d) * d - A * std::sin(w * (s - t0)) - offset_m);

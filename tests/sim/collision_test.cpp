@@ -111,5 +111,65 @@ TEST(Collision, TcCollisionIsElasticAndSmooth) {
   EXPECT_DOUBLE_EQ(w.y, 0.0);
 }
 
+
+// Walton's convention: beta0 = -1 is smooth (g_t unchanged), +1 perfectly rough
+// (g_t reversed). With e_n = 1 both conserve energy; beta0 = 0.95 (the scene's
+// e_t = 0.95 read as beta0) loses 1 - 0.95^2 = 9.75 % of the tangential
+// contact-point energy when sticking.
+TEST(Collision, WaltonConventionSmoothToRough) {
+  const double q = 0.4;
+  for (const double beta0 : {-1.0, 1.0, 0.95, 0.0}) {
+    // Ball m = 1, R = 1 on a fixed floor, v = (0.1, 0, -1): mu = 10 keeps it sticking.
+    Vec3 v{0.1, 0, -1}, w{0, 0, 0}, dummy;
+    const auto out = collide({&v, &w, 1.0, 1.0}, {nullptr, &dummy, 0.0, 0.0}, {0, 0, 1}, {1.0, beta0, 10.0}, q, false);
+    EXPECT_FALSE(out.sliding);
+    const Vec3 g_t = v - cross(w, Vec3{0, 0, 1});
+    EXPECT_NEAR(g_t.x, -beta0 * 0.1, 1e-15) << beta0;
+    // Hand: KE loss = (1/2) m_t (1 - beta0^2) g_t^2 with m_t = m q / (1 + q).
+    const double ke = 0.5 * (norm2(v) + q * norm2(w));
+    const double loss_hand = 0.5 * (q / (1 + q)) * (1 - beta0 * beta0) * 0.01;
+    EXPECT_NEAR(0.5 * 1.01 - ke, loss_hand, 1e-15) << beta0;
+  }
+}
+
+// The switch between sticking and sliding sits where Walton's
+// beta1 = -1 + mu (1 + e_n) (1 + 1/q) |g_n| / |g_t| equals beta0 (Luding et al. 1998).
+TEST(Collision, SlidingSwitchAtWaltonBeta1) {
+  const double q = 0.4, e = 0.95, mu = 0.1, beta0 = 0.95;
+  // |g_t| / |g_n| at the switch: mu (1 + e)(1 + 1/q) / (1 + beta0) = 0.35.
+  const double ratio = mu * (1 + e) * (1 + 1 / q) / (1 + beta0);
+  for (const double f : {0.999, 1.001}) {
+    Vec3 v{ratio * f, 0, -1}, w{0, 0, 0}, dummy;
+    const auto out = collide({&v, &w, 1.0, 1.0}, {nullptr, &dummy, 0.0, 0.0}, {0, 0, 1}, {e, beta0, mu}, q, false);
+    EXPECT_EQ(out.sliding, f > 1) << f;
+    // Effective beta after the collision: g_t' = -beta g_t with beta = min(beta0, beta1).
+    const double beta1 = -1 + mu * (1 + e) * (1 + 1 / q) / (ratio * f);
+    const Vec3 g_t = v - cross(w, Vec3{0, 0, 1});
+    EXPECT_NEAR(g_t.x, -std::min(beta0, beta1) * ratio * f, 1e-14) << f;
+    // Energy lost: normal (1/2) m (1 - e^2) g_n^2 plus tangential (1/2) m_t (1 - beta^2) g_t^2.
+    const double b = std::min(beta0, beta1), gt = ratio * f;
+    const double loss = 0.5 * (1 - e * e) + 0.5 * (q / (1 + q)) * (1 - b * b) * gt * gt;
+    EXPECT_NEAR(0.5 * (1 + gt * gt) - 0.5 * (norm2(v) + q * norm2(w)), loss, 1e-14) << f;
+  }
+}
+
+// A moving wall: restitution and friction act on velocities in the wall's frame.
+TEST(Collision, MovingBaseAndSideWallInTheirFrame) {
+  const double q = 0.4;
+  // Base moving up at 0.3 m/s, ball falling at 1 m/s: in the base frame -1.3 -> +1.3 e.
+  Vec3 v{0, 0, -1}, w{}, dummy;
+  collide({&v, &w, 1.0, 1.0}, {nullptr, &dummy, 0.0, 0.0}, {0, 0, 1}, {0.9, 0.95, 0.1}, q, false, 0.0, {0, 0, 0.3});
+  EXPECT_NEAR(v.z, 0.3 + 0.9 * 1.3, 1e-15);
+  // Side wall (normal +x) of a box moving up at 1 m/s, ball at rest hitting it at
+  // 1 m/s: relative tangential velocity -1 in z, so friction pushes the ball up:
+  // sliding with J_t = mu J_n = 0.1 * 1.9 (sticking would need 1.95 * 0.4 / 1.4 = 0.557).
+  Vec3 v2{-1, 0, 0}, w2{};
+  const auto out = collide({&v2, &w2, 1.0, 1.0}, {nullptr, &dummy, 0.0, 0.0}, {1, 0, 0}, {0.9, 0.95, 0.1}, q, false,
+                           0.0, {0, 0, 1.0});
+  EXPECT_TRUE(out.sliding);
+  EXPECT_NEAR(v2.x, 0.9, 1e-15);
+  EXPECT_NEAR(v2.z, 0.19, 1e-15);
+}
+
 }  // namespace
 }  // namespace shakelab::sim

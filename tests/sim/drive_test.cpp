@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <random>
 
 #include "shakelab/sim/sim.hpp"
 #include "test_support.hpp"
@@ -27,6 +28,95 @@ TEST(Drive, BiParabolaMatchesSineAmplitudeZerosAndPeriod) {
   // Acceleration matching scales the stroke by pi^2/8.
   c.match = DriveMatch::kAcceleration;
   EXPECT_NEAR(Drive(c).amplitude_bp_m(), 3e-3 * kPi * kPi / 8, 1e-18);
+}
+
+TEST(Drive, VelocityMatchAndExactSine) {
+  DriveConfig c;
+  c.amplitude_m = 3e-3;
+  c.shake_hz = 27.3;
+  const double w = 2 * kPi * c.shake_hz, T = 1 / c.shake_hz;
+  // Bi-parabola matched in peak velocity: A_bp = pi A / 4, peak speed 8 A_bp f = 2 pi A f.
+  c.match = DriveMatch::kVelocity;
+  const Drive dv(c);
+  EXPECT_NEAR(dv.amplitude_bp_m(), kPi / 4 * 3e-3, 1e-18);
+  EXPECT_NEAR(dv.peak_speed_m_s(), w * 3e-3, 1e-15);
+  EXPECT_NEAR(dv.v(0), w * 3e-3, 1e-15);
+  EXPECT_NEAR(dv.peak_acceleration_m_s2(), 8 * kPi * 3e-3 * c.shake_hz * c.shake_hz, 1e-12);
+  // The sine itself: z, v, a at its quarter points; segments split where a = -g.
+  c.match = DriveMatch::kAmplitude;
+  c.shape = DriveShape::kSine;
+  const Drive ds(c);
+  EXPECT_NEAR(ds.z(T / 4), 3e-3, 1e-15);
+  EXPECT_NEAR(ds.z(3 * T / 4), -3e-3, 1e-15);
+  EXPECT_NEAR(ds.v(0), w * 3e-3, 1e-15);
+  EXPECT_NEAR(ds.a(T / 4), -w * w * 3e-3, 1e-11);
+  EXPECT_NEAR(ds.a(ds.segment_end_s(0)), -9.81, 1e-11);
+  EXPECT_NEAR(ds.a(ds.segment_end_s(1)), -9.81, 1e-11);
+  EXPECT_EQ(ds.segment(0.0), 0);
+  EXPECT_EQ(ds.segment(T / 4), 1);
+  EXPECT_EQ(ds.segment(0.9 * T), 2);
+}
+
+// Reference for the sine's wall contacts: march the gap in steps of 1e-4 of the
+// segment from t, and bisect the first step where the gap is <= 0 while closing (or
+// at t if already in contact and closing). Independent of bracket_root's Newton.
+double marched_contact(const Drive& d, double t, double zp, double vp, double g, double off, bool lid) {
+  const double sgn = lid ? -1 : 1, t_seg = d.segment_end_s(d.segment(t));
+  auto h = [&](double s) { return sgn * (zp + vp * (s - t) - 0.5 * g * (s - t) * (s - t) - d.z(s) - off); };
+  auto hp = [&](double s) { return sgn * (vp - g * (s - t) - d.v(s)); };
+  if (h(t) <= 0 && hp(t) < 0) return t;
+  const int n = 10000;
+  double a = t;
+  for (int k = 1; k <= n; ++k) {
+    double b = t + (t_seg - t) * k / n;
+    if (h(b) <= 0 && h(a) > 0) {
+      for (int it = 0; it < 200; ++it) {
+        const double m = 0.5 * (a + b);
+        if (m <= a || m >= b) break;
+        (h(m) > 0 ? a : b) = m;
+      }
+      return b;
+    }
+    if (h(b) <= 0 && hp(b) >= 0 && h(a) <= 0 && hp(a) < 0) return a;  // turning inside an overlap
+    a = b;
+  }
+  return kInf;
+}
+
+TEST(Drive, SineWallContactsMatchMarchingAndBisection) {
+  DriveConfig c;
+  c.amplitude_m = 3e-3;
+  c.shake_hz = 27.3;
+  c.shape = DriveShape::kSine;
+  const Drive d(c);
+  const double T = 1 / c.shake_hz, R = 0.5e-3, g = 9.81;
+  std::mt19937_64 rng(test::test_seed(11));
+  std::uniform_real_distribution<double> u(0, 1);
+  int found = 0;
+  const int trials = static_cast<int>(2000 * test::test_scale()) + 50;
+  for (int k = 0; k < trials; ++k) {
+    const double t = u(rng) * T * 0.999;
+    // Particles from just above the base to a few diameters up, moving either way.
+    const double zp = d.z(t) + R + 1e-3 * (k % 5 == 0 ? 0.0 : 4 * u(rng));
+    const double vp = d.v(t) + (u(rng) - 0.5) * 1.0;
+    const double mine = d.wall_contact_time(t, zp, vp, g, R, false);
+    const double ref = marched_contact(d, t, zp, vp, g, R, false);
+    if (ref == kInf) {
+      // The marching can miss a graze thinner than its step; the exact finder may
+      // not invent a contact either: allow only contacts that really touch.
+      if (mine < kInf) {
+        const double dz = zp + vp * (mine - t) - 0.5 * g * (mine - t) * (mine - t) - d.z(mine) - R;
+        EXPECT_LT(std::abs(dz), 1e-15) << "trial " << k;
+      }
+      continue;
+    }
+    ++found;
+    // Both bracket the same first root to round-off: a time of ~0.03 s resolves
+    // ~1e-17 s; the gap's round-off (1e-19 m) over closing speeds down to ~1e-3 m/s
+    // gives 1e-16 s; 1e-13 s covers grazing contacts. Far below any event spacing.
+    EXPECT_NEAR(mine, ref, 1e-13) << "trial " << k << " t " << t << " zp " << zp << " vp " << vp;
+  }
+  EXPECT_GT(found, trials / 10);  // the test really exercised contacts
 }
 
 TEST(Drive, SweepGoesUpThenBackDown) {

@@ -155,5 +155,36 @@ TEST(Physics, RunsAreDeterministic) {
   EXPECT_EQ(a.stats.events, b.stats.events);
 }
 
+
+// The energy budget: over any stretch, the change of the particles' mechanical energy
+// equals the moving box's work minus the collision losses (both drives).
+TEST(Physics, EnergyBudgetCloses) {
+  for (const DriveShape shape : {DriveShape::kBiparabola, DriveShape::kSine}) {
+    Scene s = small_bed_scene();
+    s.drive_shape = shape;
+    const FillResult fill = fill_and_settle(s);
+    Simulation sim(s.system());
+    for (const auto& p : fill.particles) sim.add_particle(p.r, p.v, p.w, p.species);
+    sim.start(0.0);
+    const double T = 1 / s.shake_hz();
+    sim.run_until(2 * T);  // past the start-up
+    const Stats a = sim.stats();
+    const double e0 = kinetic_energy(sim, sim.time()) + potential_energy(sim, sim.time());
+    sim.run_until(sim.time() + (test::test_scale() < 1 ? 1 : 3) * T);
+    const Stats b = sim.stats();
+    const double e1 = kinetic_energy(sim, sim.time()) + potential_energy(sim, sim.time());
+    const double work = b.base_work_J - a.base_work_J;
+    const double loss = (b.wall_loss_J + b.pair_loss_J) - (a.wall_loss_J + a.pair_loss_J);
+    std::printf("%s: work %.4g J, losses %.4g J (walls %.3g), dE %.4g J per %.0f periods\n",
+                shape == DriveShape::kSine ? "sine" : "bi-parabola", work, loss, b.wall_loss_J - a.wall_loss_J,
+                e1 - e0, (sim.time() - 2 * T) / T);
+    EXPECT_GT(work, 0);
+    EXPECT_GT(loss, 0);
+    // Sums of ~1e6 terms of ~1e-9 J each with relative round-off 1e-16, plus the
+    // potential energy's m g z at z ~ 1e-3 m: 1e-9 of the work is generous.
+    EXPECT_NEAR(e1 - e0, work - loss, 1e-9 * work);
+  }
+}
+
 }  // namespace
 }  // namespace shakelab::sim

@@ -1,6 +1,7 @@
 // Scenes (validation, overrides) and protocol runs (checkpoint and bit-identical resume).
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
 
 #include "shakelab/sim/sim.hpp"
@@ -29,6 +30,8 @@ TEST(Scene, DefaultsAndOverrides) {
   EXPECT_NE(canon.find("steel_layers = 2"), std::string::npos);
   // A bare word is a string value.
   EXPECT_TRUE(parse_scene("", "t.toml", {"drive.match=acceleration"}).match_acceleration);
+  EXPECT_EQ(parse_scene("", "t.toml", {"drive.match=velocity"}).drive_match, DriveMatch::kVelocity);
+  EXPECT_EQ(parse_scene("", "t.toml", {"drive.shape=sine"}).drive_shape, DriveShape::kSine);
   // The canonical scene parses back to itself.
   std::string again;
   parse_scene(canon, "canon", {}, &again);
@@ -46,6 +49,9 @@ TEST(Scene, BadInputNamesKeyAndValue) {
   EXPECT_NE(error_of("[drive]\ngamma = \"high\"\n").find("expected a number"), std::string::npos);
   EXPECT_NE(error_of("", {"gama=3"}).find("unknown key 'gama'"), std::string::npos);
   EXPECT_NE(error_of("[drive\n").find("TOML syntax error"), std::string::npos);
+  EXPECT_NE(error_of("[drive]\nshape = \"square\"\n").find("'drive.shape' = \"square\""), std::string::npos);
+  EXPECT_NE(error_of("[drive]\nshape = \"sine\"\nmatch = \"velocity\"\n").find("applies to drive.shape"),
+            std::string::npos);
 }
 
 const char* kTiny =
@@ -103,6 +109,42 @@ TEST(Run, ResumeFromAnotherSceneIsRefused) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("drive.gamma: 9 vs 10"), std::string::npos) << e.what();
   }
+}
+
+
+// Issue 10: a checkpoint written without snapshots, resumed with frames: the first
+// frame is at (or just after) the resume time and every frame shows the particles
+// inside the box (free flight backwards from the stored states is not the trajectory).
+TEST(Run, ResumedSnapshotsStartAtTheResumeTime) {
+  std::string canon, canon_frames;
+  const Scene s = parse_scene(kTiny, "tiny", {}, &canon);
+  const Scene with_frames = parse_scene(kTiny, "tiny", {"output.frames_fps=1000"}, &canon_frames);
+  Runner first(s, canon, fill_and_settle(s));
+  first.run(2, {});
+  const auto ckpt = (test::scratch_dir() / "noframes.ckpt.h5").string();
+  first.write_checkpoint(ckpt);
+  const double t_resume = first.sim().time();
+  auto second = Runner::resume(ckpt, with_frames, canon_frames);
+  const std::int64_t first_index = second->frames_done();
+  std::vector<double> times;
+  int outside = 0;
+  Runner::Callbacks cb;
+  cb.frame = [&](const Simulation& sim, double t) {
+    times.push_back(t);
+    for (int i = 0; i < sim.size(); ++i) {
+      const Vec3 r = sim.position(i, t);
+      if (r.z < sim.box_z(t) || r.x < 0 || r.x > sim.config().length_m) ++outside;
+    }
+  };
+  second->run(3, cb);
+  ASSERT_FALSE(times.empty());
+  EXPECT_GE(times.front(), t_resume);
+  EXPECT_LT(times.front(), t_resume + 1e-3);  // the next 1 ms tick
+  EXPECT_EQ(static_cast<double>(first_index), std::ceil(t_resume * 1000 - 1e-9));
+  // One period of ~27 Hz at 1000 frames/s: 36 or 37 frames, not 110 from t = 0.
+  const double expected = (second->sim().time() - t_resume) * 1000;
+  EXPECT_NEAR(static_cast<double>(times.size()), expected, 1.0);
+  EXPECT_EQ(outside, 0);
 }
 
 }  // namespace
