@@ -22,3 +22,7 @@ target_compile_options(render_bench PRIVATE ${SHAKELAB_WARNINGS})
 target_include_directories(render_bench PRIVATE ${CMAKE_SOURCE_DIR}/tests/sim)  # make_sim_file.hpp
 target_link_libraries(render_bench PRIVATE shakelab::sim benchmark::benchmark)
 # --- end renderer benchmark (issue 5) ----------------------------------------
+# Long fidelity runs judged from the particles (issue 10, docs/fidelity.md).
+add_executable(fidelity_probe fidelity_probe.cpp)
+target_compile_options(fidelity_probe PRIVATE ${SHAKELAB_WARNINGS})
+target_link_libraries(fidelity_probe PRIVATE shakelab::sim)
