@@ -25,4 +25,4 @@ target_link_libraries(render_bench PRIVATE shakelab::sim benchmark::benchmark)
 # Long fidelity runs judged from the particles (issue 10, docs/fidelity.md).
 add_executable(fidelity_probe fidelity_probe.cpp)
 target_compile_options(fidelity_probe PRIVATE ${SHAKELAB_WARNINGS})
-target_link_libraries(fidelity_probe PRIVATE shakelab::sim)
+target_link_libraries(fidelity_probe PRIVATE shakelab::sim opencv_imgcodecs)

@@ -1,7 +1,7 @@
 // fidelity_probe: one long run of a scene, judged from the particles (docs/fidelity.md).
 //
 //   fidelity_probe SCENE.toml [--set KEY=VALUE]... [--periods P] [--window W] [--phases N]
-//                  [--profile OUT.csv] [--snapshots OUT.csv] [--series OUT.csv]
+//                  [--profile OUT.csv] [--snapshots OUT.csv] [--series OUT.csv] [--png PREFIX]
 //
 // Runs the scene's protocol for P periods (libsim Runner, as `shakelab simulate` does)
 // and, over the last W periods, samples N phases per period (frames at N f) to measure:
@@ -26,6 +26,9 @@
 #include <fstream>
 #include <string>
 #include <vector>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "shakelab/sim/sim.hpp"
 #include "shakelab/vision/error.hpp"
@@ -57,7 +60,7 @@ int main(int argc, char** argv) try {
                          "       [--profile OUT.csv] [--snapshots OUT.csv] [--series OUT.csv]\n");
     return 2;
   }
-  std::string scene_path = argv[1], profile_csv, snap_csv, series_csv;
+  std::string scene_path = argv[1], profile_csv, snap_csv, series_csv, png_prefix;
   std::vector<std::string> sets;
   std::int64_t periods = -1, window = 20;
   int nph = 20;
@@ -74,6 +77,7 @@ int main(int argc, char** argv) try {
     else if (a == "--profile") profile_csv = next();
     else if (a == "--snapshots") snap_csv = next();
     else if (a == "--series") series_csv = next();
+    else if (a == "--png") png_prefix = next();
     else throw Error("unknown option '" + a + "'");
   }
   if (periods >= 0) sets.push_back("run.periods=" + std::to_string(periods));
@@ -92,6 +96,7 @@ int main(int argc, char** argv) try {
   const double d = scene.diameter_m, L = scene.length_d * d;
   const int nbin = std::max(1, static_cast<int>(std::lround(scene.length_d / 5.0)));
   std::vector<std::vector<double>> h(static_cast<std::size_t>(nbin));  // CoM height per bin per frame
+  std::vector<double> med_sum(static_cast<std::size_t>(nbin), 0.0);    // sum over frames of the bin's median height
   std::vector<double> phase_mc2[2] = {std::vector<double>(static_cast<std::size_t>(nph), 0.0),
                                       std::vector<double>(static_cast<std::size_t>(nph), 0.0)};
   std::vector<int> phase_n(static_cast<std::size_t>(nph), 0);
@@ -103,17 +108,24 @@ int main(int argc, char** argv) try {
     const double zb = sim.box_z(t);
     std::vector<double> zs(static_cast<std::size_t>(nbin), 0.0), ns(static_cast<std::size_t>(nbin), 0.0);
     std::vector<float> xz;
+    std::vector<std::vector<double>> zb_bin(static_cast<std::size_t>(nbin));
     for (int i = 0; i < sim.size(); ++i) {
       const Vec3 r = sim.position(i, t);
       const int b = std::clamp(static_cast<int>(r.x / L * nbin), 0, nbin - 1);
+      zb_bin[static_cast<std::size_t>(b)].push_back((r.z - zb) / d);
       zs[static_cast<std::size_t>(b)] += r.z - zb;
       ns[static_cast<std::size_t>(b)] += 1;
-      if (!snap_csv.empty()) {
+      if (!snap_csv.empty() || !png_prefix.empty()) {
         xz.push_back(static_cast<float>(r.x / d));
         xz.push_back(static_cast<float>((r.z - zb) / d));
         xz.push_back(static_cast<float>(sim.particle(i).species));
       }
     }
+    for (auto& v : zb_bin)
+      if (!v.empty()) {
+        std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+        med_sum[static_cast<std::size_t>(&v - zb_bin.data())] += v[v.size() / 2];
+      }
     for (int b = 0; b < nbin; ++b)
       h[static_cast<std::size_t>(b)].push_back(ns[static_cast<std::size_t>(b)] > 0 ? zs[static_cast<std::size_t>(b)] / ns[static_cast<std::size_t>(b)] / d : 0.0);
     const Drive& dr = sim.drive();
@@ -124,7 +136,7 @@ int main(int argc, char** argv) try {
     phase_mc2[1][static_cast<std::size_t>(k)] += o.mean_mc2_J[1];
     ++phase_n[static_cast<std::size_t>(k)];
     field.add(sim, t);
-    if (!snap_csv.empty()) {
+    if (!snap_csv.empty() || !png_prefix.empty()) {
       frames_xz.push_back(std::move(xz));
       if (frames_xz.size() > static_cast<std::size_t>(2 * nph + 1)) frames_xz.erase(frames_xz.begin());
     }
@@ -239,6 +251,23 @@ int main(int argc, char** argv) try {
   for (double v : fhalf) std::printf(" %5.2f", v);
   std::printf("\nCoM h/d: ");
   for (double v : hmean) std::printf(" %5.2f", v);
+  // Leidenfrost test per 10 d column of the window's mean solid fraction (box frame):
+  // height of the densest 2 d cell and the density of the bottom 2 d relative to it.
+  // 'L' = the densest layer floats (>= 4 d up) over a bottom at < half its density.
+  std::string ls_class;
+  std::printf("\nLeidenfrost (10 d columns: z of max phi / d, phi_bottom / phi_max):");
+  for (int cx0 = 0; cx0 + 5 <= nx; cx0 += 5) {
+    std::vector<double> prof(static_cast<std::size_t>(nz), 0.0);
+    for (int iz = 0; iz < nz; ++iz)
+      for (int ix = cx0; ix < cx0 + 5; ++ix) prof[static_cast<std::size_t>(iz)] += sf[static_cast<std::size_t>(iz) * nx + ix] / 5;
+    const auto it = std::max_element(prof.begin(), prof.end());
+    const double zmax = (static_cast<double>(it - prof.begin()) + 0.5) * 2.0, ratio = *it > 0 ? prof[0] / *it : 0;
+    std::printf(" %.0f/%.2f", zmax, ratio);
+    ls_class += (zmax >= 4 && ratio < 0.5) ? 'L' : '-';
+  }
+  std::printf("  [%s]", ls_class.c_str());
+  std::printf("\nmedian h/d:");
+  for (double v : med_sum) std::printf(" %5.2f", h[0].empty() ? 0.0 : v / static_cast<double>(h[0].size()));
   std::printf("\nrolls (sign changes of column-mean v_z): %d   v_z signs per 2 d column: %s\n", rolls, vz_signs.c_str());
   std::printf("history (period: delta_x delta_z E_s/E_g(phase0) E_s/E_g(cycle)):");
   for (std::size_t i = 0; i < rows.size(); i += std::max<std::size_t>(1, rows.size() / 10))
@@ -280,6 +309,56 @@ int main(int argc, char** argv) try {
           o << s << ',' << frames_xz[pick[s]][i] << ',' << frames_xz[pick[s]][i + 1] << ','
             << frames_xz[pick[s]][i + 2] << '\n';
     }
+  }
+
+  if (!png_prefix.empty()) {
+    // Snapshots at t, t + tau/2, t + tau (x-z, box frame; glass grey, steel black),
+    // 4 px per diameter, heights 0-40 d.
+    const std::size_t n = frames_xz.size();
+    if (n >= static_cast<std::size_t>(nph + 1)) {
+      const int px = 4, W_px = static_cast<int>(scene.length_d * px), H_px = 40 * px;
+      cv::Mat img(3 * (H_px + 24), W_px, CV_8UC3, cv::Scalar(255, 255, 255));
+      const std::size_t base = n - static_cast<std::size_t>(nph) - 1;
+      const std::size_t pick[3] = {base, base + static_cast<std::size_t>(nph / 2), base + static_cast<std::size_t>(nph)};
+      const char* label[3] = {"t", "t + tau/2", "t + tau"};
+      for (int s = 0; s < 3; ++s) {
+        const int y0 = s * (H_px + 24) + 20;
+        cv::putText(img, label[s], {4, y0 - 4}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {0, 0, 0}, 1);
+        cv::line(img, {0, y0 + H_px}, {W_px - 1, y0 + H_px}, {0, 0, 255}, 1);
+        const auto& f = frames_xz[pick[s]];
+        for (std::size_t i = 0; i + 2 < f.size(); i += 3) {
+          const int x = static_cast<int>(f[i] * px), y = y0 + H_px - static_cast<int>(f[i + 1] * px);
+          if (y < y0) continue;
+          cv::circle(img, {x, y}, px / 2, f[i + 2] > 0.5 ? cv::Scalar(0, 0, 0) : cv::Scalar(150, 150, 150), -1);
+        }
+      }
+      cv::imwrite(png_prefix + "_snapshots.png", img);
+    }
+    // delta_x, delta_z (0-1) and E_s/E_g cycle / phase 0 (0-4) against period.
+    const int Wp = 640, Hp = 240;
+    cv::Mat g(Hp + 40, Wp + 60, CV_8UC3, cv::Scalar(255, 255, 255));
+    auto X = [&](double p) { return 50 + static_cast<int>(p / std::max<double>(1.0, static_cast<double>(rows.size())) * Wp); };
+    auto Y = [&](double v, double vmax) { return 10 + Hp - static_cast<int>(std::clamp(v / vmax, 0.0, 1.0) * Hp); };
+    cv::rectangle(g, {50, 10}, {50 + Wp, 10 + Hp}, {0, 0, 0}, 1);
+    const struct { int col; double vmax; cv::Scalar c; const char* name; } curves[] = {
+        {5, 1.0, {255, 0, 0}, "delta_x (0-1)"},
+        {6, 1.0, {0, 160, 0}, "delta_z (0-1)"},
+        {column("energy_ratio_cycle"), 4.0, {0, 0, 255}, "E_s/E_g cycle (0-4)"},
+        {7, 4.0, {0, 140, 255}, "E_s/E_g phase 0 (0-4)"}};
+    int ly = 24;
+    for (const auto& cu : curves) {
+      for (std::size_t i = 1; i < rows.size(); ++i) {
+        const double a = rows[i - 1][static_cast<std::size_t>(cu.col)], b = rows[i][static_cast<std::size_t>(cu.col)];
+        if (std::isfinite(a) && std::isfinite(b))
+          cv::line(g, {X(static_cast<double>(i - 1)), Y(a, cu.vmax)}, {X(static_cast<double>(i)), Y(b, cu.vmax)}, cu.c, 1);
+      }
+      cv::putText(g, cu.name, {60, ly}, cv::FONT_HERSHEY_SIMPLEX, 0.4, cu.c, 1);
+      ly += 14;
+    }
+    cv::putText(g, "0", {46, Hp + 28}, cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 0, 0}, 1);
+    cv::putText(g, std::to_string(rows.size()) + " periods", {Wp - 40, Hp + 28}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
+                {0, 0, 0}, 1);
+    cv::imwrite(png_prefix + "_series.png", g);
   }
   return 0;
 } catch (const std::exception& e) {

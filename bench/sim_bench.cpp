@@ -30,6 +30,16 @@ BENCHMARK(BM_ElasticFluid)->Arg(1000)->Arg(4000)->Arg(10000)->Arg(100000)->Unit(
 Scene study_scene(const std::string& which) {
   Scene s;
   s.settle_s = 0.02;
+  // "<case>/sine", "<case>/velocity", "<case>/acceleration": the same case on another drive.
+  const auto slash = which.find('/');
+  if (slash != std::string::npos) {
+    const std::string drive = which.substr(slash + 1);
+    s = study_scene(which.substr(0, slash));
+    if (drive == "sine") s.drive_shape = DriveShape::kSine;
+    if (drive == "velocity") s.drive_match = DriveMatch::kVelocity;
+    if (drive == "acceleration") s.drive_match = DriveMatch::kAcceleration;
+    return s;
+  }
   if (which == "wave_gas") {
     s.gamma = 9;
     s.glass_layers = s.steel_layers = 1.5;
@@ -70,6 +80,11 @@ void BM_StudyCase(benchmark::State& state, const std::string& which) {
 BENCHMARK_CAPTURE(BM_StudyCase, wave_gas_F3_G9, std::string("wave_gas"))->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_StudyCase, leidenfrost_F6_G50, std::string("leidenfrost"))->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_StudyCase, convection_F6_5pc_steel_G50, std::string("convection"))->Unit(benchmark::kMillisecond);
+// Drive cost (issue 10): the same F = 3, Gamma = 9 bed on each drive.
+BENCHMARK_CAPTURE(BM_StudyCase, wave_gas_F3_G9_sine, std::string("wave_gas/sine"))->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_StudyCase, wave_gas_F3_G9_bp_velocity, std::string("wave_gas/velocity"))->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_StudyCase, wave_gas_F3_G9_bp_acceleration, std::string("wave_gas/acceleration"))
+    ->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

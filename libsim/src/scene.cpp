@@ -307,7 +307,9 @@ Scene parse_scene(const std::string& toml_text, const std::string& source,
     p.e_t = get_d(tbl, (base + "e_t").c_str());
     p.mu = get_d(tbl, (base + "mu").c_str());
     require(p.e_n > 0 && p.e_n <= 1, where, base + "e_n", p.e_n, "restitution must be in (0, 1]");
-    require(p.e_t > 0 && p.e_t <= 1, where, base + "e_t", p.e_t, "restitution must be in (0, 1]");
+    // e_t is Walton's tangential restitution beta0: -1 smooth ... +1 perfectly rough.
+    require(p.e_t >= -1 && p.e_t <= 1, where, base + "e_t", p.e_t,
+            "tangential restitution (Walton's beta0) must be in [-1, 1] (-1 smooth, +1 perfectly rough)");
     require(p.mu >= 0, where, base + "mu", p.mu, "friction coefficient must be >= 0");
   };
   pair("glass_glass", s.glass_glass);
