@@ -97,6 +97,9 @@ int main(int argc, char** argv) try {
   const int nbin = std::max(1, static_cast<int>(std::lround(scene.length_d / 5.0)));
   std::vector<std::vector<double>> h(static_cast<std::size_t>(nbin));  // CoM height per bin per frame
   std::vector<double> med_sum(static_cast<std::size_t>(nbin), 0.0);    // sum over frames of the bin's median height
+  // Phase-resolved density: counts per (phase, 10 d column, 1 d layer above the base).
+  const int ncol10 = std::max(1, static_cast<int>(scene.length_d / 10)), nlay = static_cast<int>(scene.height_d);
+  std::vector<double> dens(static_cast<std::size_t>(nph * ncol10 * nlay), 0.0);
   std::vector<double> phase_mc2[2] = {std::vector<double>(static_cast<std::size_t>(nph), 0.0),
                                       std::vector<double>(static_cast<std::size_t>(nph), 0.0)};
   std::vector<int> phase_n(static_cast<std::size_t>(nph), 0);
@@ -131,6 +134,12 @@ int main(int argc, char** argv) try {
     const Drive& dr = sim.drive();
     const double u = (t - dr.period_start_s()) * dr.shake_hz();
     const int k = std::clamp(static_cast<int>(std::floor(u * nph + 0.5)) % nph, 0, nph - 1);
+    for (int i = 0; i < sim.size(); ++i) {
+      const Vec3 r = sim.position(i, t);
+      const int c = std::clamp(static_cast<int>(r.x / L * ncol10), 0, ncol10 - 1);
+      const int l = std::clamp(static_cast<int>((r.z - zb) / d), 0, nlay - 1);
+      dens[(static_cast<std::size_t>(k) * ncol10 + c) * nlay + l] += 1;
+    }
     const Observation o = observe(sim, t);
     phase_mc2[0][static_cast<std::size_t>(k)] += o.mean_mc2_J[0];
     phase_mc2[1][static_cast<std::size_t>(k)] += o.mean_mc2_J[1];
@@ -254,16 +263,26 @@ int main(int argc, char** argv) try {
   // Leidenfrost test per 10 d column of the window's mean solid fraction (box frame):
   // height of the densest 2 d cell and the density of the bottom 2 d relative to it.
   // 'L' = the densest layer floats (>= 4 d up) over a bottom at < half its density.
+  // At every drive phase (phase-resolved, so a bed in flight is not mistaken for a
+  // floating one): the densest 2 d slab at least 4 d up and the bottom 2 d below half
+  // its density. Printed: the lowest height of the densest slab over the phases and
+  // the largest bottom/max ratio over the phases.
   std::string ls_class;
-  std::printf("\nLeidenfrost (10 d columns: z of max phi / d, phi_bottom / phi_max):");
-  for (int cx0 = 0; cx0 + 5 <= nx; cx0 += 5) {
-    std::vector<double> prof(static_cast<std::size_t>(nz), 0.0);
-    for (int iz = 0; iz < nz; ++iz)
-      for (int ix = cx0; ix < cx0 + 5; ++ix) prof[static_cast<std::size_t>(iz)] += sf[static_cast<std::size_t>(iz) * nx + ix] / 5;
-    const auto it = std::max_element(prof.begin(), prof.end());
-    const double zmax = (static_cast<double>(it - prof.begin()) + 0.5) * 2.0, ratio = *it > 0 ? prof[0] / *it : 0;
-    std::printf(" %.0f/%.2f", zmax, ratio);
-    ls_class += (zmax >= 4 && ratio < 0.5) ? 'L' : '-';
+  std::printf("\nLeidenfrost (10 d columns, all phases: min z of densest 2 d slab / d, max phi_bottom/phi_max):");
+  for (int c = 0; c < ncol10; ++c) {
+    double zmin = 1e9, rmax_b = 0;
+    for (int k = 0; k < nph; ++k) {
+      const double* col = &dens[(static_cast<std::size_t>(k) * ncol10 + c) * nlay];
+      double best = -1;
+      int at = 0;
+      for (int l = 0; l + 1 < nlay; ++l)
+        if (col[l] + col[l + 1] > best) best = col[l] + col[l + 1], at = l;
+      if (best <= 0) continue;
+      zmin = std::min(zmin, static_cast<double>(at) + 1.0);
+      rmax_b = std::max(rmax_b, (col[0] + col[1]) / best);
+    }
+    std::printf(" %.0f/%.2f", zmin, rmax_b);
+    ls_class += (zmin >= 4 && rmax_b < 0.5) ? 'L' : '-';
   }
   std::printf("  [%s]", ls_class.c_str());
   std::printf("\nmedian h/d:");

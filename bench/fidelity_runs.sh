@@ -9,7 +9,7 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 mkdir -p "$out"
 probe="$root/build/release/bench/fidelity_probe"
 {
-  echo "# $(date -u +%FT%TZ) fidelity_probe $scene --periods $periods --window 20 $*"
-  /usr/bin/time -f "# wall %e s, cpu %U s" nice -n 10 "$probe" "$root/$scene" --periods "$periods" --window 20 \
+  echo "# $(date -u +%FT%TZ) fidelity_probe $scene --periods $periods --window ${WINDOW:-20} $*"
+  /usr/bin/time -f "# wall %e s, cpu %U s" nice -n 10 "$probe" "$root/$scene" --periods "$periods" --window "${WINDOW:-20}" \
     --profile "$out/$name.profile.csv" --snapshots "$out/$name.snap.csv" --series "$out/$name.series.csv" --png "$out/$name" "$@" 2>&1
 } > "$out/$name.txt"
