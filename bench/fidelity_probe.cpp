@@ -159,6 +159,7 @@ int main(int argc, char** argv) try {
   // Per-bin temporal measures.
   std::string classes;
   std::vector<double> s1(static_cast<std::size_t>(nbin)), s2(s1), fhalf(s1), hmean(s1);
+  std::vector<std::complex<double>> xhalf(static_cast<std::size_t>(nbin));  // f/2 amplitude per bin
   for (int b = 0; b < nbin; ++b) {
     const auto& x = h[static_cast<std::size_t>(b)];
     const std::size_t n = x.size();
@@ -182,6 +183,7 @@ int main(int argc, char** argv) try {
     s2[static_cast<std::size_t>(b)] = ac(static_cast<std::size_t>(2 * nph));
     std::complex<double> X = 0;
     for (std::size_t k = 0; k < n; ++k) X += (x[k] - m) * std::polar(1.0, -kPi * static_cast<double>(k) / nph);
+    xhalf[static_cast<std::size_t>(b)] = X;
     fhalf[static_cast<std::size_t>(b)] = var > 0 ? 2 * std::norm(X) / (static_cast<double>(n) * var) : 0;
     const auto bb = static_cast<std::size_t>(b);
     classes += (s2[bb] >= 0.5 && fhalf[bb] >= 0.1) ? '2' : (s1[bb] >= 0.5 ? '1' : 'a');
@@ -258,6 +260,26 @@ int main(int argc, char** argv) try {
   for (double v : s2) std::printf(" %5.2f", v);
   std::printf("\nf/2 frac:");
   for (double v : fhalf) std::printf(" %5.2f", v);
+  // Phase of the f/2 motion along x, relative to the bin with the largest f/2
+  // amplitude: a flat period-2 bed is '+' everywhere, a standing wave (UW) changes
+  // sign across each node. '.' where the f/2 fraction is < 0.1.
+  {
+    std::size_t ref = 0;
+    for (std::size_t b = 0; b < xhalf.size(); ++b)
+      if (std::abs(xhalf[b]) > std::abs(xhalf[ref])) ref = b;
+    std::string ph;
+    int nodes = 0;
+    char last = 0;
+    for (std::size_t b = 0; b < xhalf.size(); ++b) {
+      const char c = fhalf[b] < 0.1 ? '.' : (std::real(xhalf[b] * std::conj(xhalf[ref])) >= 0 ? '+' : '-');
+      ph += c;
+      if (c != '.') {
+        if (last && c != last) ++nodes;
+        last = c;
+      }
+    }
+    std::printf("\nf/2 phase along x: %s  (sign changes: %d)", ph.c_str(), nodes);
+  }
   std::printf("\nCoM h/d: ");
   for (double v : hmean) std::printf(" %5.2f", v);
   // Leidenfrost test per 10 d column of the window's mean solid fraction (box frame):
