@@ -56,13 +56,13 @@ void run_simulate(const SimulateOpts& o) {
   const std::string ckpt = o.checkpoint.empty() ? sibling(o.output, ".ckpt.h5") : o.checkpoint;
   const std::unique_ptr<sim::Runner> runner = start_runner(o, scene, canonical);
   sim::Simulation& s = runner->sim();
-  const double f = scene.shake_hz(), a_bp = s.drive().amplitude_bp_m();
+  const double f = scene.shake_hz();
   if (!o.quiet)
     std::fprintf(stderr,
-                 "simulate: %d spheres, f = %.4g Hz, A = %.4g m; Gamma nominal %.4g, bi-parabolic %.4g "
-                 "(match %s); rest height %.3g d (phi %.3f)\n",
-                 s.size(), f, scene.amplitude_m(), scene.gamma, 32.0 * a_bp * f * f / scene.gravity_m_s2,
-                 scene.match_acceleration ? "acceleration" : "amplitude",
+                 "simulate: %d spheres, f = %.4g Hz, A = %.4g m; Gamma nominal %.4g, of the drive %.4g "
+                 "(%s); rest height %.3g d (phi %.3f)\n",
+                 s.size(), f, scene.amplitude_m(), scene.gamma, s.drive().peak_acceleration_m_s2() / scene.gravity_m_s2,
+                 scene.drive_label().c_str(),
                  runner->rest_height_m() / scene.diameter_m, runner->rest_packing_fraction());
 
   sim::RunRecorder rec(out.temp_path().string(), *runner, {command_line(), o.scene, scene.frames_fps});

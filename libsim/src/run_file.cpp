@@ -59,13 +59,12 @@ void RunRecorder::finish(const Runner& runner, const Outcome& o) {
                   {{"definition", std::string("one row per drive period, at phase 0 (period end)")}});
   if (scene.sample_hz > 0) w_.write_series("sampled", runner.sampled_rows(), {{"rate_hz", scene.sample_hz}});
   w_.write_fields(runner.fields());
-  const double f = scene.shake_hz();
   const double a_bp = s.drive().amplitude_bp_m();
   const Stats& st = s.stats();
   const double coll = static_cast<double>(st.pair_collisions + st.wall_collisions);
   w_.h5().set_attrs("/sim", {{"amplitude_bp_m", a_bp},
-                             {"gamma_bp", 32.0 * a_bp * f * f / scene.gravity_m_s2},
-                             {"drive_match", std::string(scene.match_acceleration ? "acceleration" : "amplitude")},
+                             {"gamma_bp", s.drive().peak_acceleration_m_s2() / scene.gravity_m_s2},
+                             {"drive_match", scene.drive_label()},
                              {"mass_glass_kg", s.config().mass_kg[0]},
                              {"mass_steel_kg", s.config().mass_kg[1]},
                              {"tc_s", scene.tc_s},

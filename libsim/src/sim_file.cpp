@@ -200,7 +200,10 @@ const std::string& series_column_units(const std::string& column) {
       {"energy_ratio", "1 (E_s / E_g)"}, {"ke_trans_glass_J", "J"}, {"ke_trans_steel_J", "J"},
       {"ke_rot_glass_J", "J"}, {"ke_rot_steel_J", "J"}, {"com_z_glass_m", "m"}, {"com_z_steel_m", "m"},
       {"granular_temperature_m2_s2", "m^2/s^2"}, {"events", "events since the previous row"},
-      {"collisions", "collisions since the previous row"}, {"tc_fraction", "1 (TC collisions / collisions)"}};
+      {"collisions", "collisions since the previous row"}, {"tc_fraction", "1 (TC collisions / collisions)"},
+      {"box_work_J", "J (work of the moving box on the particles since the previous row)"},
+      {"loss_J", "J (kinetic energy lost in collisions since the previous row)"},
+      {"energy_ratio_cycle", "1 (E_s / E_g of the period's cycle means; NaN in sampled rows)"}};
   const auto it = u.find(column);
   SHAKELAB_ASSERT(it != u.end());
   return it->second;
