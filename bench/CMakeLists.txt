@@ -22,3 +22,7 @@ target_compile_options(render_bench PRIVATE ${SHAKELAB_WARNINGS})
 target_include_directories(render_bench PRIVATE ${CMAKE_SOURCE_DIR}/tests/sim)  # make_sim_file.hpp
 target_link_libraries(render_bench PRIVATE shakelab::sim benchmark::benchmark)
 # --- end renderer benchmark (issue 5) ----------------------------------------
+# Pattern labelling (issue 11) vs symmetry and profile.
+add_executable(patterns_bench patterns_bench.cpp)
+target_compile_options(patterns_bench PRIVATE ${SHAKELAB_WARNINGS})
+target_link_libraries(patterns_bench PRIVATE shakelab::vision opencv_imgproc)

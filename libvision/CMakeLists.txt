@@ -6,6 +6,9 @@ add_library(shakelab_vision
   src/interrupt.cpp
   src/output_file.cpp
   src/parse.cpp
+  src/pattern_bed.cpp
+  src/patterns.cpp
+  src/patterns_io.cpp
   src/plot.cpp
   src/profile.cpp
   src/progress.cpp

@@ -7,6 +7,7 @@ add_executable(shakelab
   cmd_profile.cpp
   cmd_synth_bed.cpp
   cmd_symmetry.cpp
+  cmd_patterns.cpp
   # libpiv commands
   cmd_piv.cpp
   cmd_piv_synth.cpp

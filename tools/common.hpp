@@ -54,6 +54,7 @@ void add_binarize_command(CLI::App& app);
 void add_profile_command(CLI::App& app);
 void add_synth_bed_command(CLI::App& app);
 void add_symmetry_command(CLI::App& app);
+void add_patterns_command(CLI::App& app);  // issue 11
 // libpiv commands
 void add_piv_command(CLI::App& app);
 void add_piv_synth_command(CLI::App& app);

@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   tools::add_profile_command(app);
   tools::add_synth_bed_command(app);
   tools::add_symmetry_command(app);
+  tools::add_patterns_command(app);
   tools::add_piv_command(app);
   tools::add_piv_synth_command(app);
   tools::add_piv_eval_command(app);

@@ -7,3 +7,6 @@ shakelab_add_test(vision_cli_tests
 shakelab_add_test(vision_symmetry_tests
   SOURCES symmetry_test.cpp
   LIBS shakelab::vision)
+shakelab_add_test(vision_patterns_tests
+  SOURCES patterns_test.cpp
+  LIBS shakelab::vision)

@@ -1,0 +1,228 @@
+#pragma once
+// Pattern labels along the cell (issue 11, docs/patterns.md): per column, the
+// study's names (solid bed, bouncing bed, undulatory wave, Leidenfrost state, gas,
+// cluster, convection), with a confidence and the measures that decided, then
+// segments, the whole-run name ("UW+Gas", "partial convection (2 rolls + LS)") and
+// the convection rolls.
+//
+// The kernel decides from three ingredients that other analyses make:
+//  * the temporal class of each column (SymmetryAnalyzer's public result: class,
+//    drive periods recorded, frames per period) and its surface-height signals
+//    (for the standing wave's nodes);
+//  * the time-averaged vertical solid-fraction profile of each column in the
+//    container's frame (heights above the base), with the floating fraction and the
+//    container-frame motion of the column's centre of mass, gathered from binary
+//    frames by ColumnProfileAccumulator;
+//  * optionally, a time-mean velocity field (PIV mean field, or the simulation's
+//    coarse-grained /sim/fields) on a regular grid, for convection rolls.
+//
+// Geometry: columns as in symmetry.hpp (x right, px from the left edge of the
+// analysed frame). Heights z in px above the base's top surface, z up (image rows
+// grow downward: z = base_row - row). Velocities in px/s, x right, z up.
+//
+// Pure: no I/O. Thread-safety: an accumulator is used by one thread at a time; the
+// free functions are reentrant.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "shakelab/vision/image.hpp"
+#include "shakelab/vision/profile.hpp"
+#include "shakelab/vision/symmetry.hpp"
+
+namespace shakelab::vision {
+
+enum class PatternLabel : std::int8_t {
+  kUndetermined = 0,
+  kSolid = 1,        // dense, moves with the container (no take-off)
+  kBouncing = 2,     // dense, takes off, period 1 (BB)
+  kWave = 3,         // dense, period 2, standing (UW)
+  kLeidenfrost = 4,  // dense layer floating on a dilute layer at the base (LS)
+  kGas = 5,          // dilute
+  kCluster = 6,      // dense, neither period 1 nor 2, not floating
+  kConvection = 7,   // inside the extent of a convection roll of the mean flow
+};
+// "undetermined", "solid", "BB", "UW", "LS", "gas", "cluster", "convection"
+const char* to_string(PatternLabel l);
+// "solid bed", "bouncing bed", "undulatory wave", "Leidenfrost state", ...
+const char* describe(PatternLabel l);
+// The `codes` attribute text: "0 undetermined, 1 solid, 2 BB, ...".
+std::string pattern_codes();
+
+// Column edges [begin, end) px for a frame width and column width, by the rule of
+// symmetry.hpp (a remainder narrower than half a column joins the last column).
+std::vector<std::pair<int, int>> column_edges(int width_px, int column_px);
+
+// Container-frame statistics of each column, time-averaged over the frames that
+// had the base in view.
+struct ColumnProfiles {
+  int columns = 0;
+  int bins = 0;                   // height bins, bin 0 touching the base
+  double bin_px = 0;              // bin height
+  std::vector<std::pair<int, int>> edges;  // column [begin, end) px
+  std::vector<double> fraction;   // [column * bins + bin]: mean solid fraction (0..1)
+  // Fraction of frames in which the column's dense layer (see dense_fraction of the
+  // accumulator) had its bottom at least min_gap_px above the base.
+  std::vector<double> floating;
+  // Fraction of frames in which the column had a dense layer at all.
+  std::vector<double> dense_frames;
+  std::vector<double> com_mean_px, com_sd_px;  // centre of mass of solid pixels above base
+  std::int64_t frames = 0;            // frames added
+  std::int64_t frames_with_base = 0;  // of which had the base in view
+};
+
+struct ProfileAccumulatorOptions {
+  int column_px = 8;              // as SymmetryOptions::column_px
+  Strip region{};                 // rows analysed, as SymmetryOptions::region (empty = all)
+  double bin_px = 0;              // height bin; 0 = half a particle diameter
+  double diameter_px = 5;         // particle diameter (> 0)
+  double max_height_d = 0;        // profile height in d; 0 = the analysed rows
+  // A frame's dense layer: the lowest height where the column's solid fraction,
+  // averaged over one diameter of height, reaches dense_fraction.
+  double dense_fraction = 0.5;
+  double min_gap_d = 1.0;         // its bottom this far above the base: floating
+  void validate() const;          // throws shakelab::Error naming the field
+};
+
+// Gathers ColumnProfiles from binary frames (255 = solid) and the row of the base's
+// top surface in each frame (continuous, rows of the frame; NaN or outside the
+// frame: the base is not in view and the frame is not counted).
+class ColumnProfileAccumulator {
+ public:
+  ColumnProfileAccumulator(const ProfileAccumulatorOptions& options, int width, int height);
+  void add(ImageView<std::uint8_t> binary, double base_row_px);
+  ColumnProfiles result() const;
+
+ private:
+  ProfileAccumulatorOptions opt_;
+  int width_, height_;
+  ColumnProfiles acc_;
+  std::vector<double> com_sum_, com_sq_, weight_frames_;
+  std::vector<std::int64_t> floating_, dense_;
+  std::vector<double> frame_profile_;
+};
+
+// A time-mean velocity field on a regular grid: x_px ascending (columns), z_px
+// ascending (heights above the base's rest position, z up). vx, vz [iz * nx + ix] in
+// px/s; valid[iz * nx + ix] = 0 where the mean is unknown (masked, never occupied).
+struct MeanFlow {
+  std::vector<double> x_px, z_px;
+  std::vector<float> vx, vz;
+  std::vector<std::uint8_t> valid;
+  int nx() const { return static_cast<int>(x_px.size()); }
+  int nz() const { return static_cast<int>(z_px.size()); }
+  bool empty() const { return x_px.empty(); }
+};
+
+struct Roll {
+  double x_px = 0, z_px = 0;       // centre (vorticity extremum)
+  double begin_px = 0, end_px = 0; // extent along x (zero crossings of the column vorticity)
+  double vorticity_hz = 0;         // column-mean vorticity at the centre, 1/s (> 0: counter-clockwise, x right z up)
+  double strength_px2_s = 0;       // circulation: column vorticity integrated over the extent x height, px^2/s
+  bool counter_clockwise() const { return vorticity_hz > 0; }
+};
+
+struct RollResult {
+  bool given = false;       // a field was given
+  bool determined = false;  // false: see reason
+  std::string reason;
+  double divergence_ratio = 0;  // rms divergence / rms vorticity over valid cells
+  double rms_speed_px_s = 0;    // rms speed of the mean field
+  std::vector<Roll> rolls;      // left to right
+};
+
+struct PatternOptions {
+  double diameter_px = 5;          // particle diameter (> 0)
+  double min_periods = 10;         // fewer drive periods: undetermined
+  double min_frames_per_period = 4;
+  double min_base_fraction = 0.5;  // base in view in fewer frames: undetermined
+  double dense_fraction = 0.5;     // peak of the mean profile at least this: dense
+  double inversion_depth = 0.5;    // LS: 1 - (min below the peak) / peak at least this
+  double floating_fraction = 0.9;  // LS: dense layer off the base in this share of frames
+  double solid_motion_d = 0.1;     // com s.d. (container frame) below this: solid, not BB
+  // Rolls: the mean flow must be faster than this (diameters per drive period, rms),
+  double min_flow_d_per_period = 0.05;
+  // its rms divergence below this fraction of its rms vorticity (else: noise),
+  double max_divergence_ratio = 0.5;
+  // and a roll's column vorticity extremum at least this fraction of the largest.
+  double roll_fraction = 0.25;
+  int min_segment_columns = 3;     // shorter runs between two equal runs are absorbed
+  void validate() const;           // throws shakelab::Error naming the field
+};
+
+struct ColumnPattern {
+  int begin_px = 0, end_px = 0;
+  PatternLabel label = PatternLabel::kUndetermined;  // after segment clean-up
+  PatternLabel raw_label = PatternLabel::kUndetermined;
+  double confidence = 0;           // 0 on a decision boundary .. 1 far from all
+  TemporalClass temporal = TemporalClass::kUndetermined;
+  double peak_fraction = 0;        // max of the mean profile
+  double peak_height_px = 0;       // its height above the base
+  double inversion = 0;            // 1 - min below the peak / peak
+  double floating = 0;             // share of frames with a floating dense layer
+  double com_sd_px = 0;            // container-frame s.d. of the centre of mass
+  double wave_amplitude_px = 0;    // signed f/2 amplitude of the surface (UW nodes)
+  std::string reason;              // why undetermined (empty otherwise)
+};
+
+struct PatternSegment {
+  PatternLabel label = PatternLabel::kUndetermined;
+  int first_column = 0, last_column = 0;
+  int begin_px = 0, end_px = 0;
+  int nodes = 0;            // UW: nodes of the standing wave inside the segment
+  double wavelength_px = 0; // UW: 2 x mean node spacing (0 with fewer than 2 nodes)
+  std::vector<double> node_x_px;
+};
+
+struct PatternResult {
+  bool determined = false;
+  std::vector<std::string> reasons;  // why (some) columns are undetermined
+  std::vector<ColumnPattern> columns;
+  std::vector<PatternSegment> segments;
+  RollResult rolls;
+  std::string name;   // "UW+Gas", "convection (2 rolls)", "undetermined", ...
+  double width_px = 0;
+};
+
+// Labels from symmetry's result and signals, the container-frame profiles (same
+// columns; throws shakelab::Error if they differ) and an optional mean flow (empty =
+// none).
+PatternResult label_patterns(const SymmetryResult& symmetry, const ColumnSignals& signals,
+                             const ColumnProfiles& profiles, const MeanFlow& flow,
+                             const PatternOptions& options, double shake_hz);
+
+// Rolls of a mean flow (exposed for tests): column-mean vorticity Omega(x) of the
+// valid cells, its alternating-sign extrema and their extents.
+RollResult find_rolls(const MeanFlow& flow, const PatternOptions& options, double shake_hz);
+
+// The whole analysis in one streaming object: frames go to a SymmetryAnalyzer and,
+// binarized with the symmetry's threshold options, to a ColumnProfileAccumulator
+// with the same columns. Not thread-safe.
+struct PatternAnalysisOptions {
+  SymmetryOptions symmetry;           // fps, shake_hz (> 0 required), columns, region, threshold
+  ProfileAccumulatorOptions profile;  // column_px and region are taken from symmetry
+  PatternOptions patterns;
+};
+
+class PatternAnalyzer {
+ public:
+  PatternAnalyzer(const PatternAnalysisOptions& options, int width, int height);
+  // base_row_px: row of the base's top surface in this frame (NaN: not known).
+  void add(ImageView<std::uint16_t> frame, int bit_depth, double base_row_px);
+  std::int64_t frames() const { return symmetry_.frames(); }
+  const SymmetryAnalyzer& symmetry() const { return symmetry_; }
+  ColumnProfiles profiles() const { return profiles_.result(); }
+  // Labels of the frames so far; flow may be empty.
+  PatternResult finish(const MeanFlow& flow, SymmetryResult* symmetry_out = nullptr) const;
+
+ private:
+  PatternAnalysisOptions opt_;
+  SymmetryAnalyzer symmetry_;
+  ColumnProfileAccumulator profiles_;
+  Image<std::uint8_t> binary_;
+};
+
+// "UW+Gas: UW x = 45–100 d (55 %), gas x = 0–45 d (45 %)" (px when diameter <= 0).
+std::string summarize(const PatternResult& result, double diameter_px);
+
+}  // namespace shakelab::vision

@@ -1,0 +1,342 @@
+// Pattern labels (libvision/src/patterns.cpp) on kinematic movies with known truth
+// (PatternBed) and on manufactured roll velocity fields.
+#include "shakelab/vision/patterns.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <numbers>
+#include <random>
+
+#include "shakelab/vision/error.hpp"
+#include "shakelab/vision/pattern_bed.hpp"
+#include "test_support.hpp"
+
+namespace sv = shakelab::vision;
+using sv::BedState;
+using sv::PatternLabel;
+
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+constexpr double kD = 5;          // particle diameter, px
+constexpr int kColumnPx = 10;     // 2 d, as the CLI default
+// 450 frames at 1000 fps, 27.3 Hz: 12.3 periods, just above the 10 required (kept
+// at every test scale: fewer would be the too-few-periods case).
+constexpr std::int64_t kFrames = 450;
+
+sv::PatternBedOptions bed(std::vector<sv::BedPart> parts, int width = 320) {
+  sv::PatternBedOptions o;
+  o.width_px = width;
+  o.diameter_px = kD;
+  o.parts = std::move(parts);
+  o.seed = shakelab::test::test_seed(11);
+  return o;
+}
+
+sv::PatternAnalysisOptions analysis(const sv::PatternBedOptions& b) {
+  sv::PatternAnalysisOptions a;
+  a.symmetry.fps = b.fps;
+  a.symmetry.shake_hz = b.shake_hz;
+  a.symmetry.column_px = kColumnPx;
+  a.patterns.diameter_px = b.diameter_px;
+  return a;
+}
+
+struct Outcome {
+  sv::PatternResult result;
+  sv::SymmetryResult symmetry;
+};
+
+Outcome run(const sv::PatternBedOptions& b, sv::PatternAnalysisOptions a, const sv::MeanFlow& flow = {},
+        std::int64_t frames = kFrames, bool base_known = true) {
+  sv::PatternBed movie(b);
+  sv::PatternAnalyzer an(a, b.width_px, b.height_px);
+  sv::Image<std::uint8_t> img;
+  sv::Image<std::uint16_t> f16(b.width_px, b.height_px);
+  for (std::int64_t i = 0; i < frames; ++i) {
+    movie.render(i, img);
+    for (std::size_t k = 0; k < img.size(); ++k) f16.data()[k] = img.data()[k];
+    an.add(f16.view(), 8, base_known ? movie.base_row(i / b.fps) : std::nan(""));
+  }
+  Outcome r;
+  r.result = an.finish(flow, &r.symmetry);
+  return r;
+}
+
+std::string dump(const Outcome& run) {
+  const auto& r = run.result;
+  std::string s = "summary: " + sv::summarize(r, kD) + "\n";
+  for (const auto& w : r.reasons) s += "reason: " + w + "\n";
+  for (const auto& c : r.columns) {
+    char buf[240];
+    std::snprintf(buf, sizeof buf,
+                  "x %3d-%3d %-12s temporal %-12s peak %.2f at %.1f px inv %.2f float %.2f com_sd %.2f px amp %+.2f "
+                  "conf %.2f %s\n",
+                  c.begin_px, c.end_px, sv::to_string(c.label), sv::to_string(c.temporal), c.peak_fraction,
+                  c.peak_height_px, c.inversion, c.floating, c.com_sd_px, c.wave_amplitude_px, c.confidence,
+                  c.reason.c_str());
+    s += buf;
+  }
+  return s;
+}
+
+PatternLabel expected(BedState s) {
+  switch (s) {
+    case BedState::kSolid: return PatternLabel::kSolid;
+    case BedState::kBouncing: return PatternLabel::kBouncing;
+    case BedState::kWave: return PatternLabel::kWave;
+    case BedState::kFloating: return PatternLabel::kLeidenfrost;
+    case BedState::kGas: return PatternLabel::kGas;
+    case BedState::kCluster: return PatternLabel::kCluster;
+  }
+  return PatternLabel::kUndetermined;
+}
+
+// Every column has its part's label except within two columns of a part boundary
+// (the requirement: a boundary column holds both states, and its
+// neighbours' measures are smoothed over a diameter). Returns the count checked.
+int expect_labels(const Outcome& run, const sv::PatternBedOptions& b, PatternLabel override_label = PatternLabel::kUndetermined) {
+  if (std::getenv("SHAKELAB_VERBOSE")) std::printf("%s", dump(run).c_str());
+  int checked = 0, right = 0;
+  for (const auto& c : run.result.columns) {
+    bool near = false;
+    for (const auto& p : b.parts)
+      for (int e : {p.begin_px, p.end_px})
+        if (e > 0 && e < b.width_px && c.end_px > e - 2 * kColumnPx && c.begin_px < e + 2 * kColumnPx) near = true;
+    BedState s;
+    bool inside = false;
+    for (const auto& p : b.parts)
+      if (0.5 * (c.begin_px + c.end_px) >= p.begin_px && 0.5 * (c.begin_px + c.end_px) < p.end_px) s = p.state, inside = true;
+    if (near || !inside) continue;
+    const PatternLabel want = override_label != PatternLabel::kUndetermined ? override_label : expected(s);
+    ++checked;
+    right += c.label == want;
+    EXPECT_EQ(c.label, want) << "column x " << c.begin_px << "-" << c.end_px << " (" << sv::to_string(s) << ")\n"
+                             << dump(run);
+  }
+  std::printf("labels right: %d of %d columns checked\n", right, checked);
+  return checked;
+}
+
+TEST(Patterns, SolidBedIsSolid) {
+  const auto b = bed({{BedState::kSolid, 0, 320}});
+  const Outcome r = run(b, analysis(b));
+  ASSERT_TRUE(r.result.determined) << dump(r);
+  EXPECT_GT(expect_labels(r, b), 20);
+  EXPECT_EQ(r.result.name, "solid") << dump(r);
+}
+
+TEST(Patterns, BouncingBedIsBB) {
+  const auto b = bed({{BedState::kBouncing, 0, 320}});
+  const Outcome r = run(b, analysis(b));
+  EXPECT_GT(expect_labels(r, b), 20);
+  EXPECT_EQ(r.result.name, "BB") << dump(r);
+}
+
+TEST(Patterns, StandingWaveWithThreeNodesIsUWWithThreeNodes) {
+  const auto b = bed({{BedState::kWave, 0, 320}});
+  const Outcome r = run(b, analysis(b));
+  EXPECT_GT(expect_labels(r, b), 20);
+  EXPECT_EQ(r.result.name, "UW") << dump(r);
+  ASSERT_EQ(r.result.segments.size(), 1u) << dump(r);
+  const auto& s = r.result.segments[0];
+  EXPECT_EQ(s.nodes, 3) << dump(r);
+  // Nodes at (2j + 1) W / 6; located by interpolation between column centres, so
+  // within one column (10 px) of the truth.
+  for (int j = 0; j < std::min(3, s.nodes); ++j) EXPECT_NEAR(s.node_x_px[j], (2 * j + 1) * 320.0 / 6, kColumnPx);
+  EXPECT_NEAR(s.wavelength_px, 2 * 320.0 / 3, kColumnPx);
+}
+
+TEST(Patterns, DenseLayerFloatingOverGasIsLS) {
+  const auto b = bed({{BedState::kFloating, 0, 320}});
+  const Outcome r = run(b, analysis(b));
+  EXPECT_GT(expect_labels(r, b), 20);
+  EXPECT_EQ(r.result.name, "LS") << dump(r);
+}
+
+TEST(Patterns, GasIsGas) {
+  const auto b = bed({{BedState::kGas, 0, 320}});
+  const Outcome r = run(b, analysis(b));
+  EXPECT_GT(expect_labels(r, b), 20);
+  EXPECT_EQ(r.result.name, "gas") << dump(r);
+}
+
+TEST(Patterns, AperiodicDenseBlobIsCluster) {
+  const auto b = bed({{BedState::kCluster, 0, 320}});
+  const Outcome r = run(b, analysis(b));
+  EXPECT_GT(expect_labels(r, b), 20);
+  EXPECT_EQ(r.result.name, "cluster") << dump(r);
+}
+
+TEST(Patterns, BouncingBedBesideGasIsBBPlusGas) {
+  const auto b = bed({{BedState::kGas, 0, 160}, {BedState::kBouncing, 160, 320}});
+  const Outcome r = run(b, analysis(b));
+  EXPECT_GT(expect_labels(r, b), 20);
+  EXPECT_EQ(r.result.name, "BB+Gas") << dump(r);
+}
+
+TEST(Patterns, FloatingLayerBesideGasIsLSPlusGas) {
+  const auto b = bed({{BedState::kFloating, 0, 160}, {BedState::kGas, 160, 320}});
+  const Outcome r = run(b, analysis(b));
+  EXPECT_GT(expect_labels(r, b), 20);
+  EXPECT_EQ(r.result.name, "LS+Gas") << dump(r);
+  const std::string s = sv::summarize(r.result, kD);
+  EXPECT_NE(s.find("LS x = 0"), std::string::npos) << s;
+}
+
+// Stream function psi = U L/(n pi) sin(n pi (x - x0) / L) sin(pi z / H): n rolls of
+// alternating sense side by side, divergence-free; velocity (dpsi/dz, -dpsi/dx).
+sv::MeanFlow rolls(int n, double x0, double L, double H, double u_px_s, int nx = 40, int nz = 10, double noise = 0,
+                   std::uint64_t seed = 1) {
+  sv::MeanFlow f;
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> g(0, noise);
+  for (int ix = 0; ix < nx; ++ix) f.x_px.push_back(x0 + (ix + 0.5) * L / nx);
+  for (int iz = 0; iz < nz; ++iz) f.z_px.push_back((iz + 0.5) * H / nz);
+  const double kx = n * kPi / L, kz = kPi / H, a = u_px_s / kz;
+  for (int iz = 0; iz < nz; ++iz)
+    for (int ix = 0; ix < nx; ++ix) {
+      const double x = f.x_px[ix] - x0, z = f.z_px[iz];
+      f.vx.push_back(static_cast<float>(a * kz * std::sin(kx * x) * std::cos(kz * z) + (noise > 0 ? g(rng) : 0)));
+      f.vz.push_back(static_cast<float>(-a * kx * std::cos(kx * x) * std::sin(kz * z) + (noise > 0 ? g(rng) : 0)));
+      f.valid.push_back(1);
+    }
+  return f;
+}
+
+sv::PatternOptions roll_options() {
+  sv::PatternOptions o;
+  o.diameter_px = kD;
+  return o;
+}
+
+TEST(PatternRolls, TwoAndFourRollsAreCountedExactlyWithCentresAndSense) {
+  for (int n : {2, 4}) {
+    // 1 d per period (136 px/s at 27.3 Hz): a typical convection speed of the study.
+    const auto f = rolls(n, 0, 320, 60, kD * 27.3);
+    const sv::RollResult r = sv::find_rolls(f, roll_options(), 27.3);
+    ASSERT_TRUE(r.determined) << r.reason;
+    ASSERT_EQ(r.rolls.size(), static_cast<std::size_t>(n));
+    for (int j = 0; j < n; ++j) {
+      // Centre at (j + 1/2) L / n, within one grid cell (8 px); senses alternate.
+      EXPECT_NEAR(r.rolls[j].x_px, (j + 0.5) * 320.0 / n, 8.0) << "roll " << j << " of " << n;
+      EXPECT_NEAR(r.rolls[j].z_px, 30, 6.0);
+      EXPECT_NEAR(r.rolls[j].begin_px, j * 320.0 / n, 8.0);
+      if (j) {
+        EXPECT_NE(r.rolls[j].counter_clockwise(), r.rolls[j - 1].counter_clockwise());
+      }
+    }
+    // psi ~ sin(kx x) sin(kz z) with a > 0: omega = -lap psi > 0 where psi > 0 (the first roll).
+    EXPECT_TRUE(r.rolls[0].counter_clockwise());
+    EXPECT_LT(r.divergence_ratio, 0.1);
+  }
+}
+
+TEST(PatternRolls, NoisyRollsStillCountedPureNoiseIsUndeterminedStillFieldHasNoRolls) {
+  const double u = kD * 27.3;
+  // Noise of 20 % of the roll speed per vector (the time mean of a few hundred PIV
+  // pairs is quieter than that): still 2 rolls.
+  const auto noisy = rolls(2, 0, 320, 60, u, 40, 10, 0.2 * u, 3);
+  const auto r1 = sv::find_rolls(noisy, roll_options(), 27.3);
+  ASSERT_TRUE(r1.determined) << r1.reason;
+  EXPECT_EQ(r1.rolls.size(), 2u);
+  // Noise alone, as fast as the rolls: divergence as large as the vorticity.
+  auto pure = rolls(2, 0, 320, 60, 0, 40, 10, u, 4);
+  const auto r2 = sv::find_rolls(pure, roll_options(), 27.3);
+  EXPECT_FALSE(r2.determined);
+  EXPECT_NE(r2.reason.find("too noisy"), std::string::npos) << r2.reason;
+  EXPECT_GT(r2.divergence_ratio, 0.5);
+  // A still bed: below the speed threshold, determined with no rolls.
+  auto still = rolls(2, 0, 320, 60, 0, 40, 10, 0.01 * u, 5);
+  const auto r3 = sv::find_rolls(still, roll_options(), 27.3);
+  EXPECT_TRUE(r3.determined) << r3.reason;
+  EXPECT_TRUE(r3.rolls.empty());
+}
+
+TEST(Patterns, RollsOverADenseBedAreConvection) {
+  const auto b = bed({{BedState::kSolid, 0, 320}});
+  const Outcome r = run(b, analysis(b), rolls(4, 0, 320, 60, kD * 27.3));
+  expect_labels(r, b, PatternLabel::kConvection);
+  EXPECT_EQ(r.result.name, "convection (4 rolls)") << dump(r);
+}
+
+TEST(Patterns, TwoRollsBesideAFloatingLayerArePartialConvection) {
+  const auto b = bed({{BedState::kFloating, 0, 160}, {BedState::kSolid, 160, 320}});
+  // Rolls only over the right half; the left half of the field is at rest.
+  auto f = rolls(2, 160, 160, 60, kD * 27.3, 20, 10);
+  const Outcome r = run(b, analysis(b), f);
+  if (std::getenv("SHAKELAB_VERBOSE")) std::printf("%s", dump(r).c_str());
+  EXPECT_EQ(r.result.name, "partial convection (2 rolls + LS)") << dump(r);
+  for (const auto& c : r.result.columns) {
+    if (c.end_px <= 160 - 2 * kColumnPx) {
+      EXPECT_EQ(c.label, PatternLabel::kLeidenfrost) << dump(r);
+    }
+    if (c.begin_px >= 160 + 2 * kColumnPx) {
+      EXPECT_EQ(c.label, PatternLabel::kConvection) << dump(r);
+    }
+  }
+}
+
+// Failure modes: every column undetermined with the reason.
+void expect_undetermined(const Outcome& r, const std::string& why) {
+  EXPECT_FALSE(r.result.determined) << dump(r);
+  EXPECT_EQ(r.result.name, "undetermined");
+  ASSERT_FALSE(r.result.reasons.empty());
+  bool found = false;
+  for (const auto& s : r.result.reasons) found |= s.find(why) != std::string::npos;
+  EXPECT_TRUE(found) << why << "\n" << dump(r);
+  for (const auto& c : r.result.columns) {
+    EXPECT_EQ(c.label, PatternLabel::kUndetermined);
+    EXPECT_FALSE(c.reason.empty());
+  }
+  EXPECT_NE(sv::summarize(r.result, kD).find("undetermined: "), std::string::npos);
+}
+
+TEST(PatternsFailure, TooFewPeriods) {
+  const auto b = bed({{BedState::kBouncing, 0, 160}});
+  expect_undetermined(run(b, analysis(b), {}, 150), "too few periods");  // 4.1 periods
+}
+
+TEST(PatternsFailure, TooFewFramesPerPeriod) {
+  auto b = bed({{BedState::kBouncing, 0, 160}});
+  b.fps = 100;  // 3.66 frames per period
+  expect_undetermined(run(b, analysis(b), {}, 450), "too few frames per period");
+}
+
+TEST(PatternsFailure, NoBaseInView) {
+  const auto b = bed({{BedState::kBouncing, 0, 160}});
+  // Unknown base row, and separately the analysed rows cut above the base.
+  expect_undetermined(run(b, analysis(b), {}, kFrames, false), "no base in view");
+  auto a = analysis(b);
+  a.symmetry.region = {0, 110};  // the base moves between rows 130 and 150
+  expect_undetermined(run(b, a), "no base in view");
+}
+
+TEST(PatternsFailure, NoisyVelocityFieldLeavesLabelsButNotRolls) {
+  const auto b = bed({{BedState::kSolid, 0, 320}});
+  const Outcome r = run(b, analysis(b), rolls(2, 0, 320, 60, 0, 40, 10, kD * 27.3, 9));
+  EXPECT_FALSE(r.result.rolls.determined);
+  bool found = false;
+  for (const auto& s : r.result.reasons) found |= s.find("too noisy to count rolls") != std::string::npos;
+  EXPECT_TRUE(found) << dump(r);
+  expect_labels(r, b);  // still solid: noise does not make convection
+  EXPECT_EQ(r.result.name, "solid");
+}
+
+TEST(PatternsOptions, ValidateNamesTheField) {
+  sv::PatternOptions o;
+  o.dense_fraction = 1.5;
+  try {
+    o.validate();
+    FAIL() << "no throw";
+  } catch (const shakelab::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--dense-fraction"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(sv::column_edges(25, 10).size(), 3u);  // 5 px remainder = half a column: its own column
+  EXPECT_EQ(sv::column_edges(24, 10).size(), 2u);  // 4 px joins the last column
+  EXPECT_EQ(sv::column_edges(24, 10).back().second, 24);
+}
+
+}  // namespace

@@ -1,0 +1,271 @@
+// shakelab patterns INPUT -o patterns.h5: the study's pattern names per column and
+// for the whole run (docs/patterns.md), from the temporal symmetry, the
+// container-frame solid-fraction profiles and an optional time-mean velocity field.
+#include <cmath>
+#include <cstdio>
+#include <numbers>
+#include <opencv2/imgproc.hpp>
+
+#include "common.hpp"
+#include "shakelab/sim/sim_file.hpp"
+#include "shakelab/vision/interrupt.hpp"
+#include "shakelab/vision/output_file.hpp"
+#include "shakelab/vision/patterns_io.hpp"
+#include "shakelab/vision/plot.hpp"
+#include "shakelab/vision/progress.hpp"
+
+namespace shakelab::tools {
+namespace {
+
+struct PatternsOpts {
+  InputOptions in;
+  vision::PatternAnalysisOptions a;
+  double column_d = 2;
+  std::string rows, method = "otsu", output, plot, piv;
+  double base_row = std::nan(""), base_amplitude_px = 0, base_phase_rad = 0;
+  bool no_pictures = false;
+};
+
+// Where the base is in each frame: a simulation file's box position through the
+// renderer's camera, or the base given on the command line (fixed, or moving as
+// R - A sin(2 pi f t + phase)); NaN when neither is known.
+struct BaseTrack {
+  std::vector<double> row;  // per source frame (simulation files)
+  double fixed = std::nan(""), amp = 0, phase = 0, hz = 0, fps = 0, roi_y = 0, rest = std::nan("");
+  double operator()(const vision::Frame& f) const {
+    if (!row.empty())
+      return f.index >= 0 && f.index < static_cast<std::int64_t>(row.size()) ? row[f.index] - roi_y : std::nan("");
+    return fixed - amp * std::sin(2 * std::numbers::pi * hz * f.index / fps + phase) - roi_y;
+  }
+};
+
+cv::Scalar label_color(vision::PatternLabel l) {
+  using L = vision::PatternLabel;
+  switch (l) {
+    case L::kSolid: return {120, 120, 120};
+    case L::kBouncing: return vision::palette(2);
+    case L::kWave: return vision::palette(1);
+    case L::kLeidenfrost: return vision::palette(3);
+    case L::kGas: return vision::palette(0);
+    case L::kCluster: return vision::palette(4);
+    case L::kConvection: return vision::palette(5);
+    default: return {230, 230, 230};
+  }
+}
+
+// Time-mean image with labelled bands, boundaries, rolls and a legend, above the
+// container-frame profile of the middle column of each segment.
+void write_picture(const std::string& path, const cv::Mat& mean8, const vision::PatternResult& r,
+                   const vision::ColumnProfiles& prof, double rest_row, double d, const std::string& summary) {
+  cv::Mat img;
+  cv::cvtColor(mean8, img, cv::COLOR_GRAY2BGR);
+  const int band = 26;
+  cv::Mat top(band, img.cols, CV_8UC3, cv::Scalar(255, 255, 255));
+  cv::Mat tint = img.clone();
+  for (const auto& s : r.segments) {
+    cv::rectangle(tint, cv::Rect(s.begin_px, 0, s.end_px - s.begin_px, img.rows), label_color(s.label), cv::FILLED);
+    cv::rectangle(top, cv::Rect(s.begin_px, 2, s.end_px - s.begin_px, band - 4), label_color(s.label), cv::FILLED);
+    for (double xn : s.node_x_px) cv::drawMarker(top, {int(xn), band / 2}, {0, 0, 0}, cv::MARKER_TRIANGLE_DOWN, 10, 2);
+  }
+  cv::addWeighted(img, 0.7, tint, 0.3, 0, img);
+  for (std::size_t i = 1; i < r.segments.size(); ++i)
+    cv::line(img, {r.segments[i].begin_px, 0}, {r.segments[i].begin_px, img.rows - 1}, {0, 0, 0}, 2);
+  for (const auto& k : r.rolls.rolls) {
+    const cv::Point c(int(k.x_px), int(std::isfinite(rest_row) ? rest_row - k.z_px : img.rows / 2));
+    const int rad = std::max(6, int(0.25 * (k.end_px - k.begin_px)));
+    cv::ellipse(img, c, {rad, rad}, 0, 30, 330, {0, 0, 0}, 2, cv::LINE_AA);
+    // Arrowhead at the arc's end, pointing along the rotation (screen: y down).
+    const double a = (k.counter_clockwise() ? 30 : 330) * std::numbers::pi / 180, s = k.counter_clockwise() ? -1 : 1;
+    const cv::Point tip(c.x + int(rad * std::cos(a)), c.y + int(rad * std::sin(a)));
+    cv::arrowedLine(img, tip - cv::Point(int(s * 8 * std::sin(a)), int(-s * 8 * std::cos(a))), tip, {0, 0, 0}, 2,
+                    cv::LINE_AA, 0, 0.9);
+  }
+  cv::Mat legend(30, img.cols, CV_8UC3, cv::Scalar(255, 255, 255));
+  int x = 6;
+  for (int i = 1; i <= 7 && x < img.cols - 40; ++i) {
+    const auto l = static_cast<vision::PatternLabel>(i);
+    cv::rectangle(legend, cv::Rect(x, 8, 14, 14), label_color(l), cv::FILLED);
+    cv::putText(legend, vision::to_string(l), {x + 18, 21}, cv::FONT_HERSHEY_SIMPLEX, 0.4, {30, 30, 30}, 1, cv::LINE_AA);
+    x += 26 + 9 * int(std::string(vision::to_string(l)).size());
+  }
+  vision::LinePlot lp;
+  lp.title = "Time-mean solid fraction above the base (container frame), middle column of each segment";
+  lp.x_label = "solid fraction";
+  lp.y_label = "height above the base (d)";
+  lp.width_px = std::max(640, img.cols);
+  lp.x_limits = std::make_pair(0.0, 1.0);
+  for (const auto& s : r.segments) {
+    if (s.last_column - s.first_column + 1 < 3) continue;
+    const int c = (s.first_column + s.last_column) / 2;
+    vision::Series ser;
+    for (int b = 0; b < prof.bins; ++b) {
+      ser.x.push_back(prof.fraction[static_cast<std::size_t>(c) * prof.bins + b]);
+      ser.y.push_back((b + 0.5) * prof.bin_px / d);
+    }
+    ser.label = std::string(vision::to_string(s.label)) + " at x = " + std::to_string(int(0.5 * (s.begin_px + s.end_px) / d)) + " d";
+    ser.color = label_color(s.label);
+    lp.series.push_back(ser);
+  }
+  std::string text = summary;
+  for (std::size_t p; (p = text.find("\xE2\x80\x93")) != std::string::npos;) text.replace(p, 3, "-");
+  cv::Mat caption(28, img.cols, CV_8UC3, cv::Scalar(255, 255, 255));
+  cv::putText(caption, text, {6, 19}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {30, 30, 30}, 1, cv::LINE_AA);
+  std::vector<cv::Mat> parts{top, img, legend, caption};
+  if (!lp.series.empty()) parts.push_back(vision::render(lp));
+  const int w = std::max_element(parts.begin(), parts.end(), [](auto& a, auto& b) { return a.cols < b.cols; })->cols;
+  for (auto& p : parts)
+    if (p.cols < w) cv::copyMakeBorder(p, p, 0, 0, 0, w - p.cols, cv::BORDER_CONSTANT, cv::Scalar(255, 255, 255));
+  cv::Mat all;
+  cv::vconcat(parts, all);
+  vision::write_png(path, all);
+}
+
+// /piv/mean_u, mean_v (px/frame, y down) -> px/s, z up above rest_row (or above
+// the frame's bottom when the base is unknown).
+vision::MeanFlow flow_from_piv(const std::string& path, double fps, double rest_row, int height) {
+  vision::H5Reader h5(path);
+  for (const char* n : {"/piv/x", "/piv/y", "/piv/mean_u", "/piv/mean_v", "/piv/mean_count"})
+    if (!h5.exists(n)) throw Error("--piv '" + path + "': no " + std::string(n) + " (a file written by shakelab piv)");
+  std::vector<hsize_t> dims;
+  const auto x = h5.read<float>("/piv/x", &dims);
+  const auto y = h5.read<float>("/piv/y"), u = h5.read<float>("/piv/mean_u"), v = h5.read<float>("/piv/mean_v");
+  const auto cnt = h5.read<std::int32_t>("/piv/mean_count");
+  const int ny = int(dims[0]), nx = int(dims[1]);
+  const double z0 = std::isfinite(rest_row) ? rest_row : height;
+  vision::MeanFlow f;
+  for (int ix = 0; ix < nx; ++ix) f.x_px.push_back(x[ix]);
+  for (int iz = 0; iz < ny; ++iz) {
+    const int iy = ny - 1 - iz;  // z ascending = rows descending
+    f.z_px.push_back(z0 - y[static_cast<std::size_t>(iy) * nx]);
+    for (int ix = 0; ix < nx; ++ix) {
+      const std::size_t k = static_cast<std::size_t>(iy) * nx + ix;
+      f.vx.push_back(static_cast<float>(u[k] * fps));
+      f.vz.push_back(static_cast<float>(-v[k] * fps));
+      f.valid.push_back(cnt[k] > 0);
+    }
+  }
+  return f;
+}
+
+// /sim/fields (box frame, m/s, row 0 at the base) -> px, px/s through the camera.
+vision::MeanFlow flow_from_sim(const std::string& path, const sim::Camera& cam, double roi_x) {
+  vision::H5Reader h5(path);
+  vision::MeanFlow f;
+  if (!h5.exists("/sim/fields/vx_m_s")) return f;
+  std::vector<hsize_t> dims;
+  const auto vx = h5.read<double>("/sim/fields/vx_m_s", &dims), vz = h5.read<double>("/sim/fields/vz_m_s");
+  const double cell = h5.attr_double("/sim/fields", "cell_m");
+  const int nz = int(dims[0]), nx = int(dims[1]);
+  for (int ix = 0; ix < nx; ++ix) f.x_px.push_back(cam.column((ix + 0.5) * cell) - roi_x);
+  for (int iz = 0; iz < nz; ++iz) f.z_px.push_back((iz + 0.5) * cell * cam.px_per_m);
+  for (std::size_t k = 0; k < vx.size(); ++k) {
+    const bool ok = std::isfinite(vx[k]) && std::isfinite(vz[k]);
+    f.vx.push_back(ok ? static_cast<float>(vx[k] * cam.px_per_m) : 0.f);
+    f.vz.push_back(ok ? static_cast<float>(vz[k] * cam.px_per_m) : 0.f);
+    f.valid.push_back(ok);
+  }
+  return f;
+}
+
+void run_patterns(PatternsOpts o) {
+  auto& so = o.a.symmetry;
+  so.binarize.method = vision::parse_threshold_method(o.method);
+  so.column_px = std::max(1, static_cast<int>(std::lround(o.column_d * o.a.patterns.diameter_px)));
+  if (!o.rows.empty()) {
+    const auto [a, b] = vision::parse_int_interval(o.rows, "--rows");
+    so.region = {a, b};
+  }
+  auto src = open_input(o.in);
+  so.fps = src->fps();
+  if (!(so.fps > 0)) throw Error("'" + o.in.path + "' stores no frame rate: give --fps (frames/s)");
+  if (!(so.shake_hz > 0)) so.shake_hz = src->info().drive_hz;
+  so.validate();
+  const auto roi = o.in.to_source_options().roi;
+  BaseTrack base{{}, o.base_row, o.base_amplitude_px, o.base_phase_rad, so.shake_hz, so.fps, roi ? double(roi->y) : 0.0, o.base_row};
+  vision::MeanFlow flow;
+  if (sim::is_simulation_file(o.in.path)) {
+    sim::SimFile file(o.in.path);
+    const sim::Camera cam = sim::make_camera(file.header(), o.in.render);
+    for (double z : file.box_z_m()) base.row.push_back(cam.row(z));
+    base.rest = cam.base_row_px - base.roi_y;
+    o.a.patterns.diameter_px = cam.diameter_px;
+    so.column_px = std::max(1, static_cast<int>(std::lround(o.column_d * cam.diameter_px)));
+    if (o.piv.empty()) flow = flow_from_sim(o.in.path, cam, roi ? roi->x : 0);
+  } else if (std::isfinite(base.rest)) {
+    base.rest -= base.roi_y;
+  }
+  if (!o.piv.empty()) flow = flow_from_piv(o.piv, so.fps, base.rest, src->height());
+  vision::OutputFile out(o.output);
+  vision::PatternAnalyzer an(o.a, src->width(), src->height());
+  cv::Mat sum(src->height(), src->width(), CV_64F, cv::Scalar(0));
+  vision::Progress bar("patterns", src->selected_count(), "frames", o.in.quiet);
+  vision::Frame f;
+  double max_level = 1;
+  while (src->next(f)) {
+    an.add(f.pixels.view(), f.bit_depth, base(f));
+    cv::Mat m(f.height(), f.width(), CV_16U, f.pixels.row(0));
+    cv::accumulate(m, sum);
+    max_level = f.max_level();
+    bar.update(an.frames());
+    vision::throw_if_interrupted();
+  }
+  bar.finish();
+  if (an.frames() == 0) throw Error("'" + o.in.path + "': the frame range selects no frames");
+  const vision::PatternResult r = an.finish(flow);
+  const vision::ColumnProfiles prof = an.profiles();
+  const std::string summary = vision::summarize(r, o.a.patterns.diameter_px);
+  {
+    vision::H5Writer h5(out.temp_path().string());
+    h5.write_provenance(provenance_for(*src));
+    vision::write_patterns(h5, r, prof, o.a.patterns, summary);
+    h5.close();
+  }
+  const std::string plot = !o.plot.empty() ? o.plot : (o.no_pictures ? "" : sibling(o.output, ".png"));
+  if (!plot.empty()) {
+    cv::Mat mean8;
+    sum.convertTo(mean8, CV_8U, 255.0 / (max_level * an.frames()));
+    write_picture(plot, mean8, r, prof, base.rest, o.a.patterns.diameter_px, summary);
+  }
+  out.commit();
+  for (const auto& w : r.reasons) std::fprintf(stderr, "patterns: %s\n", w.c_str());
+  std::printf("%s\n", summary.c_str());
+}
+
+}  // namespace
+
+void add_patterns_command(CLI::App& app) {
+  auto o = std::make_shared<PatternsOpts>();
+  auto* cmd = app.add_subcommand("patterns",
+                                 "Pattern labels along the cell (solid, BB, UW, LS, gas, cluster, convection) and "
+                                 "the whole run's name; HDF5 /patterns/... and a picture");
+  add_input_options(cmd, o->in);
+  auto& p = o->a.patterns;
+  cmd->add_option("-o,--output", o->output, "Output HDF5 file (/patterns/...)")->required();
+  cmd->add_option("--shake-hz", o->a.symmetry.shake_hz, "Drive frequency f, Hz (simulation files: recorded)");
+  cmd->add_option("--particle-diameter-px", p.diameter_px, "Particle diameter, px (simulation files: the camera's)")
+      ->capture_default_str();
+  cmd->add_option("--column-d", o->column_d, "Column width in particle diameters")->capture_default_str();
+  cmd->add_option("--rows", o->rows, "Rows A:B analysed (B exclusive); default all");
+  cmd->add_option("--base-row", o->base_row, "Row of the base surface at phase 0 (movies; simulation files: known)");
+  cmd->add_option("--base-amplitude-px", o->base_amplitude_px, "Base moves as ROW - A sin(2 pi f t + phase), A in px");
+  cmd->add_option("--base-phase-rad", o->base_phase_rad, "Phase of the base motion at frame 0, rad");
+  cmd->add_option("--piv", o->piv, "Time-mean velocity field: a shakelab piv file (/piv/mean_u, mean_v)");
+  cmd->add_option("--plot", o->plot, "Picture PNG (default: OUTPUT with .png)");
+  cmd->add_flag("--no-pictures", o->no_pictures, "Write only the HDF5 file");
+  add_binarize_options(cmd, o->a.symmetry.binarize, o->method);
+  cmd->add_option("--dense-fraction", p.dense_fraction, "Peak mean solid fraction for a dense column")->capture_default_str();
+  cmd->add_option("--inversion-depth", p.inversion_depth, "LS: 1 - min below peak / peak")->capture_default_str();
+  cmd->add_option("--floating-fraction", p.floating_fraction, "LS: share of frames floating")->capture_default_str();
+  cmd->add_option("--solid-motion-d", p.solid_motion_d, "Centre-of-mass s.d. (d) below which dense period-1 is solid")
+      ->capture_default_str();
+  cmd->add_option("--min-flow", p.min_flow_d_per_period, "Rolls: rms mean speed at least this, d per period")
+      ->capture_default_str();
+  cmd->add_option("--max-divergence-ratio", p.max_divergence_ratio, "Rolls: rms div / rms vorticity above this: noise")
+      ->capture_default_str();
+  cmd->add_option("--roll-fraction", p.roll_fraction, "Rolls: extremum at least this fraction of the largest")
+      ->capture_default_str();
+  cmd->add_option("--min-periods", p.min_periods, "Fewer drive periods: undetermined")->capture_default_str();
+  cmd->callback([o] { run_patterns(*o); });
+}
+
+}  // namespace shakelab::tools
