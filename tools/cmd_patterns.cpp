@@ -168,6 +168,7 @@ vision::MeanFlow flow_from_sim(const std::string& path, const sim::Camera& cam, 
 }
 
 void run_patterns(PatternsOpts o) {
+  o.a.patterns.validate();
   auto& so = o.a.symmetry;
   so.binarize.method = vision::parse_threshold_method(o.method);
   so.column_px = std::max(1, static_cast<int>(std::lround(o.column_d * o.a.patterns.diameter_px)));
@@ -264,6 +265,9 @@ void add_patterns_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--roll-fraction", p.roll_fraction, "Rolls: extremum at least this fraction of the largest")
       ->capture_default_str();
+  cmd->add_option("--layer-fraction", o->a.profile.layer_fraction, "Per frame: solid fraction over 1 d of height that makes a dense layer")
+      ->capture_default_str();
+  cmd->add_option("--min-gap-d", o->a.profile.min_gap_d, "Dense layer this far above the base (d): floating")->capture_default_str();
   cmd->add_option("--min-periods", p.min_periods, "Fewer drive periods: undetermined")->capture_default_str();
   cmd->callback([o] { run_patterns(*o); });
 }

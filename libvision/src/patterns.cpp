@@ -75,7 +75,7 @@ void ProfileAccumulatorOptions::validate() const {
   require(diameter_px > 0, "--particle-diameter-px", diameter_px, "must be > 0");
   require(bin_px >= 0, "bin_px", bin_px, "must be >= 0 (0 = half a diameter)");
   require(max_height_d >= 0, "max_height_d", max_height_d, "must be >= 0");
-  require(dense_fraction > 0 && dense_fraction < 1, "--dense-fraction", dense_fraction, "must lie in (0, 1)");
+  require(layer_fraction > 0 && layer_fraction < 1, "--layer-fraction", layer_fraction, "must lie in (0, 1)");
   require(min_gap_d >= 0, "--min-gap-d", min_gap_d, "must be >= 0");
 }
 
@@ -139,7 +139,7 @@ void ColumnProfileAccumulator::add(ImageView<std::uint8_t> binary, double base_r
   for (int b = 0; b < nb; ++b)
     if (rows_in_bin[b] > 0) weight_frames_[b] += 1;
   // The dense layer of this frame: the lowest bin where the solid fraction averaged
-  // over one diameter of height reaches dense_fraction.
+  // over one diameter of height reaches layer_fraction.
   const int win = std::max(1, static_cast<int>(std::lround(opt_.diameter_px / acc_.bin_px)));
   const int gap_bins = static_cast<int>(std::ceil(opt_.min_gap_d * opt_.diameter_px / acc_.bin_px - 1e-9));
   for (int c = 0; c < nc; ++c) {
@@ -152,7 +152,7 @@ void ColumnProfileAccumulator::add(ImageView<std::uint8_t> binary, double base_r
     for (int b = 0; b + win <= nb && bottom < 0; ++b) {
       double s = 0;
       for (int k = 0; k < win; ++k) s += p[b + k];
-      if (s / win >= opt_.dense_fraction) bottom = b;
+      if (s / win >= opt_.layer_fraction) bottom = b;
     }
     if (bottom >= 0) {
       ++dense_[c];
@@ -372,25 +372,32 @@ std::complex<double> half_line(const ColumnSignals& s, int c, double fps, double
 
 void find_nodes(PatternSegment& seg, std::vector<ColumnPattern>& cols, const ColumnSignals& sig, double fps,
                 double shake_hz) {
+  // A segment's edge column next to another segment holds both states (a gas's
+  // large surface excursions beside the wave): it takes no part in the phase or
+  // the nodes.
+  const int c0 = seg.first_column + (seg.first_column > 0 ? 1 : 0);
+  const int c1 = seg.last_column - (seg.last_column + 1 < static_cast<int>(cols.size()) ? 1 : 0);
+  if (c1 - c0 < 1) return;
   std::vector<std::complex<double>> a;
-  int ref = 0;
-  for (int c = seg.first_column; c <= seg.last_column; ++c) {
+  // Common phase: a standing wave's columns have phases phi or phi + pi, so their
+  // squares share 2 phi. Unit weights, so that no single column sets the phase.
+  std::complex<double> vote{0, 0};
+  for (int c = c0; c <= c1; ++c) {
     a.push_back(sig.columns > c ? half_line(sig, c, fps, shake_hz) : std::complex<double>{});
-    if (std::abs(a.back()) > std::abs(a[static_cast<std::size_t>(ref)])) ref = static_cast<int>(a.size()) - 1;
+    if (std::abs(a.back()) > 0) vote += a.back() * a.back() / std::norm(a.back());
   }
-  const std::complex<double> ph = std::abs(a[static_cast<std::size_t>(ref)]) > 0
-                                      ? std::conj(a[static_cast<std::size_t>(ref)]) / std::abs(a[static_cast<std::size_t>(ref)])
-                                      : std::complex<double>{1, 0};
-  std::vector<double> re;
-  double amax = 0;
+  const std::complex<double> ph = std::polar(1.0, -0.5 * std::arg(vote));
+  std::vector<double> re, mag;
   for (std::size_t i = 0; i < a.size(); ++i) {
     re.push_back((a[i] * ph).real());
-    cols[static_cast<std::size_t>(seg.first_column) + i].wave_amplitude_px = re.back();
-    amax = std::max(amax, std::fabs(re.back()));
+    mag.push_back(std::fabs(re.back()));
+    cols[static_cast<std::size_t>(c0) + i].wave_amplitude_px = re.back();
   }
-  // A node: the signed amplitude changes sign between two columns each at least a
-  // quarter of the largest amplitude (hysteresis against noise near a node).
-  const double thr = 0.25 * amax;
+  // A node: the signed amplitude changes sign between two columns each at least
+  // 0.35 x the median amplitude (about a quarter of the largest for a sampled
+  // cosine; hysteresis against noise near a node, robust to one outlying column).
+  std::nth_element(mag.begin(), mag.begin() + mag.size() / 2, mag.end());
+  const double thr = 0.35 * mag[mag.size() / 2];
   int last = -1;
   for (int i = 0; i < static_cast<int>(re.size()); ++i) {
     if (std::fabs(re[i]) < thr) continue;
@@ -398,9 +405,9 @@ void find_nodes(PatternSegment& seg, std::vector<ColumnPattern>& cols, const Col
       // Zero crossing between last and i: the pair of neighbours straddling zero.
       int j = last;
       while (j + 1 < i && (re[j + 1] > 0) == (re[last] > 0)) ++j;
-      const auto& c0 = cols[static_cast<std::size_t>(seg.first_column + j)];
-      const auto& c1 = cols[static_cast<std::size_t>(seg.first_column + j + 1)];
-      const double x0 = 0.5 * (c0.begin_px + c0.end_px), x1 = 0.5 * (c1.begin_px + c1.end_px);
+      const auto& ca = cols[static_cast<std::size_t>(c0 + j)];
+      const auto& cb = cols[static_cast<std::size_t>(c0 + j + 1)];
+      const double x0 = 0.5 * (ca.begin_px + ca.end_px), x1 = 0.5 * (cb.begin_px + cb.end_px);
       const double t = re[j] / (re[j] - re[j + 1]);
       seg.node_x_px.push_back(x0 + std::clamp(t, 0.0, 1.0) * (x1 - x0));
     }
@@ -529,6 +536,7 @@ PatternResult label_patterns(const SymmetryResult& sym, const ColumnSignals& sig
     p.inversion = f[pk] > 0 ? 1 - lo / f[pk] : 0;
     p.floating = prof.floating.empty() ? 0 : prof.floating[c];
     p.com_sd_px = prof.com_sd_px.empty() ? 0 : prof.com_sd_px[c];
+    p.dense_frames = prof.dense_frames.empty() ? 0 : prof.dense_frames[c];
     using L = PatternLabel;
     using T = TemporalClass;
     if (!r.determined) {
@@ -537,7 +545,7 @@ PatternResult label_patterns(const SymmetryResult& sym, const ColumnSignals& sig
       const double md = std::fabs(p.peak_fraction - o.dense_fraction) / o.dense_fraction;
       const bool dense = p.peak_fraction >= o.dense_fraction;
       const bool floats = p.floating >= o.floating_fraction && p.inversion >= o.inversion_depth;
-      const double mf = std::min(margin(p.floating, o.floating_fraction, 1 - o.floating_fraction + 0.1),
+      const double mf = std::min(margin(p.floating, o.floating_fraction, 1 - o.floating_fraction),
                                  margin(p.inversion, o.inversion_depth, 1 - o.inversion_depth));
       const double sc = sym.columns[c].confidence;
       if (!dense) {

@@ -20,7 +20,7 @@ void write_patterns(H5Writer& h5, const PatternResult& r, const ColumnProfiles& 
   };
   const std::string codes = pattern_codes();
   const std::size_t nc = r.columns.size();
-  std::vector<float> x(nc), xd(nc), conf(nc), peak(nc), peak_h(nc), inv(nc), flt(nc), sd(nc), amp(nc);
+  std::vector<float> x(nc), xd(nc), conf(nc), peak(nc), peak_h(nc), inv(nc), flt(nc), dfr(nc), sd(nc), amp(nc);
   std::vector<std::int32_t> b(nc), e(nc);
   std::vector<std::int8_t> lab(nc), raw(nc), tc(nc);
   for (std::size_t i = 0; i < nc; ++i) {
@@ -37,6 +37,7 @@ void write_patterns(H5Writer& h5, const PatternResult& r, const ColumnProfiles& 
     peak_h[i] = static_cast<float>(c.peak_height_px);
     inv[i] = static_cast<float>(c.inversion);
     flt[i] = static_cast<float>(c.floating);
+    dfr[i] = static_cast<float>(c.dense_frames);
     sd[i] = static_cast<float>(c.com_sd_px);
     amp[i] = static_cast<float>(c.wave_amplitude_px);
   }
@@ -55,6 +56,7 @@ void write_patterns(H5Writer& h5, const PatternResult& r, const ColumnProfiles& 
   h5.write(g + "/peak_height_px", peak_h, unit("px", "height of that maximum above the base"));
   h5.write(g + "/inversion", inv, unit("1", "1 - (minimum of the profile below the peak) / peak"));
   h5.write(g + "/floating", flt, unit("fraction of frames", "dense layer's bottom at least min_gap_d above the base"));
+  h5.write(g + "/dense_frames", dfr, unit("fraction of frames", "frames in which the column had a dense layer"));
   h5.write(g + "/com_sd_px", sd, unit("px", "s.d. over time of the solid centre of mass above the base"));
   h5.write(g + "/wave_amplitude_px", amp, unit("px", "signed f/2 amplitude of the surface height (UW segments only)"));
   std::string why;

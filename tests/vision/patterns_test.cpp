@@ -6,10 +6,14 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
 #include <numbers>
 #include <random>
 
 #include "shakelab/vision/error.hpp"
+#include "shakelab/vision/hdf5_io.hpp"
+#include "shakelab/vision/output_file.hpp"
+#include "shakelab/vision/synthetic.hpp"
 #include "shakelab/vision/pattern_bed.hpp"
 #include "test_support.hpp"
 
@@ -72,10 +76,10 @@ std::string dump(const Outcome& run) {
   for (const auto& c : r.columns) {
     char buf[240];
     std::snprintf(buf, sizeof buf,
-                  "x %3d-%3d %-12s temporal %-12s peak %.2f at %.1f px inv %.2f float %.2f com_sd %.2f px amp %+.2f "
+                  "x %3d-%3d %-12s temporal %-12s peak %.2f at %.1f px inv %.2f float %.2f dense %.2f com_sd %.2f px amp %+.2f "
                   "conf %.2f %s\n",
                   c.begin_px, c.end_px, sv::to_string(c.label), sv::to_string(c.temporal), c.peak_fraction,
-                  c.peak_height_px, c.inversion, c.floating, c.com_sd_px, c.wave_amplitude_px, c.confidence,
+                  c.peak_height_px, c.inversion, c.floating, c.dense_frames, c.com_sd_px, c.wave_amplitude_px, c.confidence,
                   c.reason.c_str());
     s += buf;
   }
@@ -105,7 +109,7 @@ int expect_labels(const Outcome& run, const sv::PatternBedOptions& b, PatternLab
     for (const auto& p : b.parts)
       for (int e : {p.begin_px, p.end_px})
         if (e > 0 && e < b.width_px && c.end_px > e - 2 * kColumnPx && c.begin_px < e + 2 * kColumnPx) near = true;
-    BedState s;
+    BedState s = BedState::kSolid;
     bool inside = false;
     for (const auto& p : b.parts)
       if (0.5 * (c.begin_px + c.end_px) >= p.begin_px && 0.5 * (c.begin_px + c.end_px) < p.end_px) s = p.state, inside = true;
@@ -184,6 +188,73 @@ TEST(Patterns, FloatingLayerBesideGasIsLSPlusGas) {
   EXPECT_EQ(r.result.name, "LS+Gas") << dump(r);
   const std::string s = sv::summarize(r.result, kD);
   EXPECT_NE(s.find("LS x = 0"), std::string::npos) << s;
+}
+
+// The bundled synthetic bed (SyntheticBed: period-2 wave on the right half beside a
+// gas, the docs' example): UW+Gas, and the wave's nodes.
+TEST(Patterns, SyntheticBedIsUWPlusGasWithItsNodes) {
+  sv::SyntheticBedOptions b;  // 512 x 256, d = 5 px, A = 15 px, wavelength 20 d
+  sv::SyntheticBed movie(b);
+  sv::PatternAnalysisOptions a;
+  a.symmetry.fps = b.fps;
+  a.symmetry.shake_hz = b.shake_hz;
+  a.symmetry.column_px = kColumnPx;
+  a.patterns.diameter_px = b.diameter_px;
+  sv::PatternAnalyzer an(a, b.width_px, b.height_px);
+  sv::Image<std::uint8_t> img;
+  sv::Image<std::uint16_t> f16(b.width_px, b.height_px);
+  for (std::int64_t i = 0; i < kFrames; ++i) {
+    movie.render(i, img);
+    for (std::size_t k = 0; k < img.size(); ++k) f16.data()[k] = img.data()[k];
+    an.add(f16.view(), 8, movie.base_row(i / b.fps));
+  }
+  Outcome r;
+  r.result = an.finish({}, &r.symmetry);
+  sv::PatternBedOptions truth;
+  truth.width_px = b.width_px;
+  truth.parts = {{BedState::kGas, 0, 256}, {BedState::kWave, 256, 512}};
+  EXPECT_GT(expect_labels(r, truth), 40);
+  EXPECT_EQ(r.result.name, "UW+Gas") << dump(r);
+  // Nodes of cos(k (x - 256)) with a 100 px wavelength: 256 + 25, 75, ..., 225 px.
+  for (const auto& s : r.result.segments)
+    if (s.label == PatternLabel::kWave && s.last_column - s.first_column > 10) {
+      EXPECT_EQ(s.nodes, 5) << dump(r);
+      for (std::size_t j = 0; j < s.node_x_px.size() && j < 5; ++j)
+        EXPECT_NEAR(s.node_x_px[j], 281 + 50.0 * j, kColumnPx) << "node " << j;
+      EXPECT_NEAR(s.wavelength_px, 100, kColumnPx);
+    }
+}
+
+// The command on a synth-bed movie with the base motion given: summary, HDF5 and
+// picture; bad options fail naming the option and leave no output.
+TEST(PatternsCli, SyntheticBedMovieGivesUWPlusGas) {
+  using shakelab::test::run_cli;
+  const auto dir = shakelab::test::scratch_dir();
+  const std::string movie = (dir / "bed.h5").string(), out = (dir / "pat.h5").string();
+  ASSERT_EQ(run_cli({"synth-bed", "-o", movie, "--frames", "450", "--width", "256", "--height", "256", "--gas", "60",
+                     "-q"}).exit_code, 0);
+  const auto r = run_cli({"patterns", movie, "-o", out, "--shake-hz", "27.3", "--particle-diameter-px", "5",
+                          "--base-row", "230", "--base-amplitude-px", "15", "-q"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("UW+Gas: "), std::string::npos) << r.output;
+  ASSERT_TRUE(std::filesystem::exists(dir / "pat.png"));
+  sv::H5Reader h5(out);
+  const auto lab = h5.read<std::int8_t>("/patterns/label");
+  ASSERT_EQ(lab.size(), 26u);  // 256 px / 10 px: 25 columns + a 6 px one
+  EXPECT_EQ(lab[2], static_cast<std::int8_t>(PatternLabel::kGas));
+  EXPECT_EQ(lab[20], static_cast<std::int8_t>(PatternLabel::kWave));
+  EXPECT_EQ(h5.read_string("/patterns/name"), "UW+Gas");
+  // Without the base: undetermined, with the reason, still exit 0 (a result).
+  const auto nb = run_cli({"patterns", movie, "-o", out, "--shake-hz", "27.3", "--no-pictures", "-q"});
+  EXPECT_EQ(nb.exit_code, 0) << nb.output;
+  EXPECT_NE(nb.output.find("undetermined: no base in view"), std::string::npos) << nb.output;
+  // Bad option: one line naming it, no output file.
+  const std::string bad = (dir / "bad.h5").string();
+  const auto e = run_cli({"patterns", movie, "-o", bad, "--shake-hz", "27.3", "--dense-fraction", "2", "-q"});
+  EXPECT_NE(e.exit_code, 0);
+  EXPECT_NE(e.output.find("--dense-fraction"), std::string::npos) << e.output;
+  EXPECT_FALSE(std::filesystem::exists(bad));
+  EXPECT_FALSE(std::filesystem::exists(sv::partial_path(bad)));
 }
 
 // Stream function psi = U L/(n pi) sin(n pi (x - x0) / L) sin(pi z / H): n rolls of

@@ -61,8 +61,8 @@ struct ColumnProfiles {
   double bin_px = 0;              // bin height
   std::vector<std::pair<int, int>> edges;  // column [begin, end) px
   std::vector<double> fraction;   // [column * bins + bin]: mean solid fraction (0..1)
-  // Fraction of frames in which the column's dense layer (see dense_fraction of the
-  // accumulator) had its bottom at least min_gap_px above the base.
+  // Fraction of frames in which the column's dense layer (see layer_fraction of the
+  // accumulator) had its bottom at least min_gap_d above the base.
   std::vector<double> floating;
   // Fraction of frames in which the column had a dense layer at all.
   std::vector<double> dense_frames;
@@ -78,8 +78,9 @@ struct ProfileAccumulatorOptions {
   double diameter_px = 5;         // particle diameter (> 0)
   double max_height_d = 0;        // profile height in d; 0 = the analysed rows
   // A frame's dense layer: the lowest height where the column's solid fraction,
-  // averaged over one diameter of height, reaches dense_fraction.
-  double dense_fraction = 0.5;
+  // averaged over one diameter of height, reaches layer_fraction (a packed layer
+  // projects to ~0.9, one gas grain in a 2 d x 1 d window to 0.39).
+  double layer_fraction = 0.5;
   double min_gap_d = 1.0;         // its bottom this far above the base: floating
   void validate() const;          // throws shakelab::Error naming the field
 };
@@ -136,9 +137,10 @@ struct PatternOptions {
   double min_periods = 10;         // fewer drive periods: undetermined
   double min_frames_per_period = 4;
   double min_base_fraction = 0.5;  // base in view in fewer frames: undetermined
-  double dense_fraction = 0.5;     // peak of the mean profile at least this: dense
-  double inversion_depth = 0.5;    // LS: 1 - (min below the peak) / peak at least this
-  double floating_fraction = 0.9;  // LS: dense layer off the base in this share of frames
+  // Defaults measured on the labelled kinematic cases (docs/patterns.md).
+  double dense_fraction = 0.3;     // peak of the mean profile at least this: dense
+  double inversion_depth = 0.7;    // LS: 1 - (min below the peak) / peak at least this
+  double floating_fraction = 0.75; // LS: dense layer off the base in this share of frames
   double solid_motion_d = 0.1;     // com s.d. (container frame) below this: solid, not BB
   // Rolls: the mean flow must be faster than this (diameters per drive period, rms),
   double min_flow_d_per_period = 0.05;
@@ -160,6 +162,7 @@ struct ColumnPattern {
   double peak_height_px = 0;       // its height above the base
   double inversion = 0;            // 1 - min below the peak / peak
   double floating = 0;             // share of frames with a floating dense layer
+  double dense_frames = 0;         // share of frames with a dense layer at all
   double com_sd_px = 0;            // container-frame s.d. of the centre of mass
   double wave_amplitude_px = 0;    // signed f/2 amplitude of the surface (UW nodes)
   std::string reason;              // why undetermined (empty otherwise)
