@@ -57,25 +57,32 @@ cv::Scalar label_color(vision::PatternLabel l) {
 // container-frame profile of the middle column of each segment.
 void write_picture(const std::string& path, const cv::Mat& mean8, const vision::PatternResult& r,
                    const vision::ColumnProfiles& prof, double rest_row, double d, const std::string& summary) {
+  // Narrow frames are enlarged (whole pixels) so that legend and caption fit.
+  const int k = std::max(1, (900 + mean8.cols - 1) / mean8.cols);
   cv::Mat img;
-  cv::cvtColor(mean8, img, cv::COLOR_GRAY2BGR);
+  cv::resize(mean8, img, {}, k, k, cv::INTER_NEAREST);
+  cv::cvtColor(img, img, cv::COLOR_GRAY2BGR);
   const int band = 26;
   cv::Mat top(band, img.cols, CV_8UC3, cv::Scalar(255, 255, 255));
   cv::Mat tint = img.clone();
   for (const auto& s : r.segments) {
-    cv::rectangle(tint, cv::Rect(s.begin_px, 0, s.end_px - s.begin_px, img.rows), label_color(s.label), cv::FILLED);
-    cv::rectangle(top, cv::Rect(s.begin_px, 2, s.end_px - s.begin_px, band - 4), label_color(s.label), cv::FILLED);
-    for (double xn : s.node_x_px) cv::drawMarker(top, {int(xn), band / 2}, {0, 0, 0}, cv::MARKER_TRIANGLE_DOWN, 10, 2);
+    cv::rectangle(tint, cv::Rect(k * s.begin_px, 0, k * (s.end_px - s.begin_px), img.rows), label_color(s.label),
+                  cv::FILLED);
+    cv::rectangle(top, cv::Rect(k * s.begin_px, 2, k * (s.end_px - s.begin_px), band - 4), label_color(s.label),
+                  cv::FILLED);
+    for (double xn : s.node_x_px)
+      cv::drawMarker(top, {int(k * xn), band / 2}, {0, 0, 0}, cv::MARKER_TRIANGLE_DOWN, 10, 2);
   }
   cv::addWeighted(img, 0.7, tint, 0.3, 0, img);
   for (std::size_t i = 1; i < r.segments.size(); ++i)
-    cv::line(img, {r.segments[i].begin_px, 0}, {r.segments[i].begin_px, img.rows - 1}, {0, 0, 0}, 2);
-  for (const auto& k : r.rolls.rolls) {
-    const cv::Point c(int(k.x_px), int(std::isfinite(rest_row) ? rest_row - k.z_px : img.rows / 2));
-    const int rad = std::max(6, int(0.25 * (k.end_px - k.begin_px)));
+    cv::line(img, {k * r.segments[i].begin_px, 0}, {k * r.segments[i].begin_px, img.rows - 1}, {0, 0, 0}, 2);
+  for (const auto& roll : r.rolls.rolls) {
+    const cv::Point c(int(k * roll.x_px), int(k * (std::isfinite(rest_row) ? rest_row - roll.z_px : mean8.rows / 2)));
+    const int rad = std::max(6, int(0.25 * k * (roll.end_px - roll.begin_px)));
     cv::ellipse(img, c, {rad, rad}, 0, 30, 330, {0, 0, 0}, 2, cv::LINE_AA);
     // Arrowhead at the arc's end, pointing along the rotation (screen: y down).
-    const double a = (k.counter_clockwise() ? 30 : 330) * std::numbers::pi / 180, s = k.counter_clockwise() ? -1 : 1;
+    const bool ccw = roll.counter_clockwise();
+    const double a = (ccw ? 30 : 330) * std::numbers::pi / 180, s = ccw ? -1 : 1;
     const cv::Point tip(c.x + int(rad * std::cos(a)), c.y + int(rad * std::sin(a)));
     cv::arrowedLine(img, tip - cv::Point(int(s * 8 * std::sin(a)), int(-s * 8 * std::cos(a))), tip, {0, 0, 0}, 2,
                     cv::LINE_AA, 0, 0.9);
@@ -108,8 +115,18 @@ void write_picture(const std::string& path, const cv::Mat& mean8, const vision::
   }
   std::string text = summary;
   for (std::size_t p; (p = text.find("\xE2\x80\x93")) != std::string::npos;) text.replace(p, 3, "-");
-  cv::Mat caption(28, img.cols, CV_8UC3, cv::Scalar(255, 255, 255));
-  cv::putText(caption, text, {6, 19}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {30, 30, 30}, 1, cv::LINE_AA);
+  // Wrapped at ", " to the picture's width (Hershey simplex 0.45: ~8.5 px a character).
+  std::vector<std::string> lines{""};
+  for (std::size_t p = 0; p < text.size();) {
+    std::size_t q = text.find(", ", p);
+    const std::string word = text.substr(p, q == std::string::npos ? std::string::npos : q + 2 - p);
+    if (!lines.back().empty() && 8.5 * (lines.back().size() + word.size()) > img.cols - 12) lines.push_back("");
+    lines.back() += word;
+    p = q == std::string::npos ? text.size() : q + 2;
+  }
+  cv::Mat caption(8 + 20 * int(lines.size()), img.cols, CV_8UC3, cv::Scalar(255, 255, 255));
+  for (std::size_t i = 0; i < lines.size(); ++i)
+    cv::putText(caption, lines[i], {6, 19 + 20 * int(i)}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {30, 30, 30}, 1, cv::LINE_AA);
   std::vector<cv::Mat> parts{top, img, legend, caption};
   if (!lp.series.empty()) parts.push_back(vision::render(lp));
   const int w = std::max_element(parts.begin(), parts.end(), [](auto& a, auto& b) { return a.cols < b.cols; })->cols;

@@ -589,6 +589,7 @@ PatternResult label_patterns(const SymmetryResult& sym, const ColumnSignals& sig
   for (auto& s : r.segments)
     if (s.label == PatternLabel::kWave) find_nodes(s, r.columns, sig, sym.fps, shake_hz);
   r.name = run_name(r, o.min_segment_columns);
+  r.min_segment_columns = o.min_segment_columns;
   return r;
 }
 
@@ -637,7 +638,7 @@ std::string summarize(const PatternResult& r, double d) {
   std::string parts;
   int narrow = 0;
   for (const auto* g : segs) {
-    if (g->label == PatternLabel::kUndetermined) {
+    if (g->label == PatternLabel::kUndetermined || g->last_column - g->first_column + 1 < r.min_segment_columns) {
       ++narrow;
       continue;
     }
@@ -650,7 +651,8 @@ std::string summarize(const PatternResult& r, double d) {
       if (g->wavelength_px > 0) parts += ", wavelength " + num(g->wavelength_px / u) + unit;
     }
   }
-  if (narrow) parts += " (and " + std::to_string(narrow) + " undetermined " + (narrow == 1 ? "run" : "runs") + ")";
+  if (narrow)
+    parts += " (and " + std::to_string(narrow) + (narrow == 1 ? " narrower or undetermined run)" : " narrower or undetermined runs)");
   return s + ": " + parts;
 }
 

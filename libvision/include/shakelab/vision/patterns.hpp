@@ -185,6 +185,7 @@ struct PatternResult {
   RollResult rolls;
   std::string name;   // "UW+Gas", "convection (2 rolls)", "undetermined", ...
   double width_px = 0;
+  int min_segment_columns = 1;  // narrower runs are counted, not listed, in summarize()
 };
 
 // Labels from symmetry's result and signals, the container-frame profiles (same
@@ -225,7 +226,9 @@ class PatternAnalyzer {
   Image<std::uint8_t> binary_;
 };
 
-// "UW+Gas: UW x = 45–100 d (55 %), gas x = 0–45 d (45 %)" (px when diameter <= 0).
+// "UW+Gas: UW x = 45–100 d (55 %), gas x = 0–45 d (45 %)" (px when diameter <= 0),
+// largest first; runs narrower than min_segment_columns (mixed columns at a boundary
+// or a wall) are counted, not listed.
 std::string summarize(const PatternResult& result, double diameter_px);
 
 }  // namespace shakelab::vision
