@@ -207,6 +207,10 @@ void run_patterns(PatternsOpts o) {
     for (double z : file.box_z_m()) base.row.push_back(cam.row(z));
     base.rest = cam.base_row_px - base.roi_y;
     o.a.patterns.diameter_px = cam.diameter_px;
+    // The profile stops half a diameter below the lid (which moves with the base),
+    // and both species count as solid (steel dark, glass light).
+    o.a.profile.max_height_d = file.header().box_height_m / file.header().particle_diameter_m - 0.5;
+    o.a.profile.two_sided = file.header().n_steel > 0 && file.header().n_glass > 0;
     so.column_px = std::max(1, static_cast<int>(std::lround(o.column_d * cam.diameter_px)));
     if (o.piv.empty()) flow = flow_from_sim(o.in.path, cam, roi ? roi->x : 0);
   } else if (std::isfinite(base.rest)) {
@@ -284,6 +288,9 @@ void add_patterns_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--layer-fraction", o->a.profile.layer_fraction, "Per frame: solid fraction over 1 d of height that makes a dense layer")
       ->capture_default_str();
+  cmd->add_flag("--two-sided", o->a.profile.two_sided,
+                "Profiles: solid = darker or lighter than the background (two species; automatic for simulation files)");
+  cmd->add_option("--max-height-d", o->a.profile.max_height_d, "Profiles up to this height above the base, d (0 = all rows)");
   cmd->add_option("--min-gap-d", o->a.profile.min_gap_d, "Dense layer this far above the base (d): floating")->capture_default_str();
   cmd->add_option("--min-periods", p.min_periods, "Fewer drive periods: undetermined")->capture_default_str();
   cmd->callback([o] { run_patterns(*o); });

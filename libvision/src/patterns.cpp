@@ -531,8 +531,11 @@ PatternResult label_patterns(const SymmetryResult& sym, const ColumnSignals& sig
       if (f[b] > f[pk]) pk = b;
     p.peak_fraction = f[pk];
     p.peak_height_px = (pk + 0.5) * prof.bin_px;
+    // The lowest half diameter is left out: spheres touching a plane fill little of
+    // it in any dense state (a wall layer), which is not a dilute layer.
+    const int b0 = static_cast<int>(std::ceil(0.5 * o.diameter_px / prof.bin_px - 1e-9));
     double lo = f[pk];
-    for (int b = 0; b < pk; ++b) lo = std::min(lo, f[b]);
+    for (int b = b0; b < pk; ++b) lo = std::min(lo, f[b]);
     p.inversion = f[pk] > 0 ? 1 - lo / f[pk] : 0;
     p.floating = prof.floating.empty() ? 0 : prof.floating[c];
     p.com_sd_px = prof.com_sd_px.empty() ? 0 : prof.com_sd_px[c];
@@ -567,9 +570,11 @@ PatternResult label_patterns(const SymmetryResult& sym, const ColumnSignals& sig
       } else {
         p.reason = "dense, but symmetry could not tell the column's period";
       }
-      // Convection: inside a roll's extent (an LS keeps its label: rolls beside an
-      // LS are "partial convection").
-      if (r.rolls.determined && p.label != L::kLeidenfrost && p.label != L::kUndetermined) {
+      // Convection: a dense column inside a roll's extent (an LS keeps its label:
+      // rolls beside an LS are "partial convection"; a dilute gas with a mean flow
+      // stays a gas).
+      if (r.rolls.determined && p.label != L::kLeidenfrost && p.label != L::kUndetermined &&
+          p.label != L::kGas) {
         const double x = 0.5 * (p.begin_px + p.end_px);
         double best = 0;
         for (const auto& roll : r.rolls.rolls) best = std::max(best, std::fabs(roll.vorticity_hz));
@@ -614,7 +619,26 @@ PatternAnalyzer::PatternAnalyzer(const PatternAnalysisOptions& options, int widt
 
 void PatternAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth, double base_row_px) {
   symmetry_.add(frame, bit_depth);
-  binarize(frame, bit_depth, opt_.symmetry.binarize, binary_);
+  if (opt_.profile.two_sided) {
+    // Same rule as the two-sided threshold of issue 16's symmetry signals, here for
+    // the profiles (one species alone would halve the solid fraction of a mixed bed
+    // and fake an inversion where the dark species sinks).
+    const auto h = detail::fast_histogram(frame, bit_depth);
+    int mode = 0;
+    for (int v = 1; v < static_cast<int>(h.size()); ++v)
+      if (h[v] > h[mode]) mode = v;
+    std::vector<std::uint64_t> folded(h.size(), 0);
+    for (int v = 0; v < static_cast<int>(h.size()); ++v) folded[static_cast<std::size_t>(std::abs(v - mode))] += h[v];
+    const int half = otsu_level(folded);
+    binary_.resize(frame.width(), frame.height());
+    for (int y = 0; y < frame.height(); ++y) {
+      const std::uint16_t* in = frame.row(y);
+      std::uint8_t* out = binary_.row(y);
+      for (int x = 0; x < frame.width(); ++x) out[x] = std::abs(int(in[x]) - mode) > half ? 255 : 0;
+    }
+  } else {
+    binarize(frame, bit_depth, opt_.symmetry.binarize, binary_);
+  }
   profiles_.add(binary_.view(), base_row_px);
 }
 

@@ -82,6 +82,11 @@ struct ProfileAccumulatorOptions {
   // projects to ~0.9, one gas grain in a 2 d x 1 d window to 0.39).
   double layer_fraction = 0.5;
   double min_gap_d = 1.0;         // its bottom this far above the base: floating
+  // PatternAnalyzer: two species on a grey background (steel darker, glass lighter,
+  // as the renderer draws them): a pixel is solid when it differs from the
+  // background level (the histogram's mode) by more than the Otsu level of the
+  // folded histogram |v - mode|. Off: the symmetry's threshold options.
+  bool two_sided = false;
   void validate() const;          // throws shakelab::Error naming the field
 };
 
@@ -160,7 +165,7 @@ struct ColumnPattern {
   TemporalClass temporal = TemporalClass::kUndetermined;
   double peak_fraction = 0;        // max of the mean profile
   double peak_height_px = 0;       // its height above the base
-  double inversion = 0;            // 1 - min below the peak / peak
+  double inversion = 0;            // 1 - min below the peak (above 0.5 d) / peak
   double floating = 0;             // share of frames with a floating dense layer
   double dense_frames = 0;         // share of frames with a dense layer at all
   double com_sd_px = 0;            // container-frame s.d. of the centre of mass
