@@ -91,7 +91,7 @@ Timing run_patterns(const std::string& movie, const sv::SyntheticBed& bed, std::
   o.symmetry.column_px = 10;
   o.patterns.diameter_px = 10;
   sv::PatternAnalyzer a(o, src->width(), src->height());
-  cv::Mat sum(src->height(), src->width(), CV_64F, cv::Scalar(0));
+  cv::Mat sum(src->height(), src->width(), CV_32F, cv::Scalar(0));  // float: enough for a picture
   sv::Frame f;
   while (src->next(f)) {
     a.add(f.pixels.view(), f.bit_depth, bed.base_row(f.index / 1000.0));

@@ -219,7 +219,7 @@ void run_patterns(PatternsOpts o) {
   if (!o.piv.empty()) flow = flow_from_piv(o.piv, so.fps, base.rest, src->height());
   vision::OutputFile out(o.output);
   vision::PatternAnalyzer an(o.a, src->width(), src->height());
-  cv::Mat sum(src->height(), src->width(), CV_64F, cv::Scalar(0));
+  cv::Mat sum(src->height(), src->width(), CV_32F, cv::Scalar(0));  // float: enough for a picture
   vision::Progress bar("patterns", src->selected_count(), "frames", o.in.quiet);
   vision::Frame f;
   double max_level = 1;

@@ -107,10 +107,28 @@ ColumnProfileAccumulator::ColumnProfileAccumulator(const ProfileAccumulatorOptio
 }
 
 void ColumnProfileAccumulator::add(ImageView<std::uint8_t> binary, double base_row_px) {
-  if (binary.width() != width_ || binary.height() != height_)
-    throw Error("ColumnProfileAccumulator: frame " + std::to_string(binary.width()) + "x" +
-                std::to_string(binary.height()) + ", expected " + std::to_string(width_) + "x" +
-                std::to_string(height_));
+  accumulate(binary.width(), binary.height(), [&](int y, int x0, int x1) {
+    const std::uint8_t* row = binary.row(y);
+    int n = 0;
+    for (int x = x0; x < x1; ++x) n += row[x] != 0;
+    return n;
+  }, base_row_px);
+}
+
+void ColumnProfileAccumulator::add(ImageView<std::uint16_t> frame, double lo, double hi, double base_row_px) {
+  accumulate(frame.width(), frame.height(), [&](int y, int x0, int x1) {
+    const std::uint16_t* row = frame.row(y);
+    int n = 0;
+    for (int x = x0; x < x1; ++x) n += (row[x] < lo) | (row[x] > hi);
+    return n;
+  }, base_row_px);
+}
+
+template <class Count>
+void ColumnProfileAccumulator::accumulate(int width, int height, const Count& count, double base_row_px) {
+  if (width != width_ || height != height_)
+    throw Error("ColumnProfileAccumulator: frame " + std::to_string(width) + "x" + std::to_string(height) +
+                ", expected " + std::to_string(width_) + "x" + std::to_string(height_));
   ++acc_.frames;
   // The base is in view when its top surface lies inside the analysed rows.
   if (!std::isfinite(base_row_px) || base_row_px <= opt_.region.row_begin || base_row_px > opt_.region.row_end)
@@ -127,10 +145,8 @@ void ColumnProfileAccumulator::add(ImageView<std::uint8_t> binary, double base_r
     const int b = static_cast<int>(z / acc_.bin_px);
     if (b >= nb) continue;
     rows_in_bin[static_cast<std::size_t>(b)] += 1;
-    const std::uint8_t* row = binary.row(y);
     for (int c = 0; c < nc; ++c) {
-      int n = 0;
-      for (int x = acc_.edges[c].first; x < acc_.edges[c].second; ++x) n += row[x] != 0;
+      const int n = count(y, acc_.edges[c].first, acc_.edges[c].second);
       frame_profile_[static_cast<std::size_t>(c) * nb + b] += n;
       com_z[c] += n * z;
       com_n[c] += n;
@@ -619,27 +635,38 @@ PatternAnalyzer::PatternAnalyzer(const PatternAnalysisOptions& options, int widt
 
 void PatternAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth, double base_row_px) {
   symmetry_.add(frame, bit_depth);
+  const BinarizeOptions& bo = opt_.symmetry.binarize;
+  const double full = static_cast<double>((1u << bit_depth) - 1u);
+  // Levels from the analysed rows' histogram, as the symmetry analysis takes them.
+  const Strip& rg = opt_.symmetry.region;
+  const ImageView<std::uint16_t> reg =
+      rg.rows() > 0 ? frame.sub({0, rg.row_begin, frame.width(), rg.rows()}) : frame;
   if (opt_.profile.two_sided) {
     // Same rule as the two-sided threshold of issue 16's symmetry signals, here for
     // the profiles (one species alone would halve the solid fraction of a mixed bed
     // and fake an inversion where the dark species sinks).
-    const auto h = detail::fast_histogram(frame, bit_depth);
+    const auto h = detail::fast_histogram(reg, bit_depth);
     int mode = 0;
     for (int v = 1; v < static_cast<int>(h.size()); ++v)
       if (h[v] > h[mode]) mode = v;
     std::vector<std::uint64_t> folded(h.size(), 0);
     for (int v = 0; v < static_cast<int>(h.size()); ++v) folded[static_cast<std::size_t>(std::abs(v - mode))] += h[v];
     const int half = otsu_level(folded);
-    binary_.resize(frame.width(), frame.height());
-    for (int y = 0; y < frame.height(); ++y) {
-      const std::uint16_t* in = frame.row(y);
-      std::uint8_t* out = binary_.row(y);
-      for (int x = 0; x < frame.width(); ++x) out[x] = std::abs(int(in[x]) - mode) > half ? 255 : 0;
-    }
+    profiles_.add(frame, mode - half, mode + half, base_row_px);
+  } else if (bo.method != ThresholdMethod::kAdaptive && bo.open_radius_px == 0 && bo.close_radius_px == 0) {
+    // vision::binarize's rule (solid: v > level; with invert: v <= level), applied
+    // inline: the binary image would cost a write and a read of every pixel.
+    const double level = bo.method == ThresholdMethod::kFixed
+                             ? bo.level * full
+                             : static_cast<double>(otsu_level(detail::fast_histogram(reg, bit_depth)));
+    if (bo.invert)
+      profiles_.add(frame, std::floor(level) + 1, INFINITY, base_row_px);
+    else
+      profiles_.add(frame, -1, level, base_row_px);
   } else {
-    binarize(frame, bit_depth, opt_.symmetry.binarize, binary_);
+    binarize(frame, bit_depth, bo, binary_);
+    profiles_.add(binary_.view(), base_row_px);
   }
-  profiles_.add(binary_.view(), base_row_px);
 }
 
 PatternResult PatternAnalyzer::finish(const MeanFlow& flow, SymmetryResult* symmetry_out) const {

@@ -54,7 +54,7 @@ void write_patterns(H5Writer& h5, const PatternResult& r, const ColumnProfiles& 
   h5.write(g + "/confidence", conf, unit("0..1", "smallest normalised margin of the deciding rules"));
   h5.write(g + "/peak_fraction", peak, unit("solid fraction", "maximum of the time-mean container-frame profile"));
   h5.write(g + "/peak_height_px", peak_h, unit("px", "height of that maximum above the base"));
-  h5.write(g + "/inversion", inv, unit("1", "1 - (minimum of the profile below the peak) / peak"));
+  h5.write(g + "/inversion", inv, unit("1", "1 - (minimum of the profile between 0.5 d and the peak) / peak"));
   h5.write(g + "/floating", flt, unit("fraction of frames", "dense layer's bottom at least min_gap_d above the base"));
   h5.write(g + "/dense_frames", dfr, unit("fraction of frames", "frames in which the column had a dense layer"));
   h5.write(g + "/com_sd_px", sd, unit("px", "s.d. over time of the solid centre of mass above the base"));

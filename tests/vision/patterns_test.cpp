@@ -10,6 +10,7 @@
 #include <numbers>
 #include <random>
 
+#include "shakelab/vision/binarize.hpp"
 #include "shakelab/vision/error.hpp"
 #include "shakelab/vision/hdf5_io.hpp"
 #include "shakelab/vision/output_file.hpp"
@@ -313,12 +314,14 @@ TEST(PatternRolls, NoisyRollsStillCountedPureNoiseIsUndeterminedStillFieldHasNoR
   const auto r1 = sv::find_rolls(noisy, roll_options(), 27.3);
   ASSERT_TRUE(r1.determined) << r1.reason;
   EXPECT_EQ(r1.rolls.size(), 2u);
+  std::printf("divergence ratio: 20 %% noise %.3f\n", r1.divergence_ratio);
   // Noise alone, as fast as the rolls: divergence as large as the vorticity.
   auto pure = rolls(2, 0, 320, 60, 0, 40, 10, u, 4);
   const auto r2 = sv::find_rolls(pure, roll_options(), 27.3);
   EXPECT_FALSE(r2.determined);
   EXPECT_NE(r2.reason.find("too noisy"), std::string::npos) << r2.reason;
   EXPECT_GT(r2.divergence_ratio, 0.5);
+  std::printf("divergence ratio: pure noise %.3f\n", r2.divergence_ratio);
   // A still bed: below the speed threshold, determined with no rolls.
   auto still = rolls(2, 0, 320, 60, 0, 40, 10, 0.01 * u, 5);
   const auto r3 = sv::find_rolls(still, roll_options(), 27.3);
@@ -394,6 +397,33 @@ TEST(PatternsFailure, NoisyVelocityFieldLeavesLabelsButNotRolls) {
   EXPECT_TRUE(found) << dump(r);
   expect_labels(r, b);  // still solid: noise does not make convection
   EXPECT_EQ(r.result.name, "solid");
+}
+
+// The inline threshold (grey levels, solid when v > level) gives the same profiles as
+// binarized frames.
+TEST(PatternsProfiles, InlineThresholdEqualsBinaryFrames) {
+  auto b = bed({{BedState::kGas, 0, 160}, {BedState::kBouncing, 160, 320}});
+  sv::PatternBed movie(b);
+  sv::ProfileAccumulatorOptions po;
+  po.column_px = kColumnPx;
+  po.diameter_px = kD;
+  sv::ColumnProfileAccumulator a(po, b.width_px, b.height_px), c(po, b.width_px, b.height_px);
+  sv::Image<std::uint8_t> img, bin;
+  sv::Image<std::uint16_t> f16(b.width_px, b.height_px);
+  for (int i = 0; i < 60; ++i) {
+    movie.render(i, img);
+    for (std::size_t k = 0; k < img.size(); ++k) f16.data()[k] = img.data()[k];
+    double level = 0;
+    sv::binarize(f16.view(), 8, {}, bin, &level);
+    a.add(bin.view(), movie.base_row(i / b.fps));
+    c.add(f16.view(), -1, level, movie.base_row(i / b.fps));
+  }
+  const auto ra = a.result(), rc = c.result();
+  ASSERT_EQ(ra.fraction.size(), rc.fraction.size());
+  for (std::size_t k = 0; k < ra.fraction.size(); ++k) ASSERT_EQ(ra.fraction[k], rc.fraction[k]) << k;
+  EXPECT_EQ(ra.floating, rc.floating);
+  EXPECT_EQ(ra.com_sd_px, rc.com_sd_px);
+  EXPECT_EQ(ra.frames_with_base, 60);
 }
 
 TEST(PatternsOptions, ValidateNamesTheField) {

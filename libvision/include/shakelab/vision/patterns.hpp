@@ -97,9 +97,14 @@ class ColumnProfileAccumulator {
  public:
   ColumnProfileAccumulator(const ProfileAccumulatorOptions& options, int width, int height);
   void add(ImageView<std::uint8_t> binary, double base_row_px);
+  // The same from grey levels with the threshold applied inline (no binary image
+  // is made): a pixel is solid when its value is < lo or > hi.
+  void add(ImageView<std::uint16_t> frame, double lo, double hi, double base_row_px);
   ColumnProfiles result() const;
 
  private:
+  template <class Count>
+  void accumulate(int width, int height, const Count& count, double base_row_px);
   ProfileAccumulatorOptions opt_;
   int width_, height_;
   ColumnProfiles acc_;
