@@ -23,6 +23,7 @@ struct PatternsOpts {
   double column_d = 2;
   std::string rows, method = "otsu", output, plot, piv;
   double base_row = std::nan(""), base_amplitude_px = 0, base_phase_rad = 0;
+  double flow_min_fraction = 0.1;
   bool no_pictures = false;
 };
 
@@ -164,21 +165,27 @@ vision::MeanFlow flow_from_piv(const std::string& path, double fps, double rest_
   return f;
 }
 
-// /sim/fields (box frame, m/s, row 0 at the base) -> px, px/s through the camera.
-vision::MeanFlow flow_from_sim(const std::string& path, const sim::Camera& cam, double roi_x) {
+// /sim/fields (box frame, m/s, row 0 at the base) -> mass flux in px/s through the camera.
+vision::MeanFlow flow_from_sim(const std::string& path, const sim::Camera& cam, double roi_x, double min_fraction) {
   vision::H5Reader h5(path);
   vision::MeanFlow f;
   if (!h5.exists("/sim/fields/vx_m_s")) return f;
   std::vector<hsize_t> dims;
   const auto vx = h5.read<double>("/sim/fields/vx_m_s", &dims), vz = h5.read<double>("/sim/fields/vz_m_s");
+  // Cells the grains rarely visit hold the mean of a few passing gas grains, not a
+  // flow: only cells with a time-mean solid fraction of at least min_fraction count.
+  const auto phi = h5.read<double>("/sim/fields/solid_fraction");
   const double cell = h5.attr_double("/sim/fields", "cell_m");
   const int nz = int(dims[0]), nx = int(dims[1]);
   for (int ix = 0; ix < nx; ++ix) f.x_px.push_back(cam.column((ix + 0.5) * cell) - roi_x);
   for (int iz = 0; iz < nz; ++iz) f.z_px.push_back((iz + 0.5) * cell * cam.px_per_m);
   for (std::size_t k = 0; k < vx.size(); ++k) {
-    const bool ok = std::isfinite(vx[k]) && std::isfinite(vz[k]);
-    f.vx.push_back(ok ? static_cast<float>(vx[k] * cam.px_per_m) : 0.f);
-    f.vz.push_back(ok ? static_cast<float>(vz[k] * cam.px_per_m) : 0.f);
+    const bool ok = std::isfinite(vx[k]) && std::isfinite(vz[k]) && phi[k] >= min_fraction;
+    // The mass flux phi v, not v: averaged over whole periods it is divergence-free
+    // in a steady state (continuity), while the occupancy-weighted mean velocity of
+    // a bed that flies and lands is not.
+    f.vx.push_back(ok ? static_cast<float>(phi[k] * vx[k] * cam.px_per_m) : 0.f);
+    f.vz.push_back(ok ? static_cast<float>(phi[k] * vz[k] * cam.px_per_m) : 0.f);
     f.valid.push_back(ok);
   }
   return f;
@@ -212,7 +219,7 @@ void run_patterns(PatternsOpts o) {
     o.a.profile.max_height_d = file.header().box_height_m / file.header().particle_diameter_m - 0.5;
     o.a.profile.two_sided = file.header().n_steel > 0 && file.header().n_glass > 0;
     so.column_px = std::max(1, static_cast<int>(std::lround(o.column_d * cam.diameter_px)));
-    if (o.piv.empty()) flow = flow_from_sim(o.in.path, cam, roi ? roi->x : 0);
+    if (o.piv.empty()) flow = flow_from_sim(o.in.path, cam, roi ? roi->x : 0, o.flow_min_fraction);
   } else if (std::isfinite(base.rest)) {
     base.rest -= base.roi_y;
   }
@@ -272,6 +279,9 @@ void add_patterns_command(CLI::App& app) {
   cmd->add_option("--base-amplitude-px", o->base_amplitude_px, "Base moves as ROW - A sin(2 pi f t + phase), A in px");
   cmd->add_option("--base-phase-rad", o->base_phase_rad, "Phase of the base motion at frame 0, rad");
   cmd->add_option("--piv", o->piv, "Time-mean velocity field: a shakelab piv file (/piv/mean_u, mean_v)");
+  cmd->add_option("--flow-min-fraction", o->flow_min_fraction,
+                  "Simulation fields: cells with a lower time-mean solid fraction are left out of the flow")
+      ->capture_default_str();
   cmd->add_option("--plot", o->plot, "Picture PNG (default: OUTPUT with .png)");
   cmd->add_flag("--no-pictures", o->no_pictures, "Write only the HDF5 file");
   add_binarize_options(cmd, o->a.symmetry.binarize, o->method);
