@@ -5,7 +5,6 @@
 #include <complex>
 #include <cstdio>
 #include <numbers>
-#include <set>
 
 #include "shakelab/vision/error.hpp"
 
@@ -101,7 +100,7 @@ ColumnProfileAccumulator::ColumnProfileAccumulator(const ProfileAccumulatorOptio
   weight_frames_.assign(nb, 0.0);
   com_sum_.assign(nc, 0.0);
   com_sq_.assign(nc, 0.0);
-  acc_.com_mean_px.assign(nc, 0.0);  // here: frames with solid pixels, per column
+  com_frames_.assign(nc, 0.0);
   floating_.assign(nc, 0);
   dense_.assign(nc, 0);
 }
@@ -178,7 +177,7 @@ void ColumnProfileAccumulator::accumulate(int width, int height, const Count& co
       const double h = com_z[c] / com_n[c];
       com_sum_[c] += h;
       com_sq_[c] += h * h;
-      acc_.com_mean_px[c] += 1;
+      com_frames_[c] += 1;
     }
   }
 }
@@ -191,12 +190,13 @@ ColumnProfiles ColumnProfileAccumulator::result() const {
       r.fraction[c * nb + b] = weight_frames_[b] > 0 ? acc_.fraction[c * nb + b] / weight_frames_[b] : 0.0;
   r.floating.assign(nc, 0.0);
   r.dense_frames.assign(nc, 0.0);
+  r.com_mean_px.assign(nc, 0.0);
   r.com_sd_px.assign(nc, 0.0);
   const double fb = static_cast<double>(std::max<std::int64_t>(1, r.frames_with_base));
   for (std::size_t c = 0; c < nc; ++c) {
     r.floating[c] = floating_[c] / fb;
     r.dense_frames[c] = dense_[c] / fb;
-    const double n = acc_.com_mean_px[c];
+    const double n = com_frames_[c];
     if (n > 0) {
       const double m = com_sum_[c] / n;
       r.com_mean_px[c] = m;
@@ -490,11 +490,7 @@ std::string run_name(const PatternResult& r, int min_cols) {
     const std::string n = std::to_string(r.rolls.rolls.size()) + (r.rolls.rolls.size() == 1 ? " roll" : " rolls");
     return has(PatternLabel::kLeidenfrost) ? "partial convection (" + n + " + LS)" : "convection (" + n + ")";
   }
-  if (by.size() == 1) {
-    const PatternLabel l = by[0].second;
-    if (l == PatternLabel::kGas || l == PatternLabel::kSolid || l == PatternLabel::kCluster) return to_string(l);
-    return to_string(l);
-  }
+  if (by.size() == 1) return to_string(by[0].second);  // "solid", "BB", "UW", "LS", "gas", "cluster"
   // The study's order: the dense state first, then the gas ("UW+Gas", "Gas+Cluster").
   std::string name;
   if (has(PatternLabel::kCluster) && has(PatternLabel::kGas) && by.size() == 2) return "Gas+Cluster";

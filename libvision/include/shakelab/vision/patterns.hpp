@@ -108,7 +108,7 @@ class ColumnProfileAccumulator {
   ProfileAccumulatorOptions opt_;
   int width_, height_;
   ColumnProfiles acc_;
-  std::vector<double> com_sum_, com_sq_, weight_frames_;
+  std::vector<double> com_sum_, com_sq_, com_frames_, weight_frames_;
   std::vector<std::int64_t> floating_, dense_;
   std::vector<double> frame_profile_;
 };
