@@ -83,7 +83,7 @@ void write_picture(const std::string& path, const cv::Mat& mean8, const vision::
     cv::ellipse(img, c, {rad, rad}, 0, 30, 330, {0, 0, 0}, 2, cv::LINE_AA);
     // Arrowhead at the arc's end, pointing along the rotation (screen: y down).
     const bool ccw = roll.counter_clockwise();
-    const double a = (ccw ? 30 : 330) * std::numbers::pi / 180, s = ccw ? -1 : 1;
+    const double a = (ccw ? 30 : 330) * std::numbers::pi / 180, s = ccw ? 1 : -1;  // tangent of the sense of rotation at angle a
     const cv::Point tip(c.x + int(rad * std::cos(a)), c.y + int(rad * std::sin(a)));
     cv::arrowedLine(img, tip - cv::Point(int(s * 8 * std::sin(a)), int(-s * 8 * std::cos(a))), tip, {0, 0, 0}, 2,
                     cv::LINE_AA, 0, 0.9);
@@ -142,12 +142,21 @@ void write_picture(const std::string& path, const cv::Mat& mean8, const vision::
 // the frame's bottom when the base is unknown).
 vision::MeanFlow flow_from_piv(const std::string& path, double fps, double rest_row, int height) {
   vision::H5Reader h5(path);
-  for (const char* n : {"/piv/x", "/piv/y", "/piv/mean_u", "/piv/mean_v", "/piv/mean_count"})
+  // A movie's file has the mean over pairs; a single-field file (a pair, a
+  // piv-synth truth) has only /piv/u, /piv/v, /piv/flag [1, ny, nx]: that field.
+  const bool mean = h5.exists("/piv/mean_u");
+  for (const char* n : {"/piv/x", "/piv/y", mean ? "/piv/mean_v" : "/piv/u", mean ? "/piv/mean_count" : "/piv/flag"})
     if (!h5.exists(n)) throw Error("--piv '" + path + "': no " + std::string(n) + " (a file written by shakelab piv)");
   std::vector<hsize_t> dims;
   const auto x = h5.read<float>("/piv/x", &dims);
-  const auto y = h5.read<float>("/piv/y"), u = h5.read<float>("/piv/mean_u"), v = h5.read<float>("/piv/mean_v");
-  const auto cnt = h5.read<std::int32_t>("/piv/mean_count");
+  const auto y = h5.read<float>("/piv/y");
+  const auto u = h5.read<float>(mean ? "/piv/mean_u" : "/piv/u"), v = h5.read<float>(mean ? "/piv/mean_v" : "/piv/v");
+  std::vector<std::int32_t> cnt;
+  if (mean) {
+    cnt = h5.read<std::int32_t>("/piv/mean_count");
+  } else {
+    for (auto fl : h5.read<std::uint8_t>("/piv/flag")) cnt.push_back(fl <= 1);  // valid or replaced
+  }
   const int ny = int(dims[0]), nx = int(dims[1]);
   const double z0 = std::isfinite(rest_row) ? rest_row : height;
   vision::MeanFlow f;

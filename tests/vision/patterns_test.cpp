@@ -258,6 +258,29 @@ TEST(PatternsCli, SyntheticBedMovieGivesUWPlusGas) {
   EXPECT_FALSE(std::filesystem::exists(sv::partial_path(bad)));
 }
 
+// A velocity field from a PIV file (here piv-synth's 2-roll truth field): the
+// rolls are counted over the dense wave's columns, the gas stays a gas.
+TEST(PatternsCli, PivRollsOverTheWaveAreConvection) {
+  using shakelab::test::run_cli;
+  const auto dir = shakelab::test::scratch_dir();
+  const std::string movie = (dir / "bed.h5").string(), out = (dir / "pat.h5").string();
+  ASSERT_EQ(run_cli({"synth-bed", "-o", movie, "--frames", "450", "--width", "256", "--height", "256", "--gas", "60",
+                     "-q"}).exit_code, 0);
+  const auto p = run_cli({"piv-synth", "-o", (dir / "rolls").string(), "--flow", "rolls", "--rolls", "2", "--width",
+                          "256", "--height", "256", "--truth-step-px", "8"});
+  ASSERT_EQ(p.exit_code, 0) << p.output;
+  const auto r = run_cli({"patterns", movie, "-o", out, "--shake-hz", "27.3", "--particle-diameter-px", "5",
+                          "--base-row", "230", "--base-amplitude-px", "15", "--piv",
+                          (dir / "rolls_truth.h5").string(), "-q"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("convection (2 rolls): "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("gas x = 0"), std::string::npos) << r.output;
+  sv::H5Reader h5(out);
+  const auto sense = h5.read<std::int8_t>("/patterns/rolls/sense");
+  ASSERT_EQ(sense.size(), 2u);
+  EXPECT_EQ(sense[0], -sense[1]);  // counter-rotating
+}
+
 // Stream function psi = U L/(n pi) sin(n pi (x - x0) / L) sin(pi z / H): n rolls of
 // alternating sense side by side, divergence-free; velocity (dpsi/dz, -dpsi/dx).
 sv::MeanFlow rolls(int n, double x0, double L, double H, double u_px_s, int nx = 40, int nz = 10, double noise = 0,
