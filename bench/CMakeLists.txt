@@ -30,3 +30,7 @@ target_link_libraries(render_bench PRIVATE shakelab::sim benchmark::benchmark)
 add_executable(fidelity_probe fidelity_probe.cpp)
 target_compile_options(fidelity_probe PRIVATE ${SHAKELAB_WARNINGS})
 target_link_libraries(fidelity_probe PRIVATE shakelab::sim opencv_imgcodecs)
+# Pattern labelling (issue 11) vs symmetry and profile.
+add_executable(patterns_bench patterns_bench.cpp)
+target_compile_options(patterns_bench PRIVATE ${SHAKELAB_WARNINGS})
+target_link_libraries(patterns_bench PRIVATE shakelab::vision opencv_imgproc)

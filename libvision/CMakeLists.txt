@@ -9,6 +9,9 @@ add_library(shakelab_vision
   src/frame_sink.cpp
   src/frame_source.cpp
   src/parse.cpp
+  src/pattern_bed.cpp
+  src/patterns.cpp
+  src/patterns_io.cpp
   src/profile.cpp
   src/profile_io.cpp
   src/symmetry.cpp

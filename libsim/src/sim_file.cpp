@@ -131,6 +131,25 @@ void SimFile::read_positions(std::int64_t frame, std::vector<float>& xyz) const 
   read_frame(positions_, "position_m", frame, xyz);
 }
 
+SimFile::Fields SimFile::read_fields() const {
+  Fields f;
+  const vision::H5Reader& r = *reader_;
+  if (!r.exists("/sim/fields/vx_m_s")) return f;
+  for (const char* n : {"/sim/fields/vz_m_s", "/sim/fields/solid_fraction"})
+    if (!r.exists(n)) throw Error("'" + path_ + "': /sim/fields/vx_m_s without " + std::string(n));
+  std::vector<hsize_t> dims;
+  f.vx_m_s = r.read<double>("/sim/fields/vx_m_s", &dims);
+  f.vz_m_s = r.read<double>("/sim/fields/vz_m_s");
+  f.solid_fraction = r.read<double>("/sim/fields/solid_fraction");
+  f.cell_m = r.attr_double("/sim/fields", "cell_m");
+  if (dims.size() != 2 || f.vz_m_s.size() != f.vx_m_s.size() || f.solid_fraction.size() != f.vx_m_s.size() ||
+      !(f.cell_m > 0))
+    throw Error("'" + path_ + "': /sim/fields datasets must be [nz, nx] of one shape with cell_m > 0");
+  f.nz = static_cast<int>(dims[0]);
+  f.nx = static_cast<int>(dims[1]);
+  return f;
+}
+
 bool SimFile::read_snapshot(const std::string& name, std::int64_t frame, std::vector<float>& out) const {
   const std::string full = "/sim/snapshots/" + name;
   if (!reader_->exists(full)) return false;

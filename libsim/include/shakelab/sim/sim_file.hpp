@@ -78,6 +78,16 @@ class SimFile {
   // frame; false if the file does not have it.
   bool read_snapshot(const std::string& name, std::int64_t frame, std::vector<float>& out) const;
 
+  // /sim/fields: the run's coarse-grained time averages in the box frame (row 0 at the
+  // base, z up; x right), nz x nx row-major; velocities NaN in cells never occupied.
+  // Empty (nx = nz = 0) when the file has none (thin copies).
+  struct Fields {
+    int nz = 0, nx = 0;
+    double cell_m = 0;
+    std::vector<double> solid_fraction, vx_m_s, vz_m_s;
+  };
+  Fields read_fields() const;
+
  private:
   std::string path_;
   SimHeader header_;
