@@ -4,6 +4,7 @@ add_library(shakelab_piv
   src/correlator.cpp
   src/evaluate.cpp
   src/field.cpp
+  src/validation.cpp
   src/field_io.cpp
   src/synthetic_flow.cpp
 )

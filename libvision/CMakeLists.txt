@@ -1,4 +1,6 @@
 add_library(shakelab_vision
+  src/auto_mask.cpp
+  src/base.cpp
   src/binarize.cpp
   src/frame_sink.cpp
   src/frame_source.cpp

@@ -3,6 +3,7 @@ add_executable(shakelab
   common.cpp
   # libvision commands
   cmd_info.cpp
+  cmd_base.cpp
   cmd_binarize.cpp
   cmd_profile.cpp
   cmd_synth_bed.cpp
@@ -12,6 +13,7 @@ add_executable(shakelab
   cmd_piv_synth.cpp
   cmd_piv_eval.cpp
   piv_picture.cpp
+  piv_auto_mask.cpp
   # libsim commands
   cmd_simulate.cpp
   cmd_segregation.cpp

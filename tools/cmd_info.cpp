@@ -18,6 +18,23 @@ void add_info_command(CLI::App& app) {
     std::printf("frames:       %lld\n", static_cast<long long>(i.frame_count));
     std::printf("size:         %d x %d px\n", i.width, i.height);
     std::printf("bit depth:    %d\n", i.bit_depth);
+    if (i.kind == "image-sequence" && i.frame_count > 1) {
+      // Every image is read (up to 5000) so that a folder of mixed sizes or depths is
+      // reported here rather than in the middle of an analysis (issue 13).
+      if (i.frame_count > 5000) {
+        std::printf("image sizes:  not checked (more than 5000 images)\n");
+      } else {
+        try {
+          vision::Frame f;
+          while (src->next(f)) {
+          }
+          std::printf("image sizes:  all %lld images %d x %d px, %d-bit\n", static_cast<long long>(i.frame_count),
+                      i.width, i.height, i.bit_depth);
+        } catch (const Error& e) {
+          std::printf("image sizes:  MIXED: %s\n", e.what());
+        }
+      }
+    }
     if (i.stored_fps > 0) {
       std::printf("stored rate:  %.6g frames/s (duration at that rate %.4g s)\n", i.stored_fps,
                   i.frame_count / i.stored_fps);

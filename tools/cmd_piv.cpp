@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "common.hpp"
+#include "piv_auto_mask.hpp"
 #include "piv_picture.hpp"
 #include "shakelab/piv/analysis.hpp"
 #include "shakelab/piv/field_io.hpp"
@@ -239,6 +240,10 @@ vision::Attrs option_attrs(const PivCliOpts& o, const piv::PivOptions& p, const 
                   {"min_peak_ratio", p.validation.min_peak_ratio},
                   {"min_correlation", p.validation.min_correlation},
                   {"max_displacement_px", p.validation.max_displacement_px},
+                  {"median_iterative", std::int64_t{p.validation.median_iterative ? 1 : 0}},
+                  {"cluster_radius", std::int64_t{p.validation.cluster_radius}},
+                  {"cluster_threshold", p.validation.cluster_threshold},
+                  {"match_margin", p.validation.match_margin},
                   {"min_texture", p.min_texture},
                   {"mask", o.mask.empty() ? std::string("none") : o.mask},
                   {"pair_gap", std::int64_t{o.gap}},
@@ -312,16 +317,26 @@ void run_piv(PivCliOpts& o) {
     rethrow_with_cli_names(e);
   }
   piv::MaskImage mask;
-  if (!o.mask.empty()) {
-    const cv::Mat m = cv::imread(o.mask, cv::IMREAD_GRAYSCALE);
-    if (m.empty()) throw Error("--mask '" + o.mask + "': cannot read the image");
+  std::string mask_file;  // --mask FILE, or the FILE of --mask auto,FILE (issue 13)
+  const bool auto_mask = is_auto_mask(o.mask, mask_file);
+  if (!auto_mask) mask_file = o.mask;
+  if (auto_mask && o.ensemble) throw Error("--mask auto: not available with --ensemble (the base moves between pairs)");
+  if (!mask_file.empty()) {
+    const cv::Mat m = cv::imread(mask_file, cv::IMREAD_GRAYSCALE);
+    if (m.empty()) throw Error("--mask '" + mask_file + "': cannot read the image");
     if (m.cols != w || m.rows != h)
-      throw Error("--mask '" + o.mask + "' is " + std::to_string(m.cols) + "x" + std::to_string(m.rows) +
+      throw Error("--mask '" + mask_file + "' is " + std::to_string(m.cols) + "x" + std::to_string(m.rows) +
                   " px but the frames are " + std::to_string(w) + "x" + std::to_string(h) + " px");
     mask = piv::MaskImage(w, h);
     for (int y = 0; y < h; ++y)
       for (int x = 0; x < w; ++x) mask(x, y) = m.at<std::uint8_t>(y, x);
   }
+  std::unique_ptr<AutoMasker> masker;
+  if (auto_mask) masker = std::make_unique<AutoMasker>(two_images ? nullptr : &o.in, w, h, mask, vision::AutoMaskOptions{});
+  const auto mask_for = [&](const piv::FloatImage& ma, const piv::FloatImage& mb) -> const piv::MaskImage* {
+    if (masker) return &masker->for_pair(ma, mb);
+    return mask.empty() ? nullptr : &mask;
+  };
   const Calibration cal = make_calibration(o, fps);
   const piv::PivAnalyzer analyzer(p);
 
@@ -332,6 +347,7 @@ void run_piv(PivCliOpts& o) {
   std::unique_ptr<FieldWriter> writer;
   piv::VectorField last;
   piv::FloatImage last_a;
+  piv::MatchSummary last_match;
   std::vector<std::string> warnings;
   std::size_t pairs_warned = 0;
   bool interrupted = false;
@@ -358,6 +374,7 @@ void run_piv(PivCliOpts& o) {
     }
     last = f;
     last_a = a;
+    last_match = s.match;
   };
 
   const std::int64_t expected = two_images ? 1 : std::max<std::int64_t>(0, src->selected_count() - o.gap);
@@ -369,7 +386,7 @@ void run_piv(PivCliOpts& o) {
       piv::to_float(fa.pixels.view(), fa.bit_depth, a);
       piv::to_float(fb.pixels.view(), fb.bit_depth, b);
       piv::PivSummary s;
-      const auto f = analyzer.analyze(a, b, mask.empty() ? nullptr : &mask, &s);
+      const auto f = analyzer.analyze(a, b, mask_for(a, b), &s);
       handle(a, f, s, 0, 1);
       bar.update(1);
     } else if (o.ensemble) {
@@ -424,7 +441,8 @@ void run_piv(PivCliOpts& o) {
         ring.emplace_back(fr.index, std::move(img));
         if (static_cast<int>(ring.size()) <= o.gap) continue;
         piv::PivSummary s;
-        const auto f = analyzer.analyze(ring.front().second, ring.back().second, mask.empty() ? nullptr : &mask, &s, &ws);
+        const auto f = analyzer.analyze(ring.front().second, ring.back().second,
+                                        mask_for(ring.front().second, ring.back().second), &s, &ws);
         handle(ring.front().second, f, s, ring.front().first, ring.back().first);
         ring.pop_front();
         bar.update(++done);
@@ -470,7 +488,13 @@ void run_piv(PivCliOpts& o) {
                last.ny, last.window_px, last.step_px, o.output.c_str());
   if (!csv.empty()) std::fprintf(stderr, ", %s", csv.c_str());
   if (!png.empty()) std::fprintf(stderr, ", %s", png.c_str());
-  std::fprintf(stderr, "\npiv: last pair: %zu valid, %zu replaced, %zu invalid, %zu masked\n", nvalid, nrep, ninv, nmask);
+  const double nall = std::max<double>(1.0, static_cast<double>(last.size()));
+  std::fprintf(stderr, "\npiv: last pair: %zu valid (%.1f %%), %zu replaced (%.1f %%), %zu invalid (%.1f %%), %zu masked (%.1f %%)\n",
+               nvalid, 100 * nvalid / nall, nrep, 100 * nrep / nall, ninv, 100 * ninv / nall, nmask, 100 * nmask / nall);
+  if (last_match.checked > 0)
+    std::fprintf(stderr, "piv: last pair: image-matching check rejected %zu valid and %zu replaced of %zu vectors\n",
+                 last_match.rejected_valid, last_match.rejected_replaced, last_match.checked);
+  if (masker) std::fprintf(stderr, "piv: %s\n", masker->describe().c_str());
   if (!warnings.empty())
     std::fprintf(stderr, "piv: warning (%zu of %zu pairs): %s\n", pairs_warned, writer->pairs(), warnings.front().c_str());
 }
@@ -505,7 +529,12 @@ void add_piv_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--max-displacement-px", o->piv.validation.max_displacement_px, "Reject |u| or |v| above this (0 = off)")
       ->capture_default_str();
-  cmd->add_option("--mask", o->mask, "Static mask image, same size as the frames: nonzero pixels are excluded");
+  cmd->add_option("--mask", o->mask,
+                  "Static mask image, same size as the frames: nonzero pixels are excluded; 'auto' masks the base\n"
+                  "plate and below, the side walls and static structures; 'auto,FILE' adds FILE (docs/piv.md)");
+  cmd->add_option("--match-margin", o->piv.validation.match_margin,
+                  "Image-matching check: reject a vector that a candidate beats by this much ZNCC (0 = off)")
+      ->capture_default_str();
   cmd->add_option("--min-texture", o->piv.min_texture,
                   "Mask windows whose s.d. (fraction of full scale) is below this (0 = off)")->capture_default_str();
   cmd->add_option("--threads", o->piv.threads, "Worker threads (0 = all cores)")->capture_default_str();

@@ -21,6 +21,7 @@ vision::SourceOptions InputOptions::to_source_options() const {
   if (fps < 0) throw Error("--fps " + std::to_string(fps) + ": expected a rate > 0 in frames/s");
   s.fps = fps;
   s.allow_truncated = allow_truncated;
+  s.channel = vision::parse_channel(channel, "--channel");
   return s;
 }
 
@@ -40,6 +41,9 @@ void add_input_options(CLI::App* cmd, InputOptions& opt, bool positional_optiona
   cmd->add_flag("--allow-truncated", opt.allow_truncated,
                 "Process the readable frames of a truncated video instead of failing");
   cmd->add_flag("-q,--quiet", opt.quiet, "No progress bar");
+  cmd->add_option("--channel", opt.channel,
+                  "Colour input: luma (grey conversion), or one channel r, g or b (e.g. yellow particles: r or g)")
+      ->capture_default_str();
   add_render_options(cmd, opt.render);
 }
 

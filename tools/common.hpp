@@ -24,6 +24,7 @@ struct InputOptions {
   int bit_depth = 0;   // override of the stored depth (e.g. 12 for 12-bit in 16-bit TIFF)
   bool allow_truncated = false;
   bool quiet = false;
+  std::string channel = "luma";  // colour input: luma, r, g or b (issue 13)
   sim::RenderOptions render;  // used when the input is a simulation file (--render-...)
   vision::SourceOptions to_source_options() const;
 };
@@ -50,6 +51,7 @@ vision::Image<std::uint16_t> median_background(const InputOptions& in, int frame
 
 // Each subcommand registers itself here (one file per command).
 void add_info_command(CLI::App& app);
+void add_base_command(CLI::App& app);  // issue 13
 void add_binarize_command(CLI::App& app);
 void add_profile_command(CLI::App& app);
 void add_synth_bed_command(CLI::App& app);

@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.fallthrough(false);
   tools::add_info_command(app);
+  tools::add_base_command(app);
   tools::add_binarize_command(app);
   tools::add_profile_command(app);
   tools::add_synth_bed_command(app);

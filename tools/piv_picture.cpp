@@ -22,18 +22,26 @@ int thin_for(const piv::VectorField& f, double zoom) {
 
 }  // namespace
 
-double auto_arrow_scale(int width, int height, const piv::VectorField& f) {
+namespace {
+// The q-quantile (0..1) of the speed of valid and replaced vectors; `fallback` if none.
+double speed_quantile(const piv::VectorField& f, double q, double fallback) {
   const auto sp = piv::speed(f);
   std::vector<double> usable;
   for (std::size_t i = 0; i < f.size(); ++i)
     if (f.flag[i] == piv::Flag::kValid || f.flag[i] == piv::Flag::kReplaced) usable.push_back(sp[i]);
-  // The 90th-percentile arrow is 1.5 grid steps long.
-  double p90 = 1;
-  if (!usable.empty()) {
-    std::nth_element(usable.begin(), usable.begin() + static_cast<std::ptrdiff_t>(usable.size() * 9 / 10), usable.end());
-    p90 = std::max(1e-3, usable[usable.size() * 9 / 10]);
-  }
-  return 0.9 * std::max(1, f.step_px) * thin_for(f, zoom_for(width, height)) / p90;
+  if (usable.empty()) return fallback;
+  const auto k = static_cast<std::size_t>(std::min<double>(usable.size() - 1, q * usable.size()));
+  std::nth_element(usable.begin(), usable.begin() + static_cast<std::ptrdiff_t>(k), usable.end());
+  return usable[k];
+}
+}  // namespace
+
+double auto_arrow_scale(int width, int height, const piv::VectorField& f) {
+  // The 98th-percentile arrow is 0.9 (thinned) grid steps long: a few fast vectors
+  // (an impeller among slow flow, test4) no longer set the scale, and arrows longer
+  // than twice that are drawn capped (render_field).
+  const double p98 = std::max(1e-3, speed_quantile(f, 0.98, 1.0));
+  return 0.9 * std::max(1, f.step_px) * thin_for(f, zoom_for(width, height)) / p98;
 }
 
 // Arrows coloured by speed over the frame, beside a vorticity map.
@@ -55,11 +63,13 @@ cv::Mat render_field(const piv::FloatImage& frame, const piv::VectorField& f, co
   cv::cvtColor(grey, img, cv::COLOR_GRAY2BGR);
   cv::resize(img, img, cv::Size(), zoom, zoom, cv::INTER_AREA);
   const auto sp = piv::speed(f);
-  double smax = 0;
-  for (std::size_t i = 0; i < f.size(); ++i)
-    if (f.flag[i] == piv::Flag::kValid || f.flag[i] == piv::Flag::kReplaced) smax = std::max(smax, static_cast<double>(sp[i]));
+  // Colour saturates at the 98th percentile of speed, as the arrow scale does.
+  const double smax = speed_quantile(f, 0.98, 0.0);
   const int thin = thin_for(f, zoom);
   const double scale = arrow_scale > 0 ? arrow_scale : auto_arrow_scale(w, h, f);
+  // Drawn arrows are capped at twice the 98th-percentile length (screen px).
+  const double cap_px = 2.0 * std::max(1e-3, smax) * scale * zoom;
+  int capped = 0;
   cv::Mat lut(1, 256, CV_8UC1);
   for (int i = 0; i < 256; ++i) lut.at<std::uint8_t>(0, i) = static_cast<std::uint8_t>(i);
   cv::Mat colours;
@@ -75,7 +85,10 @@ cv::Mat render_field(const piv::FloatImage& frame, const piv::VectorField& f, co
       }
       const int c = smax > 0 ? static_cast<int>(std::lround(255 * sp[i] / smax)) : 0;
       const auto v = colours.at<cv::Vec3b>(0, std::clamp(c, 0, 255));
-      const cv::Point2d p1 = p0 + cv::Point2d(f.u[i] * scale * zoom, f.v[i] * scale * zoom);
+      cv::Point2d d(f.u[i] * scale * zoom, f.v[i] * scale * zoom);
+      const double len = std::hypot(d.x, d.y);
+      if (arrow_scale <= 0 && len > cap_px) d *= cap_px / len, ++capped;
+      const cv::Point2d p1 = p0 + d;
       cv::arrowedLine(img, p0, p1, cv::Scalar(v[0], v[1], v[2]), f.flag[i] == piv::Flag::kValid ? 2 : 1, cv::LINE_AA,
                       0, 0.3);
     }
@@ -83,8 +96,8 @@ cv::Mat render_field(const piv::FloatImage& frame, const piv::VectorField& f, co
   img.copyTo(panel(cv::Rect(0, 60, img.cols, img.rows)));
   char note[200];
   const std::string which = thin == 1 ? "all vectors" : "every " + std::to_string(thin) + "-th vector";
-  std::snprintf(note, sizeof note, "%s, length x%.3g; colour: speed 0 .. %.3g px/frame; red x: invalid", which.c_str(),
-                scale, smax);
+  std::snprintf(note, sizeof note, "%s, length x%.3g%s; colour: speed 0 .. %.3g px/frame (98th pct); red x: invalid",
+                which.c_str(), scale, capped ? " (longest capped)" : "", smax);
   cv::putText(panel, title, {8, 22}, cv::FONT_HERSHEY_SIMPLEX, 0.6, {0, 0, 0}, 1, cv::LINE_AA);
   cv::putText(panel, note, {8, 48}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {0, 0, 0}, 1, cv::LINE_AA);
   vision::Heatmap m;

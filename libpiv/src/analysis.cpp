@@ -157,13 +157,14 @@ struct PassSetup {
 void correlate_windows(const FloatImage& a, const FloatImage& b, PassSetup& ps, double min_texture,
                        const std::shared_ptr<const FftPlans>& plans, SubpixelMethod method, int threads, std::vector<Peak>* peaks,
                        std::vector<int>& eff_x, std::vector<int>& eff_y, float* sum_planes,
-                       double* sum_energy = nullptr) {
+                       double* sum_energy = nullptr, std::vector<Peak>* alternatives = nullptr) {
   const WindowGrid& g = ps.g;
   const int n = g.n, count = g.nx * g.ny;
   const std::size_t nn = static_cast<std::size_t>(n) * n;
   eff_x.assign(static_cast<std::size_t>(count), 0);
   eff_y.assign(static_cast<std::size_t>(count), 0);
   if (peaks) peaks->assign(static_cast<std::size_t>(count), Peak{});
+  if (alternatives) alternatives->assign(2 * static_cast<std::size_t>(count), Peak{});
   std::atomic<int> next{0};
   run_workers(threads, [&](int) {
     FftCorrelator corr(plans);
@@ -205,7 +206,21 @@ void correlate_windows(const FloatImage& a, const FloatImage& b, PassSetup& ps, 
         } else {
           const float norm = static_cast<float>(1.0 / std::sqrt(ea * eb));
           for (auto& q : plane) q *= norm;
-          (*peaks)[static_cast<std::size_t>(i)] = find_peak(plane.data(), n, method);
+          const Peak p0 = find_peak(plane.data(), n, method);
+          (*peaks)[static_cast<std::size_t>(i)] = p0;
+          // Secondary peaks, candidates for the image-matching check: the plane with
+          // a 5x5 box blanked around each peak found so far.
+          if (alternatives && p0.found) {
+            Peak* alt = alternatives->data() + 2 * static_cast<std::size_t>(i);
+            Peak prev = p0;
+            for (int k = 0; k < 2 && prev.found; ++k) {
+              const int cx = static_cast<int>(std::lround(prev.dx)), cy = static_cast<int>(std::lround(prev.dy));
+              for (int dy = -2; dy <= 2; ++dy)
+                for (int dx = -2; dx <= 2; ++dx)
+                  plane[static_cast<std::size_t>((((cy + dy) % n + n) % n) * n + (((cx + dx) % n + n) % n))] = 0.0f;
+              prev = alt[k] = find_peak(plane.data(), n, method);
+            }
+          }
         }
       }
   });
@@ -613,7 +628,10 @@ VectorField PivAnalyzer::analyze(const FloatImage& a, const FloatImage& b, const
     bspline_prefilter(a, ca);
     bspline_prefilter(b, cb);
   }
-  return run_passes(opt_, w, h, mask, sum, [&](int run, PassSetup& ps, const VectorField& base, bool deform) {
+  const bool match = opt_.validation.match_margin > 0;
+  std::vector<Peak> alternatives;
+  MatchCandidates cand;
+  VectorField out = run_passes(opt_, w, h, mask, sum, [&](int run, PassSetup& ps, const VectorField& base, bool deform) {
     const FloatImage* ia = &a;
     const FloatImage* ib = &b;
     if (deform) {
@@ -622,9 +640,28 @@ VectorField PivAnalyzer::analyze(const FloatImage& a, const FloatImage& b, const
       ia = &da;
       ib = &db;
     }
-    correlate_windows(*ia, *ib, ps, opt_.min_texture, plans_ptr(ps.g.n), opt_.subpixel, threads, &peaks, ex, ey, nullptr);
+    correlate_windows(*ia, *ib, ps, opt_.min_texture, plans_ptr(ps.g.n), opt_.subpixel, threads, &peaks, ex, ey, nullptr,
+                      nullptr, match ? &alternatives : nullptr);
+    if (match) {
+      // Candidates of this pass (the last one run is the one returned): the primary
+      // peak as measured (before validation) and two secondary peaks.
+      cand.per_vector = 3;
+      cand.u.assign(3 * peaks.size(), std::nanf(""));
+      cand.v.assign(3 * peaks.size(), std::nanf(""));
+      for (std::size_t i = 0; i < peaks.size(); ++i) {
+        const double bu = (deform ? base.u[i] : 0.0) + ex[i], bv = (deform ? base.v[i] : 0.0) + ey[i];
+        const Peak* pk[3] = {&peaks[i], &alternatives[2 * i], &alternatives[2 * i + 1]};
+        for (int k = 0; k < 3; ++k)
+          if (pk[k]->found) {
+            cand.u[3 * i + static_cast<std::size_t>(k)] = static_cast<float>(bu + pk[k]->dx);
+            cand.v[3 * i + static_cast<std::size_t>(k)] = static_cast<float>(bv + pk[k]->dy);
+          }
+      }
+    }
     return assemble(ps, base, deform, peaks, ex, ey, opt_, run, sum);
   });
+  if (match) sum.match = image_match_check(a, b, out, cand, opt_.validation, threads);
+  return out;
 }
 
 VectorField PivAnalyzer::analyze_ensemble(const PairSource& pairs, int w, int h, const MaskImage* mask,

@@ -23,7 +23,12 @@ class VideoSink : public FrameSink {
  public:
   VideoSink(const std::string& path, int w, int h, double fps) : out_(path), w_(w), h_(h) {
     const int fourcc = cv::VideoWriter::fourcc('F', 'F', 'V', '1');
-    const double rate = fps > 0 ? fps : 25.0;
+    // A video container must store a rate; inventing one (25 frames/s) would make
+    // every later analysis of the output trust a rate the input never had (issue 13).
+    if (!(fps > 0))
+      throw Error("'" + path + "': the input stores no frame rate and a video file must have one: give --fps, or "
+                  "write an HDF5 stack (.h5) or PNG frames, which keep the rate unknown");
+    const double rate = fps;
     writer_.open(out_.temp_path().string(), cv::CAP_FFMPEG, fourcc, rate, cv::Size(w, h), false);
     if (!writer_.isOpened())
       throw Error("cannot create video '" + path + "' (FFV1 in " + lower_ext(path) +

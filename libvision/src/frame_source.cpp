@@ -45,14 +45,18 @@ bool is_hdf5_file(const std::string& path) {
 namespace {
 
 // Convert a decoded OpenCV image (any channel count, 8 or 16 bit) to a gray frame.
-void mat_to_frame(const cv::Mat& mat, const std::optional<Rect>& roi, Frame& out) {
+void mat_to_frame(const cv::Mat& mat, const std::optional<Rect>& roi, Frame& out, Channel channel = Channel::kLuma) {
   cv::Mat gray;
-  if (mat.channels() == 3)
+  if (mat.channels() >= 3 && channel != Channel::kLuma) {
+    // OpenCV stores colour as B, G, R(, A).
+    cv::extractChannel(mat, gray, channel == Channel::kBlue ? 0 : channel == Channel::kGreen ? 1 : 2);
+  } else if (mat.channels() == 3) {
     cv::cvtColor(mat, gray, cv::COLOR_BGR2GRAY);
-  else if (mat.channels() == 4)
+  } else if (mat.channels() == 4) {
     cv::cvtColor(mat, gray, cv::COLOR_BGRA2GRAY);
-  else
+  } else {
     gray = mat;
+  }
   if (roi) gray = gray(cv::Rect(roi->x, roi->y, roi->width, roi->height));
   out.pixels.resize(gray.cols, gray.rows);
   if (gray.depth() == CV_8U) {
@@ -69,6 +73,18 @@ void mat_to_frame(const cv::Mat& mat, const std::optional<Rect>& roi, Frame& out
     throw Error("unsupported pixel type (expected 8- or 16-bit unsigned)");
   }
 }
+
+}  // namespace
+
+Channel parse_channel(const std::string& text, const std::string& option) {
+  if (text == "luma") return Channel::kLuma;
+  if (text == "r") return Channel::kRed;
+  if (text == "g") return Channel::kGreen;
+  if (text == "b") return Channel::kBlue;
+  throw Error(option + " '" + text + "': expected luma, r, g or b");
+}
+
+namespace {
 
 int depth_bits(int cv_depth) { return cv_depth == CV_16U ? 16 : 8; }
 
@@ -177,7 +193,7 @@ class VideoSource : public FrameSource {
       throw Error("'" + info_.path + "': frame " + std::to_string(want) + " is " +
                   std::to_string(mat_.cols) + "x" + std::to_string(mat_.rows) + ", expected " +
                   std::to_string(info_.width) + "x" + std::to_string(info_.height));
-    mat_to_frame(mat_, opt_.roi, out);
+    mat_to_frame(mat_, opt_.roi, out, opt_.channel);
     out.index = want;
     out.time_s = fps_ > 0 ? static_cast<double>(want) / fps_ : 0.0;
     out.bit_depth = 8;
@@ -312,7 +328,7 @@ class SequenceSource : public IndexedSource {
       throw Error("image '" + file + "' is " + std::to_string(depth_bits(m.depth())) +
                   "-bit, but the sequence started with " + std::to_string(depth_bits(depth_)) +
                   "-bit images ('" + files_.front() + "')");
-    mat_to_frame(m, opt_.roi, out);
+    mat_to_frame(m, opt_.roi, out, opt_.channel);
   }
 
  private:

@@ -4,3 +4,7 @@ shakelab_add_test(piv_unit_tests
 shakelab_add_test(piv_cli_tests
   SOURCES cli_test.cpp
   LIBS shakelab::piv opencv_imgcodecs)
+# --- robust validation, image-matching check, real pairs (issue 13)
+shakelab_add_test(piv_validation_tests
+  SOURCES validation_test.cpp
+  LIBS shakelab::piv opencv_imgcodecs)

@@ -173,7 +173,11 @@ TEST(PivBreakdown, DisplacementBeyondQuarterAndHalfWindow) {
   const auto seed = shakelab::test::test_seed(9);
   const auto ok = run_flow(uniform(4, 0), clean_particles(seed), single_pass(32));       // 1/8 window
   const auto quarter = run_flow(uniform(13, 0), clean_particles(seed), single_pass(32)); // 0.4 window
-  const auto half = run_flow(uniform(19, 0), clean_particles(seed), single_pass(32));    // > 1/2: aliased
+  // > 1/2: aliased. Without the image-matching check (issue 13), as the median tests
+  // alone see it; with it, below.
+  auto no_check = single_pass(32);
+  no_check.validation.match_margin = 0;
+  const auto half = run_flow(uniform(19, 0), clean_particles(seed), no_check);
   const auto mean_corr = [](const sp::VectorField& f) {
     double s = 0;
     for (float c : f.correlation) s += c;
@@ -191,6 +195,15 @@ TEST(PivBreakdown, DisplacementBeyondQuarterAndHalfWindow) {
   // why the first window must be large (the default 64 px handles it, below).
   EXPECT_GT(half.err.fraction_bad, 0.9);
   EXPECT_NEAR(half.field.u[half.field.at(half.field.nx / 2, half.field.ny / 2)], 19 - 32, 0.5);
+  // The image-matching check sees it: the aliased shift does not match the images
+  // (ZNCC of the windows shifted by -/+ 6.5 px is that of unrelated patterns), so
+  // most vectors are no longer reported as values (measured: see the printout).
+  const auto checked = run_flow(uniform(19, 0), clean_particles(seed), single_pass(32));
+  const double reported = static_cast<double>(checked.field.count(sp::Flag::kValid) +
+                                              checked.field.count(sp::Flag::kReplaced)) /
+                          static_cast<double>(checked.field.size());
+  std::printf("19 px, single 32 px with the image-matching check: %.3f reported as values\n", reported);
+  EXPECT_LT(reported, 0.5);
   const auto multi = run_flow(uniform(15, 0), clean_particles(seed), {});
   EXPECT_LT(multi.err.rms, 0.05);  // issue bound for clean images
 }

@@ -14,3 +14,7 @@ target_link_libraries(make_demo_sim PRIVATE shakelab::vision)
 shakelab_add_test(sim_piv_render_tests
   SOURCES piv_render_test.cpp
   LIBS shakelab::sim shakelab::piv)
+# --- base plate detection on rendered simulations (issue 13)
+shakelab_add_test(sim_base_tests
+  SOURCES base_render_test.cpp
+  LIBS shakelab::sim)

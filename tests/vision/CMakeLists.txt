@@ -1,5 +1,5 @@
 shakelab_add_test(vision_unit_tests
-  SOURCES binarize_test.cpp frame_source_test.cpp profile_test.cpp
+  SOURCES base_test.cpp binarize_test.cpp frame_source_test.cpp profile_test.cpp
   LIBS shakelab::vision)
 shakelab_add_test(vision_cli_tests
   SOURCES cli_test.cpp

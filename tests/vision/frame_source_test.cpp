@@ -264,3 +264,25 @@ TEST(FrameSourceErrors, TruncatedVideoFailsOrKeepsTheReadableFrames) {
   EXPECT_LT(n, 60);
   EXPECT_EQ(src->frames_lost(), 60 - n);
 }
+
+// --channel (issue 13): a colour image delivers luma or one chosen channel.
+TEST(FrameSourceChannel, LumaOrOneColourChannel) {
+  const auto dir = shakelab::test::scratch_dir();
+  cv::Mat img(4, 6, CV_8UC3, cv::Scalar(10, 200, 240));  // B, G, R: yellow
+  const auto file = (dir / "yellow.png").string();
+  ASSERT_TRUE(cv::imwrite(file, img));
+  const auto value = [&](const char* ch) {
+    shakelab::vision::SourceOptions so;
+    so.channel = shakelab::vision::parse_channel(ch, "--channel");
+    auto src = shakelab::vision::open_movie(file, so);
+    shakelab::vision::Frame f;
+    EXPECT_TRUE(src->next(f));
+    return static_cast<int>(f.pixels(2, 1));
+  };
+  EXPECT_EQ(value("r"), 240);
+  EXPECT_EQ(value("g"), 200);
+  EXPECT_EQ(value("b"), 10);
+  // BT.601 luma: 0.299 R + 0.587 G + 0.114 B = 190.3 (OpenCV rounds).
+  EXPECT_NEAR(value("luma"), 190, 1);
+  EXPECT_THROW(shakelab::vision::parse_channel("red", "--channel"), shakelab::Error);
+}

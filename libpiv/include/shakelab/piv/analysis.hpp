@@ -22,6 +22,7 @@
 
 #include "shakelab/piv/correlator.hpp"
 #include "shakelab/piv/field.hpp"
+#include "shakelab/piv/validation.hpp"
 #include "shakelab/vision/image.hpp"
 
 namespace shakelab::piv {
@@ -67,6 +68,7 @@ struct PivSummary {
   int passes_run = 0;                          // including repeats of the last pass
   double last_change_px = 0;                   // RMS change of the final repeat
   std::vector<std::string> warnings;           // e.g. more than 1/3 of first-pass vectors failed
+  MatchSummary match;                          // final image-matching check (single pairs)
 };
 
 // Images are float, any scale (typically 0..1 of full scale), same size.

@@ -43,23 +43,43 @@ struct VectorField {
 // interpolation on field grids.
 void grid_position(const std::vector<double>& c, double p, int& i0, double& t);
 
-// Outlier tests applied between passes and at the end.
+// Outlier tests applied between passes and at the end (libpiv/src/validation.cpp;
+// defaults measured on real pairs: docs/piv.md, "Validation").
 struct ValidationOptions {
   // Normalised median test (Westerweel & Scarano, Exp. Fluids 39:1096, 2005) over the
-  // 3x3 neighbours: |u - u_med| / (r_med + eps) > threshold in u or in v rejects.
+  // 3x3 neighbours that are themselves valid: |u - u_med| / (r_med + eps) >
+  // threshold in u or in v rejects.
   bool median_test = true;
   double median_eps_px = 0.1;     // default 0.1 px (W&S 2005)
   double median_threshold = 2.0;  // default 2 (W&S 2005)
+  // Iterative: in each round only the worst failing vector of each neighbourhood is
+  // removed, and the other failing ones re-tested without it, until none fails; a
+  // right vector is then not rejected because of a wrong neighbour. Only vectors that
+  // failed the first round can be rejected later (no cascade through holes in a
+  // strong gradient). false = one sweep, all decisions on the input.
+  bool median_iterative = true;
+  // Cluster pass: the same test over the (2 r + 1)^2 neighbourhood, r =
+  // cluster_radius, with cluster_threshold, after the 3x3 test: a coherent group of
+  // up to ~(2r+1)^2 / 2 - 1 wrong vectors agrees with itself in 3x3 but is a
+  // minority in 5x5. 0 = off.
+  int cluster_radius = 2;
+  double cluster_threshold = 3.0;
   double min_peak_ratio = 1.1;    // first/second peak below this rejects (0 = off)
   double min_correlation = 0.1;   // normalised peak height below this rejects (0 = off)
   double max_displacement_px = 0; // |u| or |v| above this rejects (0 = no limit)
+  // Final image-matching check (single-pair analysis): a valid or replaced vector
+  // is rejected when a candidate displacement (secondary correlation peaks, the
+  // primary peak, the neighbours' medians, zero) matches the two images, shifted
+  // by -/+ d/2, better by more than this in zero-normalised correlation. 0 = off.
+  double match_margin = 0.1;
   // Throws Error naming the field, the value and the rule.
   void validate() const;
 };
 
 // Marks vectors that fail the peak-ratio, correlation and global-limit tests, then
-// the median test, as kInvalid (masked vectors are untouched). Returns how many
-// were rejected.
+// the median test (iterative, then the cluster pass), as kInvalid (masked vectors
+// are untouched). Only kValid vectors serve as neighbours. Returns how many were
+// rejected.
 std::size_t detect_outliers(VectorField& f, const ValidationOptions& opt);
 // Replaces kInvalid vectors by the median of their valid 3x3 neighbours (one
 // sweep; replaced vectors are never used as sources, so nothing is propagated

@@ -25,7 +25,15 @@ struct MovieInfo {
   double drive_hz = 0.0;    // shaking frequency recorded in the file (simulations); 0 if unknown
 };
 
+// Which part of a colour frame becomes the grey frame: ITU-R BT.601 luma (OpenCV's
+// grey conversion, the default) or one colour channel (yellow rods on a dark
+// background stand out in red or green far more than in luma). Grey input ignores it.
+enum class Channel { kLuma, kRed, kGreen, kBlue };
+// "luma", "r", "g", "b"; throws Error naming `option`.
+Channel parse_channel(const std::string& text, const std::string& option);
+
 struct SourceOptions {
+  Channel channel = Channel::kLuma;  // colour input: luma or one channel
   FrameRange range;               // which frames to deliver
   std::optional<Rect> roi;        // crop, in pixels of the full frame
   double fps = 0.0;               // recording rate; 0 = use the stored rate

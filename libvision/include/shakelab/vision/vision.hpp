@@ -1,5 +1,7 @@
 #pragma once
 // Umbrella header for libvision.
+#include "shakelab/vision/auto_mask.hpp"
+#include "shakelab/vision/base.hpp"
 #include "shakelab/vision/binarize.hpp"
 #include "shakelab/vision/error.hpp"
 #include "shakelab/vision/frame.hpp"

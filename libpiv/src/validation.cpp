@@ -1,0 +1,309 @@
+// Outlier detection and replacement (normalised median tests, point tests) and
+// the image-matching check. See field.hpp and validation.hpp.
+#include "shakelab/piv/validation.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <string>
+#include <thread>
+
+#include "shakelab/vision/error.hpp"
+
+namespace shakelab::piv {
+
+void ValidationOptions::validate() const {
+  const auto bad = [](const std::string& field, double v, const std::string& rule) {
+    throw Error("validation option " + field + " = " + std::to_string(v) + ": " + rule);
+  };
+  if (!(median_eps_px >= 0)) bad("median_eps_px", median_eps_px, "expected >= 0 px");
+  if (!(median_threshold > 0)) bad("median_threshold", median_threshold, "expected > 0");
+  if (cluster_radius < 0 || cluster_radius > 5) bad("cluster_radius", cluster_radius, "expected 0 (off) .. 5");
+  if (!(cluster_threshold > 0)) bad("cluster_threshold", cluster_threshold, "expected > 0");
+  if (!(min_peak_ratio >= 0)) bad("min_peak_ratio", min_peak_ratio, "expected >= 0 (0 = off)");
+  if (!(min_correlation >= 0 && min_correlation < 1))
+    bad("min_correlation", min_correlation, "expected in [0, 1)");
+  if (!(max_displacement_px >= 0)) bad("max_displacement_px", max_displacement_px, "expected >= 0 (0 = off)");
+  if (!(match_margin >= 0 && match_margin < 2)) bad("match_margin", match_margin, "expected in [0, 2) (0 = off)");
+}
+
+namespace {
+double median(std::vector<double>& v) {
+  const std::size_t m = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(m), v.end());
+  double hi = v[m];
+  if (v.size() % 2 == 1) return hi;
+  const double lo = *std::max_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(m));
+  return 0.5 * (lo + hi);
+}
+
+// Median of the kValid neighbours within `radius` (self excluded); false if none.
+bool neighbour_median(const VectorField& f, int ix, int iy, int radius, double& mu, double& mv,
+                      std::vector<double>& nu, std::vector<double>& nv) {
+  nu.clear();
+  nv.clear();
+  for (int dy = -radius; dy <= radius; ++dy)
+    for (int dx = -radius; dx <= radius; ++dx) {
+      const int jx = ix + dx, jy = iy + dy;
+      if ((!dx && !dy) || jx < 0 || jy < 0 || jx >= f.nx || jy >= f.ny) continue;
+      const std::size_t j = f.at(jx, jy);
+      if (f.flag[j] != Flag::kValid) continue;
+      nu.push_back(f.u[j]);
+      nv.push_back(f.v[j]);
+    }
+  if (nu.empty()) return false;
+  mu = median(nu);
+  mv = median(nv);
+  return true;
+}
+
+// Normalised median residual of vector (ix, iy) against its kValid neighbours within
+// `radius`: max over u and v of |u - u_med| / (r_med + eps). Negative when fewer than
+// two neighbours (nothing to compare with).
+double median_residual(const VectorField& f, int ix, int iy, int radius, double eps, std::vector<double>& nu,
+                       std::vector<double>& nv, std::vector<double>& ru, std::vector<double>& rv) {
+  nu.clear();
+  nv.clear();
+  for (int dy = -radius; dy <= radius; ++dy)
+    for (int dx = -radius; dx <= radius; ++dx) {
+      if (!dx && !dy) continue;
+      const int jx = ix + dx, jy = iy + dy;
+      if (jx < 0 || jy < 0 || jx >= f.nx || jy >= f.ny) continue;
+      const std::size_t j = f.at(jx, jy);
+      if (f.flag[j] != Flag::kValid) continue;
+      nu.push_back(f.u[j]);
+      nv.push_back(f.v[j]);
+    }
+  if (nu.size() < 2) return -1;
+  ru = nu;
+  rv = nv;
+  const double mu = median(ru), mv = median(rv);
+  for (std::size_t k = 0; k < nu.size(); ++k) {
+    ru[k] = std::abs(nu[k] - mu);
+    rv[k] = std::abs(nv[k] - mv);
+  }
+  const double rmu = median(ru), rmv = median(rv);
+  const std::size_t i = f.at(ix, iy);
+  return std::max(std::abs(f.u[i] - mu) / (rmu + eps), std::abs(f.v[i] - mv) / (rmv + eps));
+}
+
+void reject(VectorField& f, std::size_t i) {
+  f.flag[i] = Flag::kInvalid;
+  f.u[i] = f.v[i] = 0;
+}
+
+// One normalised median test over `radius`. Iterative: each round rejects, among
+// the failing vectors, those whose residual is the largest of the failing ones
+// within `radius` (a neighbourhood loses its worst vector first) and re-tests the
+// other failing ones without it. Only vectors that failed the first round can be
+// rejected later: a vector that passed with all its neighbours present is never
+// re-judged against a neighbourhood with holes (in a strong gradient a one-sided
+// neighbourhood shifts the median by a grid step's change and would reject right
+// vectors in a cascade; measured: shear 0.1 px/px, RMS 0.024 -> 0.6 px). One sweep
+// otherwise. Returns the number rejected.
+std::size_t median_pass(VectorField& f, int radius, double threshold, double eps, bool iterative) {
+  std::vector<double> res(f.size(), -1.0), nu, nv, ru, rv;
+  std::vector<std::uint8_t> suspect(f.size(), 0);
+  for (std::size_t i = 0; i < f.size(); ++i) suspect[i] = f.flag[i] == Flag::kValid;
+  std::size_t rejected = 0;
+  // A round rejects at least one vector, so this ends; the cap only bounds the
+  // cost on pathological fields.
+  for (int round = 0; round < 1000; ++round) {
+    bool any = false;
+    for (int iy = 0; iy < f.ny; ++iy)
+      for (int ix = 0; ix < f.nx; ++ix) {
+        const std::size_t i = f.at(ix, iy);
+        res[i] = (suspect[i] && f.flag[i] == Flag::kValid) ? median_residual(f, ix, iy, radius, eps, nu, nv, ru, rv)
+                                                            : -1.0;
+        suspect[i] = res[i] > threshold;
+        any = any || suspect[i];
+      }
+    if (!any) break;
+    std::vector<std::size_t> out;
+    for (int iy = 0; iy < f.ny; ++iy)
+      for (int ix = 0; ix < f.nx; ++ix) {
+        const std::size_t i = f.at(ix, iy);
+        if (!suspect[i]) continue;
+        bool worst = true;
+        if (iterative)
+          for (int dy = -radius; dy <= radius && worst; ++dy)
+            for (int dx = -radius; dx <= radius; ++dx) {
+              const int jx = ix + dx, jy = iy + dy;
+              if ((!dx && !dy) || jx < 0 || jy < 0 || jx >= f.nx || jy >= f.ny) continue;
+              const std::size_t j = f.at(jx, jy);
+              // Ties go to the first in scan order, so exactly one of two equal ones goes.
+              if (res[j] > res[i] || (res[j] == res[i] && j < i)) {
+                worst = false;
+                break;
+              }
+            }
+        if (worst) out.push_back(i);
+      }
+    for (std::size_t i : out) reject(f, i), suspect[i] = 0;
+    rejected += out.size();
+    if (!iterative) break;
+  }
+  return rejected;
+}
+}  // namespace
+
+std::size_t detect_outliers(VectorField& f, const ValidationOptions& opt) {
+  std::size_t rejected = 0;
+  for (std::size_t i = 0; i < f.size(); ++i) {
+    if (f.flag[i] == Flag::kMasked || f.flag[i] == Flag::kInvalid) continue;
+    bool bad = false;
+    if (opt.min_peak_ratio > 0 && f.peak_ratio[i] < opt.min_peak_ratio) bad = true;
+    if (opt.min_correlation > 0 && f.correlation[i] < opt.min_correlation) bad = true;
+    if (opt.max_displacement_px > 0 &&
+        (std::abs(f.u[i]) > opt.max_displacement_px || std::abs(f.v[i]) > opt.max_displacement_px))
+      bad = true;
+    if (!std::isfinite(f.u[i]) || !std::isfinite(f.v[i])) bad = true;
+    if (bad) {
+      reject(f, i);
+      ++rejected;
+    }
+  }
+  if (!opt.median_test) return rejected;
+  rejected += median_pass(f, 1, opt.median_threshold, opt.median_eps_px, opt.median_iterative);
+  if (opt.cluster_radius > 0)
+    rejected += median_pass(f, opt.cluster_radius, opt.cluster_threshold, opt.median_eps_px, opt.median_iterative);
+  return rejected;
+}
+
+void replace_outliers(VectorField& f, const ValidationOptions&) {
+  std::vector<double> nu, nv;
+  std::vector<Flag> flags = f.flag;
+  std::vector<float> u = f.u, v = f.v;
+  for (int iy = 0; iy < f.ny; ++iy)
+    for (int ix = 0; ix < f.nx; ++ix) {
+      const std::size_t i = f.at(ix, iy);
+      if (f.flag[i] != Flag::kInvalid) continue;
+      double mu, mv;
+      if (!neighbour_median(f, ix, iy, 1, mu, mv, nu, nv)) continue;
+      u[i] = static_cast<float>(mu);
+      v[i] = static_cast<float>(mv);
+      flags[i] = Flag::kReplaced;
+    }
+  f.flag = std::move(flags);
+  f.u = std::move(u);
+  f.v = std::move(v);
+}
+
+namespace {
+inline void keys_weights(double t, double* c) {
+  const double t2 = t * t, t3 = t2 * t;
+  c[0] = -0.5 * t3 + t2 - 0.5 * t;
+  c[1] = 1.5 * t3 - 2.5 * t2 + 1.0;
+  c[2] = -1.5 * t3 + 2.0 * t2 + 0.5 * t;
+  c[3] = 0.5 * t3 - 0.5 * t2;
+}
+
+// n x n samples of img at pixel centres of the window centred at (xc, yc), shifted
+// by (sx, sy): one fractional offset for the whole window, so the 4x4 weights are
+// computed once.
+void sample_window(const vision::Image<float>& img, double xc, double yc, double sx, double sy, int n, double* out) {
+  const double x0 = xc - 0.5 * n + 0.5 + sx - 0.5, y0 = yc - 0.5 * n + 0.5 + sy - 0.5;  // pixel-centre -> index
+  const double fx = std::floor(x0), fy = std::floor(y0);
+  double wx[4], wy[4];
+  keys_weights(x0 - fx, wx);
+  keys_weights(y0 - fy, wy);
+  const int ix0 = static_cast<int>(fx) - 1, iy0 = static_cast<int>(fy) - 1;
+  const int w = img.width(), h = img.height();
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      double acc = 0;
+      for (int q = 0; q < 4; ++q) {
+        const float* r = img.row(std::clamp(iy0 + j + q, 0, h - 1));
+        double rs = 0;
+        for (int p = 0; p < 4; ++p) rs += wx[p] * r[std::clamp(ix0 + i + p, 0, w - 1)];
+        acc += wy[q] * rs;
+      }
+      out[j * n + i] = acc;
+    }
+}
+
+template <class Work>
+void parallel(int threads, const Work& work) {
+  if (threads <= 1) {
+    work();
+    return;
+  }
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back([&work] { work(); });
+  work();
+  for (auto& th : pool) th.join();
+}
+}  // namespace
+
+double window_zncc(const vision::Image<float>& a, const vision::Image<float>& b, double x, double y, double u,
+                   double v, int n) {
+  std::vector<double> wa(static_cast<std::size_t>(n) * n), wb(wa.size());
+  sample_window(a, x, y, -0.5 * u, -0.5 * v, n, wa.data());
+  sample_window(b, x, y, +0.5 * u, +0.5 * v, n, wb.data());
+  double ma = 0, mb = 0;
+  for (std::size_t k = 0; k < wa.size(); ++k) ma += wa[k], mb += wb[k];
+  ma /= static_cast<double>(wa.size());
+  mb /= static_cast<double>(wb.size());
+  double sab = 0, saa = 0, sbb = 0;
+  for (std::size_t k = 0; k < wa.size(); ++k) {
+    const double p = wa[k] - ma, q = wb[k] - mb;
+    sab += p * q;
+    saa += p * p;
+    sbb += q * q;
+  }
+  if (!(saa > 0 && sbb > 0)) return 0;
+  return sab / std::sqrt(saa * sbb);
+}
+
+MatchSummary image_match_check(const vision::Image<float>& a, const vision::Image<float>& b, VectorField& f,
+                               const MatchCandidates& cand, const ValidationOptions& opt, int threads) {
+  MatchSummary sum;
+  if (!(opt.match_margin > 0) || f.size() == 0) return sum;
+  const int n = f.window_px;
+  // Whether some candidate beats vector i's current value by more than the margin.
+  const auto beaten = [&](std::size_t i, std::vector<double>& nu, std::vector<double>& nv) {
+    const int ix = static_cast<int>(i % static_cast<std::size_t>(f.nx)), iy = static_cast<int>(i / static_cast<std::size_t>(f.nx));
+    const double u0 = f.u[i], v0 = f.v[i];
+    std::vector<std::pair<double, double>> c;
+    for (int k = 0; k < cand.per_vector; ++k) {
+      const std::size_t q = i * static_cast<std::size_t>(cand.per_vector) + static_cast<std::size_t>(k);
+      if (q < cand.u.size() && std::isfinite(cand.u[q]) && std::isfinite(cand.v[q])) c.emplace_back(cand.u[q], cand.v[q]);
+    }
+    double mu, mv;
+    if (neighbour_median(f, ix, iy, 1, mu, mv, nu, nv)) c.emplace_back(mu, mv);
+    if (neighbour_median(f, ix, iy, 2, mu, mv, nu, nv)) c.emplace_back(mu, mv);
+    c.emplace_back(0.0, 0.0);
+    const double own = window_zncc(a, b, f.x_px[static_cast<std::size_t>(ix)], f.y_px[static_cast<std::size_t>(iy)], u0, v0, n);
+    for (const auto& [cu, cv] : c) {
+      if (std::hypot(cu - u0, cv - v0) < 0.5) continue;
+      const double z = window_zncc(a, b, f.x_px[static_cast<std::size_t>(ix)], f.y_px[static_cast<std::size_t>(iy)], cu, cv, n);
+      if (z > own + opt.match_margin) return true;
+    }
+    return false;
+  };
+  const auto sweep = [&](Flag which, std::vector<std::uint8_t>& out) {
+    out.assign(f.size(), 0);
+    std::atomic<std::size_t> next{0};
+    parallel(std::max(1, threads), [&] {
+      std::vector<double> nu, nv;
+      for (std::size_t i; (i = next.fetch_add(1)) < f.size();)
+        if (f.flag[i] == which) out[i] = beaten(i, nu, nv) ? 1 : 0;
+    });
+  };
+  sum.checked = f.count(Flag::kValid) + f.count(Flag::kReplaced);
+  std::vector<std::uint8_t> bad;
+  // Replaced vectors of the earlier validation are re-made from the surviving
+  // valid ones below, so they are turned back into invalid first.
+  for (std::size_t i = 0; i < f.size(); ++i)
+    if (f.flag[i] == Flag::kReplaced) reject(f, i);
+  sweep(Flag::kValid, bad);
+  for (std::size_t i = 0; i < f.size(); ++i)
+    if (bad[i]) reject(f, i), ++sum.rejected_valid;
+  replace_outliers(f, opt);
+  sweep(Flag::kReplaced, bad);
+  for (std::size_t i = 0; i < f.size(); ++i)
+    if (bad[i]) reject(f, i), ++sum.rejected_replaced;
+  return sum;
+}
+
+}  // namespace shakelab::piv

@@ -1,0 +1,390 @@
+// Tests of libpiv/src/validation.cpp: the iterative and cluster median tests, the
+// image-matching check, on a synthetic pair with an injected coherent cluster of
+// wrong vectors and on the shared real pairs (test5, UVMAT Karman).
+#include "shakelab/piv/validation.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <numbers>
+#include <random>
+#include <opencv2/imgcodecs.hpp>
+
+#include "shakelab/piv/analysis.hpp"
+#include "shakelab/piv/correlator.hpp"
+#include "shakelab/piv/synthetic_flow.hpp"
+#include "shakelab/vision/auto_mask.hpp"
+#include "shakelab/vision/base.hpp"
+#include "test_support.hpp"
+
+namespace sp = shakelab::piv;
+namespace sv = shakelab::vision;
+
+namespace {
+
+sp::FloatImage to_float_image(const sv::Image<std::uint16_t>& img, int bits) {
+  sp::FloatImage out;
+  sp::to_float(img.view(), bits, out);
+  return out;
+}
+
+// A uniform (2.5, 1.25) px pair, 256 x 256, and its analysis.
+struct Uniform {
+  sp::FloatImage a, b;
+  sp::VectorField field;
+};
+Uniform uniform_pair(const sp::ValidationOptions& v) {
+  sp::FlowOptions flow;
+  sp::ParticleOptions part;
+  part.seed = shakelab::test::test_seed(21);
+  const auto pair = sp::render_pair(flow, part);
+  Uniform u{to_float_image(pair.a, pair.bit_depth), to_float_image(pair.b, pair.bit_depth), {}};
+  sp::PivOptions opt;
+  opt.validation = v;
+  sp::PivAnalyzer an(opt);
+  u.field = an.analyze(u.a, u.b);
+  return u;
+}
+
+// Injects a 3 x 4 block (12 vectors) of one wrong value, flagged valid, as a
+// predictor locked on a wrong peak would leave it: the Karman example.
+void inject_cluster(sp::VectorField& f, int ix0, int iy0) {
+  for (int iy = iy0; iy < iy0 + 3; ++iy)
+    for (int ix = ix0; ix < ix0 + 4; ++ix) {
+      const auto i = f.at(ix, iy);
+      f.u[i] = 6.82f;
+      f.v[i] = -5.23f;
+      f.flag[i] = sp::Flag::kValid;
+    }
+}
+
+std::size_t cluster_count(const sp::VectorField& f, int ix0, int iy0, sp::Flag flag) {
+  std::size_t n = 0;
+  for (int iy = iy0; iy < iy0 + 3; ++iy)
+    for (int ix = ix0; ix < ix0 + 4; ++ix) n += f.flag[f.at(ix, iy)] == flag;
+  return n;
+}
+
+}  // namespace
+
+TEST(MedianTests, CoherentClusterPassesOneSweepButNotTheClusterPass) {
+  sp::ValidationOptions old;  // the single-sweep 3x3 test alone
+  old.median_iterative = false;
+  old.cluster_radius = 0;
+  old.match_margin = 0;
+  auto u = uniform_pair(old);
+  ASSERT_EQ(u.field.count(sp::Flag::kValid), u.field.size());
+  const int ix0 = u.field.nx / 2 - 2, iy0 = u.field.ny / 2 - 1;
+  auto f = u.field;
+  inject_cluster(f, ix0, iy0);
+  sp::detect_outliers(f, old);
+  // In 3x3 most cluster vectors have a majority of cluster neighbours: they pass.
+  EXPECT_GT(cluster_count(f, ix0, iy0, sp::Flag::kValid), 6u);
+  f = u.field;
+  inject_cluster(f, ix0, iy0);
+  sp::ValidationOptions now;  // defaults: iterative + 5x5 cluster pass
+  const auto rejected = sp::detect_outliers(f, now);
+  EXPECT_EQ(cluster_count(f, ix0, iy0, sp::Flag::kInvalid), 12u);
+  EXPECT_EQ(rejected, 12u);  // and nothing else on a uniform flow
+  sp::replace_outliers(f, now);
+  // Replacement from valid neighbours only: the inner two cluster vectors have no
+  // valid neighbour left in 3x3 and stay invalid; the rest get the true flow.
+  for (int iy = iy0; iy < iy0 + 3; ++iy)
+    for (int ix = ix0; ix < ix0 + 4; ++ix) {
+      const auto i = f.at(ix, iy);
+      if (f.flag[i] != sp::Flag::kReplaced) continue;
+      EXPECT_NEAR(f.u[i], 2.5, 0.1);
+      EXPECT_NEAR(f.v[i], 1.25, 0.1);
+    }
+}
+
+TEST(MedianTests, IterativeTestKeepsTheRightNeighbourOfASpike) {
+  // Two spikes side by side on a uniform field: a single sweep computes each
+  // vector's median with both spikes present; the iterative test removes the worst
+  // first and re-tests. Either way both go and no right vector goes.
+  sp::VectorField f;
+  f.resize(9, 9);
+  for (int i = 0; i < 9; ++i) f.x_px.push_back(8.0 * i + 8), f.y_px.push_back(8.0 * i + 8);
+  for (std::size_t i = 0; i < f.size(); ++i) f.u[i] = 1, f.v[i] = 0, f.peak_ratio[i] = 3, f.correlation[i] = 0.8f;
+  f.u[f.at(4, 4)] = 9;
+  f.u[f.at(5, 4)] = 5;
+  sp::ValidationOptions opt;
+  EXPECT_EQ(sp::detect_outliers(f, opt), 2u);
+  EXPECT_EQ(f.flag[f.at(4, 4)], sp::Flag::kInvalid);
+  EXPECT_EQ(f.flag[f.at(5, 4)], sp::Flag::kInvalid);
+}
+
+TEST(ImageMatch, RejectsAnInjectedClusterAndKeepsTheTrueField) {
+  auto u = uniform_pair({});
+  const int ix0 = u.field.nx / 2 - 2, iy0 = u.field.ny / 2 - 1;
+  auto f = u.field;
+  inject_cluster(f, ix0, iy0);
+  sp::ValidationOptions opt;
+  const auto s = sp::image_match_check(u.a, u.b, f, {}, opt, 2);
+  // Every cluster vector is beaten by the 5x5 median or the replaced value...
+  EXPECT_EQ(cluster_count(f, ix0, iy0, sp::Flag::kValid), 0u);
+  EXPECT_EQ(s.rejected_valid, 12u);  // ...and no right vector is touched:
+  for (int iy = 0; iy < f.ny; ++iy)
+    for (int ix = 0; ix < f.nx; ++ix) {
+      const auto i = f.at(ix, iy);
+      const bool in = ix >= ix0 && ix < ix0 + 4 && iy >= iy0 && iy < iy0 + 3;
+      if (!in) {
+        EXPECT_EQ(f.flag[i], u.field.flag[i]);
+        EXPECT_EQ(f.u[i], u.field.u[i]);
+      } else if (f.flag[i] == sp::Flag::kReplaced) {
+        // The neighbours' median: the measured flow, within its error (0.2 px).
+        EXPECT_NEAR(f.u[i], 2.5, 0.2);
+        EXPECT_NEAR(f.v[i], 1.25, 0.2);
+      }
+    }
+  // The true displacement matches the images far better than the cluster's.
+  const double x = u.field.x_px[4], y = u.field.y_px[4];
+  EXPECT_GT(sp::window_zncc(u.a, u.b, x, y, 2.5, 1.25, 16), 0.9);
+  EXPECT_LT(sp::window_zncc(u.a, u.b, x, y, 6.82, -5.23, 16), 0.5);
+}
+
+namespace {
+
+// An independent judge of a field on a real pair: for every valid or replaced
+// vector, candidates are the three highest peaks of a plain correlation (no
+// deformation, no predictor) of 2n-px windows centred on the vector, zero, and the
+// median of its valid 5x5 neighbours; a vector is "beaten" when one of them
+// matches the images (window_zncc) better by more than `margin` both in the n x n
+// window and in the concentric 2n x 2n one. (SHAKELAB_JUDGE_VERBOSE=1 lists them.)
+struct Judged {
+  std::size_t values = 0, beaten = 0;
+};
+Judged judge(const sp::FloatImage& a, const sp::FloatImage& b, const sp::VectorField& f, double margin) {
+  Judged j;
+  // A maximum over the ~(2n)^2 displacements of the plain plane is biased upward in
+  // one n x n window (few particles align by chance somewhere: measured on Karman,
+  // 70 % of the candidates that beat a vector by 0.1 in n x n lie 5-16 px away in
+  // sparse regions); a clearly better match must also be better by the margin in the
+  // concentric 2n x 2n window.
+  const double confirm = margin;
+  const int n = f.window_px, m = 2 * n;
+  const auto plans = std::make_shared<const sp::FftPlans>(m);
+  sp::FftCorrelator corr(plans);
+  std::vector<float> wa(static_cast<std::size_t>(m) * m), wb(wa.size()), plane(wa.size());
+  const auto window = [&](const sp::FloatImage& img, int x0, int y0, std::vector<float>& w) {
+    double mean = 0;
+    for (int y = 0; y < m; ++y)
+      for (int x = 0; x < m; ++x) {
+        const float v = img(std::clamp(x0 + x, 0, img.width() - 1), std::clamp(y0 + y, 0, img.height() - 1));
+        w[static_cast<std::size_t>(y * m + x)] = v;
+        mean += v;
+      }
+    mean /= static_cast<double>(w.size());
+    double e = 0;
+    for (auto& v : w) v = static_cast<float>(v - mean), e += v * v;
+    return e;
+  };
+  for (int iy = 0; iy < f.ny; ++iy)
+    for (int ix = 0; ix < f.nx; ++ix) {
+      const auto i = f.at(ix, iy);
+      if (f.flag[i] != sp::Flag::kValid && f.flag[i] != sp::Flag::kReplaced) continue;
+      ++j.values;
+      const double x = f.x_px[static_cast<std::size_t>(ix)], y = f.y_px[static_cast<std::size_t>(iy)];
+      std::vector<std::pair<double, double>> c{{0.0, 0.0}};
+      const int x0 = static_cast<int>(std::lround(x)) - n, y0 = static_cast<int>(std::lround(y)) - n;
+      const double ea = window(a, x0, y0, wa), eb = window(b, x0, y0, wb);
+      if (ea > 0 && eb > 0) {
+        corr.correlate(wa.data(), wb.data(), plane.data());
+        for (auto& q : plane) q = static_cast<float>(q / std::sqrt(ea * eb));
+        for (int k = 0; k < 3; ++k) {
+          const auto p = sp::find_peak(plane.data(), m, sp::SubpixelMethod::kGauss3);
+          if (!p.found) break;
+          c.emplace_back(p.dx, p.dy);
+          const int cx = static_cast<int>(std::lround(p.dx)), cy = static_cast<int>(std::lround(p.dy));
+          for (int dy = -2; dy <= 2; ++dy)
+            for (int dx = -2; dx <= 2; ++dx)
+              plane[static_cast<std::size_t>((((cy + dy) % m + m) % m) * m + (((cx + dx) % m + m) % m))] = 0;
+        }
+      }
+      std::vector<float> nu, nv;
+      for (int dy = -2; dy <= 2; ++dy)
+        for (int dx = -2; dx <= 2; ++dx) {
+          const int jx = ix + dx, jy = iy + dy;
+          if ((!dx && !dy) || jx < 0 || jy < 0 || jx >= f.nx || jy >= f.ny) continue;
+          if (f.flag[f.at(jx, jy)] != sp::Flag::kValid) continue;
+          nu.push_back(f.u[f.at(jx, jy)]);
+          nv.push_back(f.v[f.at(jx, jy)]);
+        }
+      if (!nu.empty()) {
+        std::nth_element(nu.begin(), nu.begin() + static_cast<std::ptrdiff_t>(nu.size() / 2), nu.end());
+        std::nth_element(nv.begin(), nv.begin() + static_cast<std::ptrdiff_t>(nv.size() / 2), nv.end());
+        c.emplace_back(nu[nu.size() / 2], nv[nv.size() / 2]);
+      }
+      const double own = sp::window_zncc(a, b, x, y, f.u[i], f.v[i], n);
+      for (const auto& [cu, cv] : c)
+        if (std::hypot(cu - f.u[i], cv - f.v[i]) >= 0.5 && sp::window_zncc(a, b, x, y, cu, cv, n) > own + margin &&
+            sp::window_zncc(a, b, x, y, cu, cv, m) > sp::window_zncc(a, b, x, y, f.u[i], f.v[i], m) + confirm) {
+          ++j.beaten;
+          if (std::getenv("SHAKELAB_JUDGE_VERBOSE"))
+            std::printf("beaten: (%d,%d) at (%.0f,%.0f) flag %d value (%.2f,%.2f) zncc %.3f by (%.2f,%.2f) zncc %.3f\n", ix,
+                        iy, x, y, static_cast<int>(f.flag[i]), f.u[i], f.v[i], own, cu, cv,
+                        sp::window_zncc(a, b, x, y, cu, cv, n));
+          break;
+        }
+    }
+  return j;
+}
+
+sp::FloatImage load(const std::filesystem::path& p) {
+  const cv::Mat m = cv::imread(p.string(), cv::IMREAD_GRAYSCALE);
+  sp::FloatImage out(m.cols, m.rows);
+  for (int y = 0; y < m.rows; ++y)
+    for (int x = 0; x < m.cols; ++x) out(x, y) = m.at<std::uint8_t>(y, x) / 255.0f;
+  return out;
+}
+
+void real_pair(const std::string& dir, const std::string& fa, const std::string& fb) {
+  const auto root = shakelab::test::shared_data(dir);
+  if (root.empty() || !std::filesystem::exists(root / fa))
+    GTEST_SKIP() << "shared data " << dir << " absent (../shared/data)";
+  const auto a = load(root / fa), b = load(root / fb);
+  ASSERT_GT(a.width(), 0);
+  sp::PivOptions before;
+  before.validation.median_iterative = false;
+  before.validation.cluster_radius = 0;
+  before.validation.match_margin = 0;
+  const sp::PivOptions now;
+  sp::PivSummary s1;
+  const auto f0 = sp::PivAnalyzer(before).analyze(a, b), f1 = sp::PivAnalyzer(now).analyze(a, b, nullptr, &s1);
+  const double margin = now.validation.match_margin;
+  const auto j0 = judge(a, b, f0, margin), j1 = judge(a, b, f1, margin);
+  const auto frac = [](std::size_t k, std::size_t n) { return n ? 100.0 * k / n : 0.0; };
+  std::printf("%s: image-matching check rejected %zu valid and %zu replaced of %zu\n", dir.c_str(),
+              s1.match.rejected_valid, s1.match.rejected_replaced, s1.match.checked);
+  std::printf("%s: before: %zu values (%.1f %% replaced), beaten %zu (%.2f %%); now: %zu values (%.1f %% replaced), "
+              "beaten %zu (%.2f %%), coverage now/before %.3f\n",
+              dir.c_str(), j0.values, frac(f0.count(sp::Flag::kReplaced), f0.size()), j0.beaten, frac(j0.beaten, j0.values),
+              j1.values, frac(f1.count(sp::Flag::kReplaced), f1.size()), j1.beaten, frac(j1.beaten, j1.values),
+              static_cast<double>(j1.values) / std::max<std::size_t>(1, j0.values));
+  const auto big = [](const sp::VectorField& f) {
+    std::size_t k = 0;
+    for (std::size_t i = 0; i < f.size(); ++i)
+      k += (f.flag[i] == sp::Flag::kValid || f.flag[i] == sp::Flag::kReplaced) && std::hypot(f.u[i], f.v[i]) > 5;
+    return k;
+  };
+  std::printf("%s: values longer than 5 px: before %zu, now %zu\n", dir.c_str(), big(f0), big(f1));
+  // The criterion: no reported value that the images clearly contradict.
+  // The judge's candidates differ from the check's (plain 2n-window peaks reach 16 px
+  // away, the check's n-window peaks 8 px), so allow what it alone finds up to 0.2 %
+  // of the values (measured 0 on test5, 0.07 % on Karman: docs/piv.md).
+  EXPECT_LE(frac(j1.beaten, j1.values), 0.2);
+  EXPECT_LE(j1.beaten, j0.beaten);
+  // Coverage: at least 90 % of the vectors reported before stay values.
+  EXPECT_GE(static_cast<double>(j1.values), 0.9 * static_cast<double>(j0.values));
+}
+
+}  // namespace
+
+TEST(RealPairs, OpenPivTest5) { real_pair("openpiv_python_real_pairs/test5", "Pattern_1_A.tif", "Pattern_1_B.tif"); }
+
+TEST(RealPairs, UvmatKarman) {
+  real_pair("fluidimage_uvmat_oseen_karman/Karman/Images", "Karman_01.bmp", "Karman_02.bmp");
+}
+
+
+namespace {
+// A pair with a static bright textured block (a wall or needle, as in test2) and a
+// moving base plate with a faint texture of its own (moves with the plate, so plain
+// PIV measures it), over a uniform particle flow.
+struct MaskScene {
+  sp::FloatImage a, b;
+  double base_a = 200.3, base_b = 202.6;  // plate moves down 2.3 px
+  int bx0 = 170, bx1 = 230, by0 = 40, by1 = 120;
+};
+MaskScene mask_scene() {
+  MaskScene m;
+  sp::FlowOptions flow;
+  sp::ParticleOptions part;
+  part.seed = shakelab::test::test_seed(31);
+  part.noise_sigma = 0.01;
+  const auto pair = sp::render_pair(flow, part);
+  m.a = to_float_image(pair.a, pair.bit_depth);
+  m.b = to_float_image(pair.b, pair.bit_depth);
+  std::mt19937_64 rng(part.seed + 1);
+  std::normal_distribution<float> noise(0.0f, 0.01f);
+  std::uniform_real_distribution<float> speckle(0.0f, 0.25f);
+  sv::Image<float> block(m.bx1 - m.bx0, m.by1 - m.by0);
+  for (std::size_t i = 0; i < block.size(); ++i) block.data()[i] = 0.65f + speckle(rng);
+  const auto paint = [&](sp::FloatImage& img, double base) {
+    for (int y = 0; y < img.height(); ++y)
+      for (int x = 0; x < img.width(); ++x) {
+        if (x >= m.bx0 && x < m.bx1 && y >= m.by0 && y < m.by1)
+          img(x, y) = block(x - m.bx0, y - m.by0) + noise(rng);
+        // Plate: area coverage of the row, texture fixed to the plate (y - base).
+        const double cov = std::clamp(y + 1.0 - base, 0.0, 1.0);
+        if (cov > 0) {
+          const double tex = 0.6 + 0.03 * std::sin(2 * std::numbers::pi * x / 23.0) *
+                                       std::sin(2 * std::numbers::pi * (y + 0.5 - base) / 17.0);
+          img(x, y) = static_cast<float>((1 - cov) * img(x, y) + cov * tex + noise(rng));
+        }
+      }
+  };
+  paint(m.a, m.base_a);
+  paint(m.b, m.base_b);
+  return m;
+}
+
+// Vectors whose window lies mostly on the block or on the plate.
+std::size_t reported_on_structures(const sp::VectorField& f, const MaskScene& m) {
+  std::size_t n = 0;
+  for (int iy = 0; iy < f.ny; ++iy)
+    for (int ix = 0; ix < f.nx; ++ix) {
+      const double x = f.x_px[static_cast<std::size_t>(ix)], y = f.y_px[static_cast<std::size_t>(iy)];
+      const bool on_block = x > m.bx0 + 4 && x < m.bx1 - 4 && y > m.by0 + 4 && y < m.by1 - 4;
+      const bool on_plate = y > m.base_b + 4;
+      const auto fl = f.flag[f.at(ix, iy)];
+      if ((on_block || on_plate) && (fl == sp::Flag::kValid || fl == sp::Flag::kReplaced)) ++n;
+    }
+  return n;
+}
+}  // namespace
+
+TEST(AutoMask, StaticWallAndMovingPlateAreMaskedNotValid) {
+  const auto m = mask_scene();
+  const sp::PivAnalyzer an{sp::PivOptions{}};
+  const auto plain = an.analyze(m.a, m.b);
+  // Without a mask PIV reports vectors on both structures (the problem).
+  EXPECT_GT(reported_on_structures(plain, m), 10u);
+  sv::AutoMaskOptions opt;
+  const auto statics = sv::static_mask_from_pair(m.a, m.b, opt);
+  const auto walls = sv::detect_walls(m.a.view());
+  const auto ba = sv::detect_base(m.a.view(), walls, {}), bb = sv::detect_base(m.b.view(), walls, {});
+  ASSERT_TRUE(ba.found && bb.found) << ba.reason << " / " << bb.reason;
+  // The plate edge to 0.3 px (the base tests' bound) in both frames.
+  EXPECT_NEAR(ba.row_px, m.base_a, 0.3);
+  EXPECT_NEAR(bb.row_px, m.base_b, 0.3);
+  sv::Image<std::uint8_t> mask;
+  sv::compose_mask(mask, m.a.width(), m.a.height(), &statics, &walls, std::min(ba.row_px, bb.row_px), nullptr, opt);
+  // Most of the block's pixels are found static; few particle pixels are.
+  std::size_t in_block = 0, outside = 0, outside_total = 0;
+  for (int y = 0; y < m.a.height(); ++y)
+    for (int x = 0; x < m.a.width(); ++x) {
+      // The block shrunk by half the statistics box (whose edge rows see the flow).
+      const int e = opt.pair_box_px / 2;
+      const bool core = x >= m.bx0 + e && x < m.bx1 - e && y >= m.by0 + e && y < m.by1 - e;
+      if (core) in_block += statics(x, y) != 0;
+      if (x >= m.bx0 - e && x < m.bx1 + e && y >= m.by0 - e && y < m.by1 + e) continue;
+      if (y < m.base_a - 5) outside += statics(x, y) != 0, ++outside_total;
+    }
+  EXPECT_GT(in_block, 0.98 * (m.bx1 - m.bx0 - 8) * (m.by1 - m.by0 - 8));
+  EXPECT_LT(outside, 0.02 * outside_total);
+  const auto masked = an.analyze(m.a, m.b, &mask);
+  EXPECT_EQ(reported_on_structures(masked, m), 0u);
+  // The flow itself is still measured: most vectors away from the structures valid.
+  std::size_t flow = 0, flow_valid = 0;
+  for (int iy = 0; iy < masked.ny; ++iy)
+    for (int ix = 0; ix < masked.nx; ++ix) {
+      const double x = masked.x_px[static_cast<std::size_t>(ix)], y = masked.y_px[static_cast<std::size_t>(iy)];
+      if (x > m.bx0 - 16 && x < m.bx1 + 16 && y > m.by0 - 16 && y < m.by1 + 16) continue;
+      if (y > m.base_a - 16) continue;
+      ++flow;
+      flow_valid += masked.flag[masked.at(ix, iy)] == sp::Flag::kValid;
+    }
+  EXPECT_GT(flow_valid, 0.95 * flow);
+}
