@@ -31,9 +31,9 @@ done
 "$bin" profile --overlay "$out/profile_1d.h5" "$out/profile_4d.h5" \
   --labels "strip 1 d above base" "strip 4 d above base" -o "$out/profiles_overlay.png"
 
-step "PIV, 64 -> 32 -> 16 px windows, 50 % overlap, consecutive frames 1 ms apart"
+step "PIV, 64 -> 32 -> 16 px windows, 50 % overlap, consecutive frames 1 ms apart; automatic mask (base plate, walls, static)"
 "$bin" piv "$movie" --fps 1000 --frames 0:20 --particle-diameter-px 4.96 --particle-diameter-mm 1 \
-  --shake-hz 27.3 --derived vorticity,speed -o "$out/piv.h5" $q
+  --shake-hz 27.3 --derived vorticity,speed --mask auto -o "$out/piv.h5" $q
 
 step "temporal symmetry of the synthetic bed (11 periods; period-2 wave beside a gas)"
 "$bin" symmetry "$data/synthetic_bed.mkv" --fps 1000 --shake-hz 27.3 --particle-diameter-px 4 \

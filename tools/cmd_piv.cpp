@@ -332,7 +332,13 @@ void run_piv(PivCliOpts& o) {
       for (int x = 0; x < w; ++x) mask(x, y) = m.at<std::uint8_t>(y, x);
   }
   std::unique_ptr<AutoMasker> masker;
-  if (auto_mask) masker = std::make_unique<AutoMasker>(two_images ? nullptr : &o.in, w, h, mask, vision::AutoMaskOptions{});
+  if (auto_mask) {
+    // Half a final window above the base and inside the walls: a window is masked when
+    // more than half of it is, so every window that contains plate or wall is.
+    vision::AutoMaskOptions amo;
+    amo.margin_px = p.windows_px.back() / 2;
+    masker = std::make_unique<AutoMasker>(two_images ? nullptr : &o.in, w, h, mask, amo);
+  }
   const auto mask_for = [&](const piv::FloatImage& ma, const piv::FloatImage& mb) -> const piv::MaskImage* {
     if (masker) return &masker->for_pair(ma, mb);
     return mask.empty() ? nullptr : &mask;

@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
 #include <numbers>
 #include <random>
 #include <opencv2/imgcodecs.hpp>
@@ -16,6 +17,8 @@
 #include "shakelab/piv/synthetic_flow.hpp"
 #include "shakelab/vision/auto_mask.hpp"
 #include "shakelab/vision/base.hpp"
+#include "shakelab/vision/hdf5_io.hpp"
+#include "shakelab/vision/synthetic.hpp"
 #include "test_support.hpp"
 
 namespace sp = shakelab::piv;
@@ -387,4 +390,43 @@ TEST(AutoMask, StaticWallAndMovingPlateAreMaskedNotValid) {
       flow_valid += masked.flag[masked.at(ix, iy)] == sp::Flag::kValid;
     }
   EXPECT_GT(flow_valid, 0.95 * flow);
+}
+
+// `shakelab piv MOVIE --mask auto` on a kinematic movie (synth-bed: moving plate,
+// particles on it): no vector whose window reaches the plate is reported.
+TEST(AutoMaskCli, NoVectorsOnTheMovingPlate) {
+  const auto dir = shakelab::test::scratch_dir();
+  const auto movie = (dir / "bed.h5").string(), out = (dir / "piv.h5").string();
+  auto r = shakelab::test::run_cli({"synth-bed", "-o", movie, "--frames", "6", "--width", "256", "--height", "128",
+                                    "--base-row", "100", "--amplitude-px", "8", "-q"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = shakelab::test::run_cli({"piv", movie, "--fps", "1000", "-o", out, "--mask", "auto", "-q", "--no-pictures"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("auto mask: base"), std::string::npos) << r.output;
+  shakelab::vision::H5Reader h5(out);
+  std::vector<hsize_t> dims;
+  const auto flag = h5.read<std::uint8_t>("/piv/flag", &dims);
+  const auto y = h5.read<float>("/piv/y");
+  const auto fa = h5.read<std::int64_t>("/piv/frame_a");
+  ASSERT_EQ(dims.size(), 3u);
+  const std::size_t per = dims[1] * dims[2];
+  sv::SyntheticBedOptions bed;  // the defaults synth-bed used, with the options above
+  bed.width_px = 256;
+  bed.height_px = 128;
+  bed.base_rest_row = 100;
+  bed.amplitude_px = 8;
+  sv::SyntheticBed model(bed);
+  std::size_t on_plate = 0, near = 0;
+  for (std::size_t p = 0; p < dims[0]; ++p) {
+    // Highest plate position over the pair (the plate moves during it).
+    const double base = std::min(model.base_row(fa[p] / 1000.0), model.base_row((fa[p] + 1) / 1000.0));
+    for (std::size_t i = 0; i < per; ++i) {
+      const auto fl = static_cast<sp::Flag>(flag[p * per + i]);
+      const bool value = fl == sp::Flag::kValid || fl == sp::Flag::kReplaced;
+      // A 16 px final window centred at y reaches the plate when y + 8 > base.
+      if (y[i] + 8 > base + 1) on_plate += value, ++near;
+    }
+  }
+  EXPECT_GT(near, 0u);
+  EXPECT_EQ(on_plate, 0u);
 }
