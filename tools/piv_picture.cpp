@@ -114,6 +114,20 @@ cv::Mat render_field(const piv::FloatImage& frame, const piv::VectorField& f, co
   for (float q : m.values)
     if (std::isfinite(q)) vmax = std::max(vmax, static_cast<double>(std::abs(q)));
   m.value_limits = std::make_pair(-vmax, vmax);
+  // The heat map draws at most 4 px per cell, so a small field (a 256 px image gives
+  // ~31 columns) makes an axis too short for its tick labels, which then run
+  // together; each cell is repeated k x k times so that the map is >= 400 px wide
+  // (nearest-neighbour look unchanged).
+  const int k = std::max(1, static_cast<int>(std::ceil(100.0 / std::max(1, std::min(f.nx, f.ny)))));
+  if (k > 1) {
+    std::vector<float> up(static_cast<std::size_t>(f.nx) * k * f.ny * k);
+    for (int r = 0; r < f.ny * k; ++r)
+      for (int c = 0; c < f.nx * k; ++c)
+        up[static_cast<std::size_t>(r) * f.nx * k + c] = m.values[f.at(c / k, r / k)];
+    m.values = std::move(up);
+    m.rows = f.ny * k;
+    m.cols = f.nx * k;
+  }
   m.colormap = cv::COLORMAP_JET;
   m.x_min = f.x_px.front() - 0.5 * f.step_px;
   m.x_max = f.x_px.back() + 0.5 * f.step_px;
