@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "common.hpp"
+#include "shakelab/vision/base.hpp"
 #include "shakelab/vision/binarize.hpp"
 #include "shakelab/vision/hdf5_io.hpp"
 #include "shakelab/vision/interrupt.hpp"
@@ -31,6 +32,7 @@ struct ProfileOpts {
   int background_frames = 0;
   std::vector<std::string> overlay, labels;
   std::string title;
+  bool follow_base = false;  // strip moves with the base detected in each frame (issue 13)
 };
 
 constexpr int kMaxSpaceTimeRows = 2000;
@@ -61,8 +63,10 @@ vision::Series mean_series(const std::vector<float>& x, const std::vector<float>
   for (std::size_t i = 0; i < mean.size(); ++i) {
     s.x.push_back(x[i] / scale);
     s.y.push_back(mean[i]);
-    s.band_low.push_back(mean[i] - sd[i]);
-    s.band_high.push_back(mean[i] + sd[i]);
+    // Solid fractions and intensities (fraction of full scale) lie in [0, 1]; a band
+    // beyond it would show impossible values (issue 13).
+    s.band_low.push_back(std::max(0.0f, mean[i] - sd[i]));
+    s.band_high.push_back(std::min(1.0f, mean[i] + sd[i]));
   }
   return s;
 }
@@ -104,7 +108,10 @@ void run_profile(ProfileOpts o) {
   // The strip: rows of the delivered (ROI) frames.
   vision::Strip strip;
   std::string strip_option;
-  const bool by_d = !std::isnan(o.base_y);
+  const bool by_d = !std::isnan(o.base_y) || o.follow_base;
+  if (o.follow_base && (!o.strip_y.empty() || !std::isnan(o.base_y)))
+    throw Error("--follow-base places the strip in diameters above the base found in each frame: give "
+                "--strip-center-d/--strip-height-d, not --strip-y or --base-y");
   if (!o.strip_y.empty() && by_d)
     throw Error("give the strip either as --strip-y or as --base-y with diameters, not both");
   if (!o.strip_y.empty()) {
@@ -113,16 +120,18 @@ void run_profile(ProfileOpts o) {
     strip_option = "--strip-y " + o.strip_y;
   } else if (by_d) {
     if (!(o.strip_d.diameter_px > 0))
-      throw Error("--base-y needs --particle-diameter-px (the particle diameter in pixels)");
+      throw Error(std::string(o.follow_base ? "--follow-base" : "--base-y") +
+                  " needs --particle-diameter-px (the particle diameter in pixels)");
     vision::StripInDiameters sd = o.strip_d;
-    sd.base_row = o.base_y;
+    sd.base_row = o.follow_base ? src->height() : o.base_y;  // follow: set per frame
     strip = vision::to_pixels(sd);
-    strip_option = "--base-y/--strip-center-d/--strip-height-d";
+    strip_option = o.follow_base ? "--follow-base/--strip-center-d/--strip-height-d"
+                                 : "--base-y/--strip-center-d/--strip-height-d";
   } else {
     throw Error("no strip given: use --strip-y A:B (rows) or --base-y ROW --particle-diameter-px D "
                 "[--strip-center-d 1 --strip-height-d 2]");
   }
-  vision::check_strip(strip, src->height(), strip_option);
+  if (!o.follow_base) vision::check_strip(strip, src->height(), strip_option);
   std::optional<vision::Image<std::uint16_t>> background;
   if (o.background_frames > 0) background = median_background(o.in, o.background_frames, o.in.quiet);
 
@@ -149,8 +158,25 @@ void run_profile(ProfileOpts o) {
   vision::Frame f;
   bool interrupted = false;
   std::int64_t n = 0;
+  vision::Image<float> base_img;
+  vision::Walls walls;
+  std::vector<double> base_rows;
   try {
     while (src->next(f)) {
+      if (o.follow_base) {
+        // The strip in the container's frame: diameters above this frame's base.
+        base_img.resize(f.width(), f.height());
+        for (int y = 0; y < f.height(); ++y)
+          for (int x = 0; x < f.width(); ++x) base_img(x, y) = static_cast<float>(f.pixels(x, y) / f.max_level());
+        if (n == 0) walls = vision::detect_walls(base_img.view());
+        const auto b = vision::detect_base(base_img.view(), walls, {});
+        if (!b.found) throw Error("--follow-base: frame " + std::to_string(f.index) + " of '" + o.in.path + "': " + b.reason);
+        vision::StripInDiameters sd = o.strip_d;
+        sd.base_row = b.row_px;
+        strip = vision::to_pixels(sd);
+        vision::check_strip(strip, src->height(), strip_option);
+        base_rows.push_back(b.row_px);
+      }
       if (o.binary)
         vision::strip_profile(binarizer.binarize(f).view(), strip, 1.0f / 255.0f, row.data());
       else
@@ -188,7 +214,13 @@ void run_profile(ProfileOpts o) {
   }
   h5.write("/profile/frame_index", frame_index, {{"units", std::string("frame number in source")}});
   h5.write("/profile/time_s", time_s, {{"units", std::string("s")}, {"definition", std::string("frame_index / fps (0 if fps unknown)")}});
-  vision::Attrs attrs{{"strip_row_begin", std::int64_t{strip.row_begin}},
+  if (o.follow_base)
+    h5.write("/profile/base_row_px", base_rows,
+             {{"units", std::string("px")},
+              {"definition", std::string("base plate row detected in each frame (docs/base.md); the strip is placed "
+                                         "strip_center_d above it")}});
+  vision::Attrs attrs{{"follow_base", std::int64_t{o.follow_base ? 1 : 0}},
+                      {"strip_row_begin", std::int64_t{strip.row_begin}},
                       {"strip_row_end", std::int64_t{strip.row_end}},
                       {"strip_rows_note", std::string("rows [begin, end) of the (ROI) frame, rows grow downward")},
                       {"source_file", src->info().path},
@@ -203,7 +235,7 @@ void run_profile(ProfileOpts o) {
   if (d_px > 0) {
     attrs.push_back({"particle_diameter_px", d_px});
     if (by_d) {
-      attrs.push_back({"base_y_px", o.base_y});
+      if (!o.follow_base) attrs.push_back({"base_y_px", o.base_y});
       attrs.push_back({"strip_center_d", o.strip_d.center_d});
       attrs.push_back({"strip_height_d", o.strip_d.height_d});
     }
@@ -280,6 +312,9 @@ void add_profile_command(CLI::App& app) {
   cmd->add_option("--strip-y", o->strip_y, "Strip rows A:B in pixels (B exclusive, rows grow downward)");
   cmd->add_option("--particle-diameter-px", o->strip_d.diameter_px, "Particle diameter in px (gives x in diameters)");
   cmd->add_option("--base-y", o->base_y, "Image row of the container base (for a strip given in diameters)");
+  cmd->add_flag("--follow-base", o->follow_base,
+                "Place the strip (--strip-center-d/--strip-height-d) above the base detected in each frame, so it "
+                "moves with the container (docs/base.md)");
   cmd->add_option("--strip-center-d", o->strip_d.center_d, "Strip centre, diameters above the base")->capture_default_str();
   cmd->add_option("--strip-height-d", o->strip_d.height_d, "Strip height in diameters")->capture_default_str();
   cmd->add_option("--csv", o->csv, "Mean profile CSV (default: OUTPUT_mean.csv)");

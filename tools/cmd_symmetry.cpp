@@ -141,7 +141,9 @@ void write_picture(const std::string& path, const vision::SymmetryResult& r, con
     sp.x_min = 0;
     sp.x_max = image_width / xs;
     const double bin = r.frequency_hz.size() > 1 ? r.frequency_hz[1] : 1.0;
-    sp.y_min = -0.5 * bin;
+    // The axis starts at 0 Hz (no negative frequencies on it, issue 13); the DC bin
+    // is drawn over [0, bin) instead of [-bin/2, bin/2).
+    sp.y_min = 0;
     sp.y_max = r.frequency_hz.back() + 0.5 * bin;
     sp.y_down = false;
     sp.title = "Power spectrum per column (surface, centre of mass, strip intensity; normalised)";

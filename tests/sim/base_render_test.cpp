@@ -115,5 +115,34 @@ TEST(BaseCommand, NoBaseInViewIsAClearError) {
   EXPECT_FALSE(std::filesystem::exists(dir / "base.partial.h5"));
 }
 
+TEST(BaseCommand, ProfileFollowBaseMovesTheStripWithTheBox) {
+  const auto dir = test::scratch_dir();
+  const auto spec = bed_spec(40);
+  const auto sim = (dir / "bed.h5").string();
+  test::write_sim_file(sim, spec.box, test::make_bed_data(spec));
+  const auto out = (dir / "profile.h5").string();
+  const auto r = test::run_cli({"profile", sim, "--follow-base", "--particle-diameter-px", "10", "--strip-center-d",
+                                "1", "--strip-height-d", "2", "-o", out, "-q", "--no-pictures"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto base = (dir / "base.h5").string();
+  ASSERT_EQ(test::run_cli({"base", sim, "-o", base, "-q"}).exit_code, 0);
+  vision::H5Reader p(out), b(base);
+  const auto rows = p.read<double>("/profile/base_row_px");
+  const auto truth = b.read<double>("/base/true_row_px");
+  ASSERT_EQ(rows.size(), truth.size());
+  double lo = 1e9, hi = -1e9;
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    EXPECT_NEAR(rows[i], truth[i], 0.3) << "frame " << i;
+    lo = std::min(lo, rows[i]), hi = std::max(hi, rows[i]);
+  }
+  EXPECT_GT(hi - lo, 20);  // the strip really moved (2 A = 33 px)
+  EXPECT_EQ(p.attr_int("/profile", "follow_base"), 1);
+  // --follow-base and a fixed base row contradict each other: a clear error.
+  const auto bad = test::run_cli({"profile", sim, "--follow-base", "--base-y", "300", "--particle-diameter-px", "10",
+                                  "-o", (dir / "x.h5").string(), "-q"});
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.output.find("--follow-base"), std::string::npos) << bad.output;
+}
+
 }  // namespace
 }  // namespace shakelab::sim
