@@ -290,6 +290,102 @@ TEST(RealPairs, UvmatKarman) {
   real_pair("fluidimage_uvmat_oseen_karman/Karman/Images", "Karman_01.bmp", "Karman_02.bmp");
 }
 
+namespace {
+// The judge above for scattered vectors without neighbours (for a peer's field):
+// candidates are zero and the three highest peaks of a plain 2n-px correlation.
+struct Point {
+  double x, y, u, v;
+};
+std::size_t judge_points(const sp::FloatImage& a, const sp::FloatImage& b, const std::vector<Point>& pts, int n,
+                         double margin) {
+  const int m = 2 * n;
+  const auto plans = std::make_shared<const sp::FftPlans>(m);
+  sp::FftCorrelator corr(plans);
+  std::vector<float> wa(static_cast<std::size_t>(m) * m), wb(wa.size()), plane(wa.size());
+  const auto window = [&](const sp::FloatImage& img, int x0, int y0, std::vector<float>& w) {
+    double mean = 0;
+    for (int y = 0; y < m; ++y)
+      for (int x = 0; x < m; ++x) {
+        const float v = img(std::clamp(x0 + x, 0, img.width() - 1), std::clamp(y0 + y, 0, img.height() - 1));
+        w[static_cast<std::size_t>(y * m + x)] = v;
+        mean += v;
+      }
+    mean /= static_cast<double>(w.size());
+    double e = 0;
+    for (auto& v : w) v = static_cast<float>(v - mean), e += v * v;
+    return e;
+  };
+  std::size_t beaten = 0;
+  for (const auto& p : pts) {
+    std::vector<std::pair<double, double>> c{{0.0, 0.0}};
+    const int x0 = static_cast<int>(std::lround(p.x)) - n, y0 = static_cast<int>(std::lround(p.y)) - n;
+    const double ea = window(a, x0, y0, wa), eb = window(b, x0, y0, wb);
+    if (ea > 0 && eb > 0) {
+      corr.correlate(wa.data(), wb.data(), plane.data());
+      for (auto& q : plane) q = static_cast<float>(q / std::sqrt(ea * eb));
+      for (int k = 0; k < 3; ++k) {
+        const auto pk = sp::find_peak(plane.data(), m, sp::SubpixelMethod::kGauss3);
+        if (!pk.found) break;
+        c.emplace_back(pk.dx, pk.dy);
+        const int cx = static_cast<int>(std::lround(pk.dx)), cy = static_cast<int>(std::lround(pk.dy));
+        for (int dy = -2; dy <= 2; ++dy)
+          for (int dx = -2; dx <= 2; ++dx)
+            plane[static_cast<std::size_t>((((cy + dy) % m + m) % m) * m + (((cx + dx) % m + m) % m))] = 0;
+      }
+    }
+    const double own = sp::window_zncc(a, b, p.x, p.y, p.u, p.v, n), own2 = sp::window_zncc(a, b, p.x, p.y, p.u, p.v, m);
+    for (const auto& [cu, cv] : c)
+      if (std::hypot(cu - p.u, cv - p.v) >= 0.5 && sp::window_zncc(a, b, p.x, p.y, cu, cv, n) > own + margin &&
+          sp::window_zncc(a, b, p.x, p.y, cu, cv, m) > own2 + margin) {
+        ++beaten;
+        if (std::getenv("SHAKELAB_JUDGE_VERBOSE"))
+          std::printf("beaten point (%.1f, %.1f) value (%.2f, %.2f) zncc %.3f by (%.2f, %.2f)\n", p.x, p.y, p.u, p.v, own,
+                      cu, cv);
+        break;
+      }
+  }
+  return beaten;
+}
+}  // namespace
+
+// The peer: UVMAT CIV1 on the same Karman pair (../shared/data SOURCE.md: X column,
+// Y up, row = H - Y; V = -dy; flags -2 on the cylinder/masked vectors). Both fields
+// judged alike (24 px windows, UVMAT's 25 px box rounded to even; no neighbour
+// median, the peer's grid is scattered).
+TEST(RealPairs, KarmanAgainstUvmatCiv) {
+  const auto root = shakelab::test::shared_data("fluidimage_uvmat_oseen_karman/Karman");
+  if (root.empty() || !std::filesystem::exists(root / "Images.civ/Karman_1-2.nc"))
+    GTEST_SKIP() << "shared data fluidimage_uvmat_oseen_karman absent (../shared/data)";
+  const auto a = load(root / "Images/Karman_01.bmp"), b = load(root / "Images/Karman_02.bmp");
+  shakelab::vision::H5Reader nc((root / "Images.civ/Karman_1-2.nc").string());
+  const auto X = nc.read<double>("/Civ1_X"), Y = nc.read<double>("/Civ1_Y"), U = nc.read<double>("/Civ1_U"),
+             V = nc.read<double>("/Civ1_V"), F = nc.read<double>("/Civ1_F");
+  std::vector<Point> peer;
+  for (std::size_t i = 0; i < X.size(); ++i)
+    if (F[i] == 0 && X[i] >= 0 && X[i] < a.width()) peer.push_back({X[i], a.height() - Y[i], U[i], -V[i]});
+  const auto field = sp::PivAnalyzer(sp::PivOptions{}).analyze(a, b);
+  std::vector<Point> ours;
+  for (int iy = 0; iy < field.ny; ++iy)
+    for (int ix = 0; ix < field.nx; ++ix) {
+      const auto i = field.at(ix, iy);
+      if (field.flag[i] == sp::Flag::kValid || field.flag[i] == sp::Flag::kReplaced)
+        ours.push_back({field.x_px[static_cast<std::size_t>(ix)], field.y_px[static_cast<std::size_t>(iy)], field.u[i],
+                        field.v[i]});
+    }
+  const double margin = sp::ValidationOptions{}.match_margin;
+  const auto bp = judge_points(a, b, peer, 24, margin), bo = judge_points(a, b, ours, 24, margin);
+  const double fp = 100.0 * bp / peer.size(), fo = 100.0 * bo / ours.size();
+  // Coverage: the fraction of the image area with a reported vector, per grid cell.
+  const double cover_peer = static_cast<double>(peer.size()) * 20 * 20 / (a.width() * a.height());
+  const double cover_ours = static_cast<double>(ours.size()) * field.step_px * field.step_px / (a.width() * a.height());
+  std::printf("Karman 1-2, judged in 24 px windows: UVMAT CIV1 %zu of %zu beaten (%.2f %%), area %.2f; shakelab %zu of "
+              "%zu (%.2f %%), area %.2f\n",
+              bp, peer.size(), fp, cover_peer, bo, ours.size(), fo, cover_ours);
+  // The criterion: at least as often right as the peer, coverage >= 90 % of it.
+  EXPECT_LE(fo, fp + 0.2);  // 0.2 %: one vector in 540 of the peer's grid is 0.19 %
+  EXPECT_GE(cover_ours, 0.9 * cover_peer);
+}
+
 
 namespace {
 // A pair with a static bright textured block (a wall or needle, as in test2) and a
