@@ -2,8 +2,8 @@ shakelab_add_test(vision_unit_tests
   SOURCES base_test.cpp binarize_test.cpp frame_source_test.cpp profile_test.cpp
   LIBS shakelab::vision)
 shakelab_add_test(vision_cli_tests
-  SOURCES cli_test.cpp
-  LIBS shakelab::vision)
+  SOURCES cli_test.cpp metadata_cli_test.cpp
+  LIBS shakelab::vision opencv_imgcodecs)
 shakelab_add_test(vision_symmetry_tests
   SOURCES symmetry_test.cpp
   LIBS shakelab::vision)
