@@ -264,6 +264,11 @@ MatchSummary image_match_check(const vision::Image<float>& a, const vision::Imag
   const auto beaten = [&](std::size_t i, std::vector<double>& nu, std::vector<double>& nv) {
     const int ix = static_cast<int>(i % static_cast<std::size_t>(f.nx)), iy = static_cast<int>(i / static_cast<std::size_t>(f.nx));
     const double u0 = f.u[i], v0 = f.v[i];
+    const double xc = f.x_px[static_cast<std::size_t>(ix)], yc = f.y_px[static_cast<std::size_t>(iy)];
+    const double own = window_zncc(a, b, xc, yc, u0, v0, n);
+    // ZNCC <= 1: nothing can beat a vector that matches within the margin of perfect
+    // (exact shortcut; most vectors of a clean pair take it).
+    if (own >= 1 - opt.match_margin) return false;
     std::vector<std::pair<double, double>> c;
     for (int k = 0; k < cand.per_vector; ++k) {
       const std::size_t q = i * static_cast<std::size_t>(cand.per_vector) + static_cast<std::size_t>(k);
@@ -273,10 +278,9 @@ MatchSummary image_match_check(const vision::Image<float>& a, const vision::Imag
     if (neighbour_median(f, ix, iy, 1, mu, mv, nu, nv)) c.emplace_back(mu, mv);
     if (neighbour_median(f, ix, iy, 2, mu, mv, nu, nv)) c.emplace_back(mu, mv);
     c.emplace_back(0.0, 0.0);
-    const double own = window_zncc(a, b, f.x_px[static_cast<std::size_t>(ix)], f.y_px[static_cast<std::size_t>(iy)], u0, v0, n);
     for (const auto& [cu, cv] : c) {
       if (std::hypot(cu - u0, cv - v0) < 0.5) continue;
-      const double z = window_zncc(a, b, f.x_px[static_cast<std::size_t>(ix)], f.y_px[static_cast<std::size_t>(iy)], cu, cv, n);
+      const double z = window_zncc(a, b, xc, yc, cu, cv, n);
       if (z > own + opt.match_margin) return true;
     }
     return false;

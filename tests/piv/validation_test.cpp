@@ -275,7 +275,7 @@ void real_pair(const std::string& dir, const std::string& fa, const std::string&
   // The criterion: no reported value that the images clearly contradict.
   // The judge's candidates differ from the check's (plain 2n-window peaks reach 16 px
   // away, the check's n-window peaks 8 px), so allow what it alone finds up to 0.2 %
-  // of the values (measured 0 on test5, 0.07 % on Karman: docs/piv.md).
+  // of the values (measured 0 on test5, 0.06 % on Karman: docs/piv.md).
   EXPECT_LE(frac(j1.beaten, j1.values), 0.2);
   EXPECT_LE(j1.beaten, j0.beaten);
   // Coverage: at least 90 % of the vectors reported before stay values.
