@@ -49,12 +49,14 @@ struct PivCliOpts {
 }
 
 // One image file as a frame (8- or 16-bit grey; colour is converted to grey).
-vision::Frame read_image(const std::string& path, int bit_depth_override) {
+vision::Frame read_image(const std::string& path, int bit_depth_override, vision::Channel channel) {
   const cv::Mat m = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
   if (m.empty()) throw Error("cannot read image '" + path + "'");
   cv::Mat g = m;
-  if (m.channels() == 3) cv::cvtColor(m, g, cv::COLOR_BGR2GRAY);
-  if (m.channels() == 4) cv::cvtColor(m, g, cv::COLOR_BGRA2GRAY);
+  if (m.channels() >= 3 && channel != vision::Channel::kLuma)  // --channel (B, G, R order in OpenCV)
+    cv::extractChannel(m, g, channel == vision::Channel::kBlue ? 0 : channel == vision::Channel::kGreen ? 1 : 2);
+  else if (m.channels() == 3) cv::cvtColor(m, g, cv::COLOR_BGR2GRAY);
+  else if (m.channels() == 4) cv::cvtColor(m, g, cv::COLOR_BGRA2GRAY);
   if (g.depth() != CV_8U && g.depth() != CV_16U)
     throw Error("'" + path + "': expected 8- or 16-bit grey pixels");
   vision::Frame f;
@@ -294,8 +296,9 @@ void run_piv(PivCliOpts& o) {
   if (two_images) {
     if (!o.in.roi.empty() || !o.in.frames.empty())
       throw Error("--roi and --frames apply to a MOVIE, not to an image pair A B");
-    fa = read_image(o.in.path, o.in.bit_depth);
-    fb = read_image(o.image_b, o.in.bit_depth);
+    const auto channel = vision::parse_channel(o.in.channel, "--channel");
+    fa = read_image(o.in.path, o.in.bit_depth, channel);
+    fb = read_image(o.image_b, o.in.bit_depth, channel);
     if (fa.width() != fb.width() || fa.height() != fb.height())
       throw Error("'" + o.image_b + "' is " + std::to_string(fb.width()) + "x" + std::to_string(fb.height()) + " px but '" +
                   o.in.path + "' is " + std::to_string(fa.width()) + "x" + std::to_string(fa.height()) + " px");
