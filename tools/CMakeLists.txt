@@ -20,6 +20,7 @@ add_executable(shakelab
   main.cpp
   # libvision commands
   cmd_info.cpp
+  cmd_base.cpp
   cmd_binarize.cpp
   cmd_profile.cpp
   cmd_synth_bed.cpp
@@ -29,6 +30,7 @@ add_executable(shakelab
   cmd_piv.cpp
   cmd_piv_synth.cpp
   cmd_piv_eval.cpp
+  piv_auto_mask.cpp
   # libsim commands
   cmd_simulate.cpp
   cmd_segregation.cpp

@@ -10,6 +10,7 @@
 #include "cli_names.hpp"
 #include "common.hpp"
 #include "frame_loop.hpp"
+#include "piv_auto_mask.hpp"
 #include "piv_picture.hpp"
 #include "shakelab/piv/analysis.hpp"
 #include "shakelab/piv/field_io.hpp"
@@ -39,12 +40,14 @@ struct PivCliOpts {
 [[noreturn]] void rethrow_with_cli_names(const Error& e) { throw Error(piv_message_to_cli_terms(e.what())); }
 
 // One image file as a frame (8- or 16-bit grey; colour is converted to grey).
-vision::Frame read_image(const std::string& path, int bit_depth_override) {
+vision::Frame read_image(const std::string& path, int bit_depth_override, vision::Channel channel) {
   const cv::Mat m = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
   if (m.empty()) throw Error("cannot read image '" + path + "'");
   cv::Mat g = m;
-  if (m.channels() == 3) cv::cvtColor(m, g, cv::COLOR_BGR2GRAY);
-  if (m.channels() == 4) cv::cvtColor(m, g, cv::COLOR_BGRA2GRAY);
+  if (m.channels() >= 3 && channel != vision::Channel::kLuma)  // --channel (B, G, R order in OpenCV)
+    cv::extractChannel(m, g, channel == vision::Channel::kBlue ? 0 : channel == vision::Channel::kGreen ? 1 : 2);
+  else if (m.channels() == 3) cv::cvtColor(m, g, cv::COLOR_BGR2GRAY);
+  else if (m.channels() == 4) cv::cvtColor(m, g, cv::COLOR_BGRA2GRAY);
   if (g.depth() != CV_8U && g.depth() != CV_16U)
     throw Error("'" + path + "': expected 8- or 16-bit grey pixels");
   vision::Frame f;
@@ -60,8 +63,9 @@ vision::Frame read_image(const std::string& path, int bit_depth_override) {
 void read_image_pair(const PivCliOpts& o, vision::Frame& fa, vision::Frame& fb) {
   if (!o.in.roi.empty() || !o.in.frames.empty())
     throw Error("--roi and --frames apply to a MOVIE, not to an image pair A B");
-  fa = read_image(o.in.path, o.in.bit_depth);
-  fb = read_image(o.image_b, o.in.bit_depth);
+  const auto channel = vision::parse_channel(o.in.channel, "--channel");
+  fa = read_image(o.in.path, o.in.bit_depth, channel);
+  fb = read_image(o.image_b, o.in.bit_depth, channel);
   if (fa.width() != fb.width() || fa.height() != fb.height())
     throw Error("'" + o.image_b + "' is " + std::to_string(fb.width()) + "x" + std::to_string(fb.height()) + " px but '" +
                 o.in.path + "' is " + std::to_string(fa.width()) + "x" + std::to_string(fa.height()) + " px");
@@ -153,6 +157,12 @@ struct PivRun {
   piv::FloatImage last_a;  // the first image of the last pair (background of pictures)
   std::vector<std::string> warnings;
   std::size_t pairs_warned = 0;
+  AutoMasker* masker = nullptr;  // --mask auto: a mask per pair
+  piv::MatchSummary last_match;  // the last pair's image-matching check
+
+  const piv::MaskImage* mask_for(const piv::FloatImage& a, const piv::FloatImage& b) {
+    return masker ? &masker->for_pair(a, b) : mask;
+  }
 
   // Stores one pair's field, in px per recording frame.
   void handle(const piv::FloatImage& a, piv::VectorField f, const piv::PivSummary& s, std::int64_t ia,
@@ -175,6 +185,7 @@ struct PivRun {
                         render_field(a, f, "pair " + std::to_string(ia) + "-" + std::to_string(ib), o.arrow_scale));
     }
     last_a = a;
+    last_match = s.match;
   }
 };
 
@@ -183,7 +194,7 @@ LoopResult analyze_image_pair(PivRun& run, const vision::Frame& fa, const vision
   piv::to_float(fa.pixels.view(), fa.bit_depth, a);
   piv::to_float(fb.pixels.view(), fb.bit_depth, b);
   piv::PivSummary s;
-  const auto f = run.analyzer.analyze(a, b, run.mask, &s);
+  const auto f = run.analyzer.analyze(a, b, run.mask_for(a, b), &s);
   run.handle(a, f, s, 0, 1, false);
   return {1, true};
 }
@@ -193,7 +204,7 @@ LoopResult analyze_pairs(PivRun& run, piv::PairStream& pairs) {
   return run_loop({"piv", pairs.expected_pairs(), "pairs", run.o.in.quiet}, [&] {
     if (!pairs.next()) return false;
     piv::PivSummary s;
-    const auto f = run.analyzer.analyze(pairs.a(), pairs.b(), run.mask, &s, &ws);
+    const auto f = run.analyzer.analyze(pairs.a(), pairs.b(), run.mask_for(pairs.a(), pairs.b()), &s, &ws);
     run.handle(pairs.a(), f, s, pairs.frame_a(), pairs.frame_b(), true);
     return true;
   });
@@ -237,9 +248,16 @@ void report(const PivRun& run, const std::string& csv, const std::string& png) {
                last.ny, last.window_px, last.step_px, run.o.output.c_str());
   if (!csv.empty()) std::fprintf(stderr, ", %s", csv.c_str());
   if (!png.empty()) std::fprintf(stderr, ", %s", png.c_str());
-  std::fprintf(stderr, "\npiv: last pair: %zu valid, %zu replaced, %zu invalid, %zu masked\n",
-               last.count(piv::Flag::kValid), last.count(piv::Flag::kReplaced), last.count(piv::Flag::kInvalid),
-               last.count(piv::Flag::kMasked));
+  const std::size_t nvalid = last.count(piv::Flag::kValid), nrep = last.count(piv::Flag::kReplaced),
+                    ninv = last.count(piv::Flag::kInvalid), nmask = last.count(piv::Flag::kMasked);
+  const double nall = std::max<double>(1.0, static_cast<double>(last.size()));
+  std::fprintf(stderr,
+               "\npiv: last pair: %zu valid (%.1f %%), %zu replaced (%.1f %%), %zu invalid (%.1f %%), %zu masked (%.1f %%)\n",
+               nvalid, 100 * nvalid / nall, nrep, 100 * nrep / nall, ninv, 100 * ninv / nall, nmask, 100 * nmask / nall);
+  if (run.last_match.checked > 0)
+    std::fprintf(stderr, "piv: last pair: image-matching check rejected %zu valid and %zu replaced of %zu vectors\n",
+                 run.last_match.rejected_valid, run.last_match.rejected_replaced, run.last_match.checked);
+  if (run.masker) std::fprintf(stderr, "piv: %s\n", run.masker->describe().c_str());
   if (!run.warnings.empty())
     std::fprintf(stderr, "piv: warning (%zu of %zu pairs): %s\n", run.pairs_warned, run.writer.pairs(),
                  run.warnings.front().c_str());
@@ -263,7 +281,19 @@ void run_piv(PivCliOpts& o) {
   } catch (const Error& e) {
     rethrow_with_cli_names(e);
   }
-  const piv::MaskImage mask = read_mask(o.mask, w, h);
+  std::string mask_file;  // --mask FILE, or the FILE of --mask auto,FILE
+  const bool auto_mask = is_auto_mask(o.mask, mask_file);
+  if (!auto_mask) mask_file = o.mask;
+  if (auto_mask && o.ensemble) throw Error("--mask auto: not available with --ensemble (the base moves between pairs)");
+  const piv::MaskImage mask = read_mask(mask_file, w, h);
+  std::unique_ptr<AutoMasker> masker;
+  if (auto_mask) {
+    // Half a final window above the base and inside the walls: a window is masked when
+    // more than half of it is, so every window that contains plate or wall is.
+    vision::AutoMaskOptions amo;
+    amo.margin_px = p.windows_px.back() / 2;
+    masker = std::make_unique<AutoMasker>(two_images ? nullptr : &o.in, w, h, mask, amo);
+  }
   const piv::PivUnits units = make_units(o, two_images ? o.in.fps : pairs->source().fps());
   const piv::PivAnalyzer analyzer(p);
   vision::OutputFile out(o.output);
@@ -271,7 +301,7 @@ void run_piv(PivCliOpts& o) {
   h5.write_provenance(two_images ? vision::Provenance{command_line(), o.in.path + " " + o.image_b, units.fps}
                                  : provenance_for(pairs->source()));
   piv::PivFileWriter writer(h5, units, derived);
-  PivRun run{o, analyzer, mask.empty() ? nullptr : &mask, writer, {}, {}, 0};
+  PivRun run{o, analyzer, mask.empty() ? nullptr : &mask, writer, {}, {}, 0, masker.get(), {}};
   const LoopResult r = two_images ? analyze_image_pair(run, fa, fb)
                        : o.ensemble ? analyze_ensemble(run, *pairs)
                                     : analyze_pairs(run, *pairs);
@@ -331,7 +361,12 @@ void add_piv_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--max-displacement-px", o->piv.validation.max_displacement_px, "Reject |u| or |v| above this (0 = off)")
       ->capture_default_str();
-  cmd->add_option("--mask", o->mask, "Static mask image, same size as the frames: nonzero pixels are excluded");
+  cmd->add_option("--mask", o->mask,
+                  "Static mask image, same size as the frames: nonzero pixels are excluded; 'auto' masks the base\n"
+                  "plate and below, the side walls and static structures; 'auto,FILE' adds FILE (docs/piv.md)");
+  cmd->add_option("--match-margin", o->piv.validation.match_margin,
+                  "Image-matching check: reject a vector that a candidate beats by this much ZNCC (0 = off)")
+      ->capture_default_str();
   cmd->add_option("--min-texture", o->piv.min_texture,
                   "Mask windows whose s.d. (fraction of full scale) is below this (0 = off)")->capture_default_str();
   cmd->add_option("--threads", o->piv.threads, "Worker threads (0 = all cores)")->capture_default_str();

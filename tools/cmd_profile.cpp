@@ -7,6 +7,7 @@
 
 #include "common.hpp"
 #include "frame_loop.hpp"
+#include "shakelab/vision/base.hpp"
 #include "shakelab/vision/binarize.hpp"
 #include "shakelab/vision/hdf5_io.hpp"
 #include "shakelab/tools/interrupt.hpp"
@@ -32,6 +33,7 @@ struct ProfileOpts {
   int background_frames = 0;
   std::vector<std::string> overlay, labels;
   std::string title;
+  bool follow_base = false;  // strip moves with the base detected in each frame (issue 13)
 };
 
 constexpr int kMaxSpaceTimeRows = 2000;
@@ -43,8 +45,10 @@ Series mean_series(const std::vector<float>& x, const std::vector<float>& mean,
   for (std::size_t i = 0; i < mean.size(); ++i) {
     s.x.push_back(x[i] / scale);
     s.y.push_back(mean[i]);
-    s.band_low.push_back(mean[i] - sd[i]);
-    s.band_high.push_back(mean[i] + sd[i]);
+    // Solid fractions and intensities (fraction of full scale) lie in [0, 1]; a band
+    // beyond it would show impossible values (issue 13).
+    s.band_low.push_back(std::max(0.0f, mean[i] - sd[i]));
+    s.band_high.push_back(std::min(1.0f, mean[i] + sd[i]));
   }
   return s;
 }
@@ -85,7 +89,10 @@ void run_overlay(const ProfileOpts& o) {
 vision::Strip profile_strip(const ProfileOpts& o, int image_height) {
   vision::Strip strip;
   std::string option;
-  const bool by_d = !std::isnan(o.base_y);
+  const bool by_d = !std::isnan(o.base_y) || o.follow_base;
+  if (o.follow_base && (!o.strip_y.empty() || !std::isnan(o.base_y)))
+    throw Error("--follow-base places the strip in diameters above the base found in each frame: give "
+                "--strip-center-d/--strip-height-d, not --strip-y or --base-y");
   if (!o.strip_y.empty() && by_d)
     throw Error("give the strip either as --strip-y or as --base-y with diameters, not both");
   if (!o.strip_y.empty()) {
@@ -94,7 +101,9 @@ vision::Strip profile_strip(const ProfileOpts& o, int image_height) {
     option = "--strip-y " + o.strip_y;
   } else if (by_d) {
     if (!(o.strip_d.diameter_px > 0))
-      throw Error("--base-y needs --particle-diameter-px (the particle diameter in pixels)");
+      throw Error(std::string(o.follow_base ? "--follow-base" : "--base-y") +
+                  " needs --particle-diameter-px (the particle diameter in pixels)");
+    if (o.follow_base) return vision::to_pixels(o.strip_d);  // placed per frame
     vision::StripInDiameters sd = o.strip_d;
     sd.base_row = o.base_y;
     strip = vision::to_pixels(sd);
@@ -109,7 +118,8 @@ vision::Strip profile_strip(const ProfileOpts& o, int image_height) {
 
 vision::Attrs profile_attrs(const ProfileOpts& o, const vision::Strip& strip, const vision::FrameSource& src,
                             const LoopResult& r) {
-  vision::Attrs attrs{{"strip_row_begin", std::int64_t{strip.row_begin}},
+  vision::Attrs attrs{{"follow_base", std::int64_t{o.follow_base ? 1 : 0}},
+                      {"strip_row_begin", std::int64_t{strip.row_begin}},
                       {"strip_row_end", std::int64_t{strip.row_end}},
                       {"strip_rows_note", std::string("rows [begin, end) of the (ROI) frame, rows grow downward")},
                       {"source_file", src.info().path},
@@ -123,8 +133,8 @@ vision::Attrs profile_attrs(const ProfileOpts& o, const vision::Strip& strip, co
   if (o.binary) attrs.push_back({"threshold", std::string(vision::to_string(o.bin.method))});
   if (o.strip_d.diameter_px > 0) {
     attrs.push_back({"particle_diameter_px", o.strip_d.diameter_px});
-    if (!std::isnan(o.base_y)) {
-      attrs.push_back({"base_y_px", o.base_y});
+    if (!std::isnan(o.base_y) || o.follow_base) {
+      if (!o.follow_base) attrs.push_back({"base_y_px", o.base_y});
       attrs.push_back({"strip_center_d", o.strip_d.center_d});
       attrs.push_back({"strip_height_d", o.strip_d.height_d});
     }
@@ -157,7 +167,7 @@ void run_profile(ProfileOpts o) {
   o.bin.method = vision::parse_threshold_method(o.method);
   o.bin.validate();
   auto src = vision::prefetch(open_input(o.in));
-  const vision::Strip strip = profile_strip(o, src->height());
+  const vision::Strip strip0 = profile_strip(o, src->height());
   std::optional<vision::Image<std::uint16_t>> background;
   if (o.background_frames > 0) background = median_background(o.in, o.background_frames, o.in.quiet);
 
@@ -171,7 +181,15 @@ void run_profile(ProfileOpts o) {
   vision::SpaceTimeBins st(expected, w, kMaxSpaceTimeRows);
   std::vector<float> row(static_cast<std::size_t>(w));
   vision::FrameBinarizer binarizer(o.bin, std::move(background));
+  vision::BaseFollower base;
+  vision::Strip strip = strip0;
   const LoopResult r = for_each_frame(*src, {"profile", expected, "frames", o.in.quiet}, [&](const vision::Frame& f) {
+    if (o.follow_base) {  // the strip in the container's frame: diameters above this frame's base
+      vision::StripInDiameters sd = o.strip_d;
+      sd.base_row = base.next(f, o.in.path);
+      strip = vision::to_pixels(sd);
+      vision::check_strip(strip, f.height(), "--follow-base/--strip-center-d/--strip-height-d");
+    }
     if (o.binary)
       vision::strip_profile(binarizer.binarize(f).view(), strip, 1.0f / 255.0f, row.data());
     else
@@ -181,6 +199,7 @@ void run_profile(ProfileOpts o) {
     return true;
   });
   require_frames(r.items, o.in.path);
+  pw.set_base_rows(base.rows());
   pw.finish(profile_attrs(o, strip, *src, r));
   h5.close();
   commit_or_keep(out, r, "profile", "frames");
@@ -228,6 +247,9 @@ void add_profile_command(CLI::App& app) {
   cmd->add_option("--strip-y", o->strip_y, "Strip rows A:B in pixels (B exclusive, rows grow downward)");
   cmd->add_option("--particle-diameter-px", o->strip_d.diameter_px, "Particle diameter in px (gives x in diameters)");
   cmd->add_option("--base-y", o->base_y, "Image row of the container base (for a strip given in diameters)");
+  cmd->add_flag("--follow-base", o->follow_base,
+                "Place the strip (--strip-center-d/--strip-height-d) above the base detected in each frame, so it "
+                "moves with the container (docs/base.md)");
   cmd->add_option("--strip-center-d", o->strip_d.center_d, "Strip centre, diameters above the base")->capture_default_str();
   cmd->add_option("--strip-height-d", o->strip_d.height_d, "Strip height in diameters")->capture_default_str();
   cmd->add_option("--csv", o->csv, "Mean profile CSV (default: OUTPUT_mean.csv)");

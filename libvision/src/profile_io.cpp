@@ -46,6 +46,11 @@ void ProfileWriter::finish(const Attrs& attrs) {
   h5_.write("/profile/frame_index", frame_index_, {{"units", std::string("frame number in source")}});
   h5_.write("/profile/time_s", time_s_,
             {{"units", std::string("s")}, {"definition", std::string("frame_index / fps (0 if fps unknown)")}});
+  if (!base_rows_.empty())
+    h5_.write("/profile/base_row_px", base_rows_,
+              {{"units", std::string("px")},
+               {"definition", std::string("base plate row detected in each frame (docs/base.md); the strip is placed "
+                                          "strip_center_d above it")}});
   h5_.set_attrs("/profile", attrs);
 }
 

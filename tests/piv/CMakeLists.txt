@@ -8,3 +8,7 @@ shakelab_add_test(piv_cli_tests
 shakelab_add_test(piv_planner_thread_tests
   SOURCES planner_thread_test.cpp
   LIBS shakelab::piv Threads::Threads)
+# --- robust validation, image-matching check, real pairs (issue 13)
+shakelab_add_test(piv_validation_tests
+  SOURCES validation_test.cpp
+  LIBS shakelab::piv opencv_imgcodecs)

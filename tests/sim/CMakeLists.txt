@@ -22,3 +22,7 @@ shakelab_add_test(sim_piv_render_tests
 shakelab_add_test(sim_particle_symmetry_tests
   SOURCES particle_symmetry_test.cpp
   LIBS shakelab::sim)
+# --- base plate detection on rendered simulations (issue 13)
+shakelab_add_test(sim_base_tests
+  SOURCES base_render_test.cpp
+  LIBS shakelab::sim)

@@ -26,7 +26,11 @@ class ProfileWriter {
   const std::vector<double>& time_s() const { return time_s_; }
   // Column centres x + 0.5, px.
   std::vector<float> x_px() const;
-  // mean, std, x_px (x_d), frame_index, time_s, and `attrs` on /profile.
+  // The strip followed the base (profile --follow-base): the base row of each
+  // frame, written by finish() as /profile/base_row_px.
+  void set_base_rows(std::vector<double> rows) { base_rows_ = std::move(rows); }
+  // mean, std, x_px (x_d), frame_index, time_s, base_row_px (when set), and `attrs`
+  // on /profile.
   void finish(const Attrs& attrs);
 
  private:
@@ -37,6 +41,7 @@ class ProfileWriter {
   ProfileStatistics stats_;
   std::vector<std::int64_t> frame_index_;
   std::vector<double> time_s_;
+  std::vector<double> base_rows_;
 };
 
 // What a profile file holds (the time series is not read).
