@@ -30,9 +30,10 @@ void write_and_read_back(const std::string& path, bool lossless) {
   for (int k = 0; k < 3; ++k) {
     ASSERT_TRUE(src->next(f)) << path << " frame " << k;
     ASSERT_EQ(f.width(), 24);
-    if (lossless)
+    if (lossless) {
       for (int y = 0; y < 16; ++y)
         for (int x = 0; x < 24; ++x) ASSERT_EQ(f.pixels(x, y), frame(k)(x, y)) << path << " (" << x << "," << y << ")";
+    }
   }
   EXPECT_FALSE(src->next(f));
 }
