@@ -24,6 +24,7 @@ struct PatternsOpts {
   std::string rows, method = "otsu", output, plot, piv;
   double base_row = std::nan(""), base_amplitude_px = 0, base_phase_rad = 0;
   double flow_min_fraction = 0.1;
+  double diameter_px = 0;  // required for movies; simulation files: the camera's
   bool no_pictures = false;
 };
 
@@ -201,6 +202,10 @@ vision::MeanFlow flow_from_sim(const std::string& path, const sim::Camera& cam, 
 }
 
 void run_patterns(PatternsOpts o) {
+  const bool simulation = sim::is_simulation_file(o.in.path);
+  if (!simulation && !(o.diameter_px > 0))
+    throw Error("--particle-diameter-px is required for a movie (the columns and the thresholds are in diameters)");
+  if (o.diameter_px > 0) o.a.patterns.diameter_px = o.diameter_px;
   o.a.patterns.validate();
   auto& so = o.a.symmetry;
   so.binarize.method = vision::parse_threshold_method(o.method);
@@ -217,7 +222,7 @@ void run_patterns(PatternsOpts o) {
   const auto roi = o.in.to_source_options().roi;
   BaseTrack base{{}, o.base_row, o.base_amplitude_px, o.base_phase_rad, so.shake_hz, so.fps, roi ? double(roi->y) : 0.0, o.base_row};
   vision::MeanFlow flow;
-  if (sim::is_simulation_file(o.in.path)) {
+  if (simulation) {
     sim::SimFile file(o.in.path);
     const sim::Camera cam = sim::make_camera(file.header(), o.in.render);
     for (double z : file.box_z_m()) base.row.push_back(cam.row(z));
@@ -280,8 +285,9 @@ void add_patterns_command(CLI::App& app) {
   auto& p = o->a.patterns;
   cmd->add_option("-o,--output", o->output, "Output HDF5 file (/patterns/...)")->required();
   cmd->add_option("--shake-hz", o->a.symmetry.shake_hz, "Drive frequency f, Hz (simulation files: recorded)");
-  cmd->add_option("--particle-diameter-px", p.diameter_px, "Particle diameter, px (simulation files: the camera's)")
-      ->capture_default_str();
+  cmd->add_option("--particle-diameter-px", o->diameter_px,
+                  "Particle diameter, px (required for movies; simulation files: the camera's)")
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--column-d", o->column_d, "Column width in particle diameters")->capture_default_str();
   cmd->add_option("--rows", o->rows, "Rows A:B analysed (B exclusive); default all");
   cmd->add_option("--base-row", o->base_row, "Row of the base surface at phase 0 (movies; simulation files: known)");

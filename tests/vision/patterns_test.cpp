@@ -246,12 +246,12 @@ TEST(PatternsCli, SyntheticBedMovieGivesUWPlusGas) {
   EXPECT_EQ(lab[20], static_cast<std::int8_t>(PatternLabel::kWave));
   EXPECT_EQ(h5.read_string("/patterns/name"), "UW+Gas");
   // Without the base: undetermined, with the reason, still exit 0 (a result).
-  const auto nb = run_cli({"patterns", movie, "-o", out, "--shake-hz", "27.3", "--no-pictures", "-q"});
+  const auto nb = run_cli({"patterns", movie, "-o", out, "--shake-hz", "27.3", "--particle-diameter-px", "5", "--no-pictures", "-q"});
   EXPECT_EQ(nb.exit_code, 0) << nb.output;
   EXPECT_NE(nb.output.find("undetermined: no base in view"), std::string::npos) << nb.output;
   // Bad option: one line naming it, no output file.
   const std::string bad = (dir / "bad.h5").string();
-  const auto e = run_cli({"patterns", movie, "-o", bad, "--shake-hz", "27.3", "--dense-fraction", "2", "-q"});
+  const auto e = run_cli({"patterns", movie, "-o", bad, "--shake-hz", "27.3", "--particle-diameter-px", "5", "--dense-fraction", "2", "-q"});
   EXPECT_NE(e.exit_code, 0);
   EXPECT_NE(e.output.find("--dense-fraction"), std::string::npos) << e.output;
   EXPECT_FALSE(std::filesystem::exists(bad));
