@@ -5,6 +5,7 @@ add_subdirectory(core)
 add_library(shakelab_vision
   src/auto_mask.cpp
   src/base.cpp
+  src/base_io.cpp
   src/base_motion.cpp
   src/binarize.cpp
   src/drive_frequency.cpp

@@ -7,7 +7,7 @@
 
 #include "common.hpp"
 #include "frame_loop.hpp"
-#include "shakelab/vision/base.hpp"
+#include "shakelab/vision/base_io.hpp"
 #include "shakelab/vision/binarize.hpp"
 #include "shakelab/vision/hdf5_io.hpp"
 #include "shakelab/tools/interrupt.hpp"
@@ -181,12 +181,16 @@ void run_profile(ProfileOpts o) {
   vision::SpaceTimeBins st(expected, w, kMaxSpaceTimeRows);
   std::vector<float> row(static_cast<std::size_t>(w));
   vision::FrameBinarizer binarizer(o.bin, std::move(background));
-  vision::BaseFollower base;
+  vision::BaseSeriesBuilder base({});
   vision::Strip strip = strip0;
   const LoopResult r = for_each_frame(*src, {"profile", expected, "frames", o.in.quiet}, [&](const vision::Frame& f) {
     if (o.follow_base) {  // the strip in the container's frame: diameters above this frame's base
       vision::StripInDiameters sd = o.strip_d;
-      sd.base_row = base.next(f, o.in.path);
+      base.add(f, std::nan(""));
+      sd.base_row = base.series().row_px.back();
+      if (!std::isfinite(sd.base_row))
+        throw Error("--follow-base: frame " + std::to_string(f.index) + " of '" + o.in.path +
+                    "': " + base.series().first_failure_reason);
       strip = vision::to_pixels(sd);
       vision::check_strip(strip, f.height(), "--follow-base/--strip-center-d/--strip-height-d");
     }
@@ -199,7 +203,7 @@ void run_profile(ProfileOpts o) {
     return true;
   });
   require_frames(r.items, o.in.path);
-  pw.set_base_rows(base.rows());
+  if (o.follow_base) pw.set_base_rows(base.series().row_px);
   pw.finish(profile_attrs(o, strip, *src, r));
   h5.close();
   commit_or_keep(out, r, "profile", "frames");

@@ -310,18 +310,4 @@ SineFit fit_sine(const std::vector<double>& time_s, const std::vector<double>& r
   return out;
 }
 
-double BaseFollower::next(const Frame& f, const std::string& input_name) {
-  scaled_.resize(f.width(), f.height());
-  const float scale = static_cast<float>(1.0 / f.max_level());
-  for (int y = 0; y < f.height(); ++y)
-    for (int x = 0; x < f.width(); ++x) scaled_(x, y) = static_cast<float>(f.pixels(x, y)) * scale;
-  if (rows_.empty()) walls_ = detect_walls(scaled_.view());
-  const BaseRow b = detect_base(scaled_.view(), walls_, options_,
-                                rows_.empty() ? std::numeric_limits<double>::quiet_NaN() : rows_.back());
-  if (!b.found)
-    throw Error("frame " + std::to_string(f.index) + " of '" + input_name + "': base plate not found: " + b.reason);
-  rows_.push_back(b.row_px);
-  return b.row_px;
-}
-
 }  // namespace shakelab::vision

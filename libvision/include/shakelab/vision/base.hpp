@@ -31,7 +31,6 @@
 #include <string>
 #include <vector>
 
-#include "shakelab/vision/frame.hpp"
 #include "shakelab/vision/image.hpp"
 
 namespace shakelab::vision {
@@ -104,23 +103,5 @@ SineFit fit_sine(const std::vector<double>& time_s, const std::vector<double>& r
 
 // Γ = 4 pi^2 A f^2 / g with A in metres.
 double drive_gamma(double amplitude_m, double frequency_hz, double gravity_m_s2 = 9.81);
-
-// The base followed through a movie, frame by frame: walls from the first frame,
-// then detect_base() on each frame (seeded with the previous row). Used by the
-// analyses that work in the container's frame (profile --follow-base).
-// Throws shakelab::Error naming the frame when the base is not found.
-class BaseFollower {
- public:
-  explicit BaseFollower(BaseOptions options = {}) : options_(options) {}
-  // The base row of this frame (rows of the delivered frame, growing downward).
-  double next(const Frame& frame, const std::string& input_name);
-  const std::vector<double>& rows() const { return rows_; }
-
- private:
-  BaseOptions options_;
-  Walls walls_;
-  Image<float> scaled_;
-  std::vector<double> rows_;
-};
 
 }  // namespace shakelab::vision
