@@ -618,11 +618,18 @@ ProfileAccumulatorOptions profile_options(const PatternAnalysisOptions& o) {
   p.diameter_px = o.patterns.diameter_px;
   return p;
 }
-const SymmetryOptions& checked(const PatternAnalysisOptions& o) {
+// The temporal classes come from the same granular-bed analysis as `symmetry`
+// (issue 16): the bed signals in the container frame with the particle diameter,
+// and the two-sided threshold when the profiles use one (two species).
+SymmetryOptions checked(const PatternAnalysisOptions& o) {
   if (!(o.symmetry.shake_hz > 0))
     throw Error("patterns: the drive frequency is needed (--shake-hz, or a simulation file that records it)");
   o.patterns.validate();
-  return o.symmetry;
+  SymmetryOptions s = o.symmetry;
+  if (o.profile.two_sided) s.two_sided = true;
+  if (o.patterns.diameter_px > 0 && !(s.grain_px > 0)) s.grain_px = o.patterns.diameter_px;
+  if (o.patterns.diameter_px > 0 && !(s.bed_window_px > 0)) s.bed_window_px = 5 * o.patterns.diameter_px;  // as symmetry's --bed-window-d default
+  return s;
 }
 }  // namespace
 
@@ -630,7 +637,7 @@ PatternAnalyzer::PatternAnalyzer(const PatternAnalysisOptions& options, int widt
     : opt_(options), symmetry_(checked(options), width, height), profiles_(profile_options(options), width, height) {}
 
 void PatternAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth, double base_row_px) {
-  symmetry_.add(frame, bit_depth);
+  symmetry_.add(frame, bit_depth, base_row_px);
   const BinarizeOptions& bo = opt_.symmetry.binarize;
   const double full = static_cast<double>((1u << bit_depth) - 1u);
   // Levels from the analysed rows' histogram, as the symmetry analysis takes them.
