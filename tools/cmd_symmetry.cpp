@@ -10,6 +10,7 @@
 #include "common.hpp"
 #include "frame_loop.hpp"
 #include "shakelab/sim/particle_symmetry.hpp"
+#include "shakelab/vision/base_io.hpp"
 #include "shakelab/vision/drive_frequency.hpp"
 #include "shakelab/vision/hdf5_io.hpp"
 #include "shakelab/tools/interrupt.hpp"
@@ -34,6 +35,7 @@ struct SymmetryOpts {
   double bed_window_d = 5;    // bed signals gathered over this width (diameters)
   double truth_window_d = 5;  // particle truth window (diameters)
   bool two_sided = false, one_sided = false;
+  bool follow_base = false;  // movies: the container frame from the base detected in each frame
 };
 
 cv::Scalar class_color(vision::TemporalClass c) {
@@ -234,6 +236,8 @@ SimInput prepare_input(const SymmetryOpts& o, vision::SymmetryOptions& so) {
     }
   }
   if (o.two_sided) so.two_sided = true;
+  if (o.follow_base && s.file)
+    throw Error("--follow-base: '" + o.in.path + "' is a simulation file, whose base position is recorded (used already)");
   if (o.column_d > 0) {
     if (!(s.d_px > 0)) throw Error("--column-d needs --particle-diameter-px (the particle diameter in px)");
     so.column_px = std::max(1, static_cast<int>(std::lround(o.column_d * s.d_px)));
@@ -276,10 +280,15 @@ void run_symmetry(const SymmetryOpts& o) {
   const auto pass = [&o, &base_rows](vision::FrameSource& src, vision::SymmetryAnalyzer& a,
                                      std::vector<std::int64_t>& frame_index, const std::string& label) {
     frame_index.clear();
+    vision::BaseSeriesBuilder detected({});  // --follow-base: the base found in each frame (docs/base.md)
     return for_each_frame(src, {label, src.selected_count(), "frames", o.in.quiet}, [&](const vision::Frame& f) {
              const bool known = f.index >= 0 && f.index < static_cast<std::int64_t>(base_rows.size());
-             a.add(f.pixels.view(), f.bit_depth,
-                   known ? base_rows[static_cast<std::size_t>(f.index)] : std::nan(""));
+             double base_row = known ? base_rows[static_cast<std::size_t>(f.index)] : std::nan("");
+             if (o.follow_base) {
+               detected.add(f, std::nan(""));
+               base_row = detected.series().row_px.back();  // NaN where not found: that frame is lab-frame
+             }
+             a.add(f.pixels.view(), f.bit_depth, base_row);
              frame_index.push_back(f.index);
              return true;
            }).complete;
@@ -306,7 +315,7 @@ void run_symmetry(const SymmetryOpts& o) {
     h5.write_provenance(provenance_for(*run.source));
     vision::write_symmetry(h5, r, run.analyzer->signals(), run.frame_index, run.options,
                            {d_px, summary, run.complete, run.source->frames_lost(), run.analyzer->row_bin_px(), sim_in.in.roi});
-    vision::write_bed_measures(h5, "/symmetry", r, run.analyzer->signals(), run.options, !base_rows.empty());
+    vision::write_bed_measures(h5, "/symmetry", r, run.analyzer->signals(), run.options, !base_rows.empty() || o.follow_base);
     truth_line = write_truth(h5, o, sim_in, run);
     h5.close();
   }
@@ -357,6 +366,9 @@ void add_symmetry_command(CLI::App& app) {
   cmd->add_option("--truth-window-d", o->truth_window_d,
                   "Simulation input: x window of the particle truth per column, particle diameters")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
+  cmd->add_flag("--follow-base", o->follow_base,
+                "Movies: work in the container's frame, from the base plate detected in each frame (docs/base.md); "
+                "simulation files use their recorded box position");
   auto* ts = cmd->add_flag("--two-sided", o->two_sided,
                            "Particles both darker and lighter than the background (default for two-species simulations)");
   cmd->add_flag("--one-sided", o->one_sided, "Never use the two-sided threshold")->excludes(ts);
