@@ -1,6 +1,7 @@
 // shakelab patterns INPUT -o patterns.h5: the study's pattern names per column and
 // for the whole run (docs/patterns.md), from the temporal symmetry, the
 // container-frame solid-fraction profiles and an optional time-mean velocity field.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <numbers>
@@ -11,6 +12,7 @@
 #include "shakelab/piv/field_io.hpp"
 #include "shakelab/sim/sim_file.hpp"
 #include "shakelab/tools/plot.hpp"
+#include "shakelab/vision/base_io.hpp"
 #include "shakelab/vision/output_file.hpp"
 #include "shakelab/vision/patterns_io.hpp"
 
@@ -26,6 +28,7 @@ struct PatternsOpts {
   double flow_min_fraction = 0.1;
   double diameter_px = 0;  // required for movies; simulation files: the camera's
   bool no_pictures = false;
+  bool follow_base = false;
 };
 
 // Where the base is in each frame: a simulation file's box position through the
@@ -34,7 +37,12 @@ struct PatternsOpts {
 struct BaseTrack {
   std::vector<double> row;  // per source frame (simulation files)
   double fixed = std::nan(""), amp = 0, phase = 0, hz = 0, fps = 0, roi_y = 0, rest = std::nan("");
+  vision::BaseSeriesBuilder* detect = nullptr;  // --follow-base: the base found in each frame
   double operator()(const vision::Frame& f) const {
+    if (detect) {
+      detect->add(f, std::nan(""));
+      return detect->series().row_px.back();  // rows of the delivered frame; NaN where not found
+    }
     if (!row.empty())
       return f.index >= 0 && f.index < static_cast<std::int64_t>(row.size()) ? row[f.index] - roi_y : std::nan("");
     return fixed - amp * std::sin(2 * std::numbers::pi * hz * f.index / fps + phase) - roi_y;
@@ -227,7 +235,12 @@ void run_patterns(PatternsOpts o) {
   } else if (std::isfinite(base.rest)) {
     base.rest -= base.roi_y;
   }
-  if (!o.piv.empty()) flow = flow_from_piv(o.piv, so.fps, base.rest, src->height());
+  if (o.follow_base && (simulation || std::isfinite(o.base_row)))
+    throw Error("--follow-base detects the base in each frame of a movie: not with --base-row or a simulation file "
+                "(whose base position is recorded)");
+  vision::BaseSeriesBuilder detected({});
+  if (o.follow_base) base.detect = &detected;
+  if (!o.piv.empty() && !o.follow_base) flow = flow_from_piv(o.piv, so.fps, base.rest, src->height());
   vision::OutputFile out(o.output);
   vision::PatternAnalyzer an(o.a, src->width(), src->height());
   cv::Mat sum(src->height(), src->width(), CV_32F, cv::Scalar(0));  // float: enough for a picture
@@ -241,6 +254,16 @@ void run_patterns(PatternsOpts o) {
                                            return true;
                                          });
   require_frames(an.frames(), o.in.path);
+  if (o.follow_base) {  // the rest row: the median detected base row
+    std::vector<double> rows;
+    for (double v : detected.series().row_px)
+      if (std::isfinite(v)) rows.push_back(v);
+    if (!rows.empty()) {
+      std::nth_element(rows.begin(), rows.begin() + rows.size() / 2, rows.end());
+      base.rest = rows[rows.size() / 2];
+    }
+    if (!o.piv.empty()) flow = flow_from_piv(o.piv, so.fps, base.rest, src->height());
+  }
   const vision::PatternResult r = an.finish(flow);
   const vision::ColumnProfiles prof = an.profiles();
   const std::string summary = vision::summarize(r, o.a.patterns.diameter_px);
@@ -277,6 +300,8 @@ void add_patterns_command(CLI::App& app) {
       ->check(CLI::PositiveNumber);
   cmd->add_option("--column-d", o->column_d, "Column width in particle diameters")->capture_default_str();
   cmd->add_option("--rows", o->rows, "Rows A:B analysed (B exclusive); default all");
+  cmd->add_flag("--follow-base", o->follow_base,
+                "Movies: find the base plate in each frame (docs/base.md) instead of --base-row");
   cmd->add_option("--base-row", o->base_row, "Row of the base surface at phase 0 (movies; simulation files: known)");
   cmd->add_option("--base-amplitude-px", o->base_amplitude_px, "Base moves as ROW - A sin(2 pi f t + phase), A in px");
   cmd->add_option("--base-phase-rad", o->base_phase_rad, "Phase of the base motion at frame 0, rad");
