@@ -366,20 +366,25 @@ RollResult find_rolls(const MeanFlow& f, const PatternOptions& o, double shake_h
 
 namespace {
 
-// Hann-windowed f/2 component of a column's surface height: the complex amplitude
-// whose sign (after a common phase) flips across each node of a standing wave.
-std::complex<double> half_line(const ColumnSignals& s, int c, double fps, double shake_hz) {
+// Hann-windowed f/2 component of a column's height signal: the complex amplitude
+// whose sign (after a common phase) flips across each node of a standing wave. The
+// signal is the one symmetry decides with: the bed's centre of mass in the container
+// frame when the base is known (a lab-frame surface of grains jumps with single
+// flying grains, issue 16), else the surface height.
+std::complex<double> half_line(const ColumnSignals& s, int c, double fps, double shake_hz, bool container_frame) {
   const std::int64_t n = s.frames;
   if (n < 2 || !(shake_hz > 0) || !(fps > 0)) return {0, 0};
+  const std::size_t need = static_cast<std::size_t>(n) * static_cast<std::size_t>(s.columns);
+  const std::vector<float>& h_px = container_frame && s.bed_com_px.size() == need ? s.bed_com_px : s.surface_px;
   double mean = 0;
-  for (std::int64_t t = 0; t < n; ++t) mean += s.surface_px[static_cast<std::size_t>(t) * s.columns + c];
+  for (std::int64_t t = 0; t < n; ++t) mean += h_px[static_cast<std::size_t>(t) * s.columns + c];
   mean /= n;
   std::complex<double> a{0, 0};
   double wsum = 0;
   const double om = std::numbers::pi * shake_hz / fps;  // rad per frame at f/2
   for (std::int64_t t = 0; t < n; ++t) {
     const double w = 0.5 - 0.5 * std::cos(2 * std::numbers::pi * t / (n - 1));
-    const double h = s.surface_px[static_cast<std::size_t>(t) * s.columns + c] - mean;
+    const double h = h_px[static_cast<std::size_t>(t) * s.columns + c] - mean;
     a += w * h * std::polar(1.0, -om * t);
     wsum += w;
   }
@@ -387,7 +392,7 @@ std::complex<double> half_line(const ColumnSignals& s, int c, double fps, double
 }
 
 void find_nodes(PatternSegment& seg, std::vector<ColumnPattern>& cols, const ColumnSignals& sig, double fps,
-                double shake_hz) {
+                double shake_hz, bool container_frame) {
   // A segment's edge column next to another segment holds both states (a gas's
   // large surface excursions beside the wave): it takes no part in the phase or
   // the nodes.
@@ -399,7 +404,7 @@ void find_nodes(PatternSegment& seg, std::vector<ColumnPattern>& cols, const Col
   // squares share 2 phi. Unit weights, so that no single column sets the phase.
   std::complex<double> vote{0, 0};
   for (int c = c0; c <= c1; ++c) {
-    a.push_back(sig.columns > c ? half_line(sig, c, fps, shake_hz) : std::complex<double>{});
+    a.push_back(sig.columns > c ? half_line(sig, c, fps, shake_hz, container_frame) : std::complex<double>{});
     if (std::abs(a.back()) > 0) vote += a.back() * a.back() / std::norm(a.back());
   }
   const std::complex<double> ph = std::polar(1.0, -0.5 * std::arg(vote));
@@ -604,7 +609,7 @@ PatternResult label_patterns(const SymmetryResult& sym, const ColumnSignals& sig
   }
   r.segments = make_segments(r.columns, o.min_segment_columns);
   for (auto& s : r.segments)
-    if (s.label == PatternLabel::kWave) find_nodes(s, r.columns, sig, sym.fps, shake_hz);
+    if (s.label == PatternLabel::kWave) find_nodes(s, r.columns, sig, sym.fps, shake_hz, sym.container_frame);
   r.name = run_name(r, o.min_segment_columns);
   r.min_segment_columns = o.min_segment_columns;
   return r;
