@@ -11,11 +11,6 @@
 #include "shakelab/vision/error.hpp"
 
 namespace shakelab::vision {
-
-// Container frame: a column whose bed centre of mass moves less than this many grain
-// diameters (rms, relative to the base) moves with the container: static.
-constexpr double kStaticBedGrains = 0.1;
-
 namespace detail {
 
 // Single-precision real-to-complex FFT of one size, through the core's FFTW wrapper
@@ -933,13 +928,13 @@ SymmetryResult SymmetryAnalyzer::finish() const {
     }
     // Static: in the lab frame, no coherent grey-level change; in the container frame
     // (with the grain size known), a bed that moves with the container, its centre of
-    // mass moving less than a tenth of a grain relative to the base (the pattern
-    // labels' solid-bed criterion, docs/patterns.md). The grey levels of such a bed
-    // change with the base's motion, so they cannot say it.
+    // mass moving less than static_bed_grains (rms, relative to the base) as in the
+    // particle truth. The grey levels of such a bed change with the base's motion, so
+    // they cannot say it.
     const bool bed_static_test = r.container_frame && o.grain_px > 0;
     if (ok)
       classify_column(cm, o, bed_static_test ? b.motion_rms : cm.motion_rms,
-                      bed_static_test ? kStaticBedGrains * o.grain_px : o.static_motion);
+                      bed_static_test ? o.static_bed_grains * o.grain_px : o.static_motion);
     r.columns.push_back(cm);
   }
   r.min_segment_columns = o.min_segment_columns;

@@ -91,8 +91,10 @@ struct SymmetryOptions {
   double min_periods = 10;           // fewer drive periods recorded: undetermined
   double min_frames_per_period = 4;  // fps below this x f: undetermined
   double static_motion = 0.005;      // motion_rms below this (fraction of full scale): static
-  // Particle truth: a centre of mass whose coherent rms motion is below this
-  // fraction of a grain is static (images use static_motion on the pixels).
+  // A centre of mass whose coherent rms motion relative to the base is below this
+  // fraction of a grain is static: the particle truth, and images in the container
+  // frame with grain_px known (a bed moving with the container); images in the lab
+  // frame use static_motion on the pixels.
   double static_bed_grains = 0.02;
   double similar = 0.6;              // S above this: "similar"
   double period2_gap = 0.2;          // period 2 needs S(2 tau) - S(tau) at least this
