@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The main job on the bundled sample data: what README's first Quick start command
 # runs. Every result (HDF5, CSV, PNG, movies) goes to out/demo/.
-#   1. recorded-movie analysis: binary images, strip profiles, PIV, temporal symmetry
+#   1. recorded-movie analysis: binary images, strip profiles, PIV, temporal symmetry, base and pattern labels
 #   2. simulation: a short run of the wave-plus-gas scene, analysed straight from the
 #      simulation file with the same commands, and shown side by side with a movie.
 set -euo pipefail
@@ -38,6 +38,11 @@ step "PIV, 64 -> 32 -> 16 px windows, 50 % overlap, consecutive frames 1 ms apar
 step "temporal symmetry of the synthetic bed (11 periods; period-2 wave beside a gas)"
 "$bin" symmetry "$data/synthetic_bed.mkv" --fps 1000 --shake-hz 27.3 --particle-diameter-px 4 \
   --column-d 2 -o "$out/symmetry_synthetic_bed.h5" $q
+
+step "the drive measured from the base plate, and the pattern labels, of the synthetic bed"
+"$bin" base "$data/synthetic_bed.mkv" --fps 1000 -o "$out/base_synthetic_bed.h5" $q
+"$bin" patterns "$data/synthetic_bed.mkv" --fps 1000 --shake-hz 27.3 --particle-diameter-px 4 --follow-base \
+  -o "$out/patterns_synthetic_bed.h5" $q
 
 step "simulate 12 periods of the wave+gas scene (F_g = F_s = 1.5, Gamma = 9), camera at 1000 frames/s"
 echo "(12 periods is a demo: the two species take ~250 periods to segregate into the wave+gas state)"
