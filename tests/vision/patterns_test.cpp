@@ -258,6 +258,36 @@ TEST(PatternsCli, SyntheticBedMovieGivesUWPlusGas) {
   EXPECT_FALSE(std::filesystem::exists(sv::partial_path(bad)));
 }
 
+// --follow-base: the base plate found in every frame of the movie (the detector of
+// `shakelab base`) puts symmetry and patterns in the container's frame without a
+// hand-given base row; the same wave beside the same gas comes out.
+TEST(PatternsCli, FollowBaseFindsTheBaseOfAMovie) {
+  using shakelab::test::run_cli;
+  const auto dir = shakelab::test::scratch_dir();
+  const std::string movie = (dir / "bed.h5").string();
+  ASSERT_EQ(run_cli({"synth-bed", "-o", movie, "--frames", "450", "--width", "256", "--height", "256", "--gas", "60",
+                     "-q"}).exit_code, 0);
+  const std::string pat = (dir / "pat.h5").string(), sym = (dir / "sym.h5").string();
+  const auto p = run_cli({"patterns", movie, "-o", pat, "--shake-hz", "27.3", "--particle-diameter-px", "5",
+                          "--follow-base", "--no-pictures", "-q"});
+  ASSERT_EQ(p.exit_code, 0) << p.output;
+  EXPECT_NE(p.output.find("UW+Gas: "), std::string::npos) << p.output;
+  const auto s = run_cli({"symmetry", movie, "--shake-hz", "27.3", "--particle-diameter-px", "5", "--column-d", "2",
+                          "--follow-base", "-o", sym, "--no-pictures", "-q"});
+  ASSERT_EQ(s.exit_code, 0) << s.output;
+  EXPECT_NE(s.output.find("period-2 wave for x in"), std::string::npos) << s.output;
+  EXPECT_NE(s.output.find("asynchronous gas for x in 0"), std::string::npos) << s.output;
+  sv::H5Reader h5(sym);
+  EXPECT_EQ(h5.attr_string("/symmetry", "deciding_signal"), "bed_com_height_px");  // container frame
+  // A hand-given base row and --follow-base together: refused, naming the flag.
+  const std::string bad = (dir / "bad.h5").string();
+  const auto e = run_cli({"patterns", movie, "-o", bad, "--shake-hz", "27.3", "--particle-diameter-px", "5",
+                          "--follow-base", "--base-row", "230", "-q"});
+  EXPECT_NE(e.exit_code, 0);
+  EXPECT_NE(e.output.find("--follow-base"), std::string::npos) << e.output;
+  EXPECT_FALSE(std::filesystem::exists(bad));
+}
+
 // A velocity field from a PIV file (here piv-synth's 2-roll truth field): the
 // rolls are counted over the dense wave's columns, the gas stays a gas.
 TEST(PatternsCli, PivRollsOverTheWaveAreConvection) {
