@@ -210,6 +210,27 @@ LoopResult analyze_pairs(PivRun& run, piv::PairStream& pairs) {
   });
 }
 
+// --mask auto with --ensemble: the union of the auto masks of all pairs (one extra
+// replay of the pairs, from memory when they fit).
+piv::MaskImage ensemble_mask(AutoMasker& masker, piv::PairStream& pairs, int w, int h) {
+  piv::MaskImage all(w, h);
+  std::fill(all.data(), all.data() + all.size(), std::uint8_t{0});
+  std::int64_t n = 0;
+  while (pairs.next()) {
+    throw_if_interrupted();
+    const auto& m = masker.for_pair(pairs.a(), pairs.b());
+    for (std::size_t i = 0; i < all.size(); ++i) all.data()[i] |= m.data()[i];
+    ++n;
+  }
+  pairs.rewind();
+  std::size_t masked = 0;
+  for (std::size_t i = 0; i < all.size(); ++i) masked += all.data()[i] != 0;
+  std::fprintf(stderr, "piv: --mask auto, ensemble: union of %lld pairs' masks (%.1f %% of pixels; %s)\n",
+               static_cast<long long>(n), 100.0 * masked / std::max<std::size_t>(1, all.size()),
+               masker.describe().c_str());
+  return all;
+}
+
 // Ensemble: every pass reads all pairs (replayed from memory when they fit).
 LoopResult analyze_ensemble(PivRun& run, piv::PairStream& pairs) {
   const auto passes = static_cast<std::int64_t>(run.analyzer.options().windows_px.size());
@@ -284,8 +305,7 @@ void run_piv(PivCliOpts& o) {
   std::string mask_file;  // --mask FILE, or the FILE of --mask auto,FILE
   const bool auto_mask = is_auto_mask(o.mask, mask_file);
   if (!auto_mask) mask_file = o.mask;
-  if (auto_mask && o.ensemble) throw Error("--mask auto: not available with --ensemble (the base moves between pairs)");
-  const piv::MaskImage mask = read_mask(mask_file, w, h);
+  piv::MaskImage mask = read_mask(mask_file, w, h);
   std::unique_ptr<AutoMasker> masker;
   if (auto_mask) {
     // Half a final window above the base and inside the walls: a window is masked when
@@ -293,6 +313,12 @@ void run_piv(PivCliOpts& o) {
     vision::AutoMaskOptions amo;
     amo.margin_px = p.windows_px.back() / 2;
     masker = std::make_unique<AutoMasker>(two_images ? nullptr : &o.in, w, h, mask, amo);
+    // Ensemble: one mask for the summed correlation, the union of every pair's (a
+    // window the plate covers in any pair would add the plate's correlation to the sum).
+    if (o.ensemble) {
+      mask = ensemble_mask(*masker, *pairs, w, h);
+      masker.reset();
+    }
   }
   const piv::PivUnits units = make_units(o, two_images ? o.in.fps : pairs->source().fps());
   const piv::PivAnalyzer analyzer(p);

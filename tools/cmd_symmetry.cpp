@@ -277,10 +277,11 @@ void run_symmetry(const SymmetryOpts& o) {
   vision::OutputFile out(o.output);  // checks the directory before the long pass
   // The frame loop of each pass: progress bar and interrupt checks.
   const auto& base_rows = sim_in.base_rows;
-  const auto pass = [&o, &base_rows](vision::FrameSource& src, vision::SymmetryAnalyzer& a,
-                                     std::vector<std::int64_t>& frame_index, const std::string& label) {
+  vision::BaseSeriesBuilder detected({});  // --follow-base: the base found in each frame of the last pass
+  const auto pass = [&o, &base_rows, &detected](vision::FrameSource& src, vision::SymmetryAnalyzer& a,
+                                                std::vector<std::int64_t>& frame_index, const std::string& label) {
     frame_index.clear();
-    vision::BaseSeriesBuilder detected({});  // --follow-base: the base found in each frame (docs/base.md)
+    detected = vision::BaseSeriesBuilder({});
     return for_each_frame(src, {label, src.selected_count(), "frames", o.in.quiet}, [&](const vision::Frame& f) {
              const bool known = f.index >= 0 && f.index < static_cast<std::int64_t>(base_rows.size());
              double base_row = known ? base_rows[static_cast<std::size_t>(f.index)] : std::nan("");
@@ -293,8 +294,15 @@ void run_symmetry(const SymmetryOpts& o) {
              return true;
            }).complete;
   };
+  // --follow-base without --shake-hz: the drive is the plate's own motion (docs/base.md).
+  vision::MeasuredDrive measured;
+  if (o.follow_base)
+    measured = [&detected, fps = so.fps]() { return vision::drive_from_base(detected.series(), fps); };
   const auto notice = [&o](const vision::SymmetryRun& run) {
-    if (run.drive_source == vision::DriveSource::kFromFile)
+    if (run.drive_source == vision::DriveSource::kMeasuredBase)
+      std::fprintf(stderr, "symmetry: drive frequency measured from the base plate: %.6g Hz (%s)\n",
+                   run.drive.shake_hz, run.drive.note.c_str());
+    else if (run.drive_source == vision::DriveSource::kFromFile)
       std::fprintf(stderr, "symmetry: drive frequency %.6g Hz, as recorded in '%s'\n", run.options.shake_hz,
                    o.in.path.c_str());
     else
@@ -305,7 +313,7 @@ void run_symmetry(const SymmetryOpts& o) {
   const auto open = [&]() -> std::unique_ptr<vision::FrameSource> {
     return first ? std::move(first) : vision::prefetch(open_input(sim_in.in));
   };
-  vision::SymmetryRun run = vision::run_symmetry_protocol(open, so, o.in.path, pass, notice);
+  vision::SymmetryRun run = vision::run_symmetry_protocol(open, so, o.in.path, pass, notice, measured);
   const vision::SymmetryResult& r = run.result;
   const double d_px = sim_in.d_px;
   const std::string summary = vision::summarize(r, d_px);
@@ -323,10 +331,11 @@ void run_symmetry(const SymmetryOpts& o) {
   if (run.complete && !plot.empty()) write_picture(plot, r, run.analyzer->signals(), run.source->width(), d_px, summary);
   commit_or_keep(out, {run.analyzer->frames(), run.complete}, "symmetry", "frames");
   for (const auto& w : r.warnings) std::fprintf(stderr, "symmetry: warning: %s\n", w.c_str());
-  const char* source = run.drive_source == vision::DriveSource::kEstimated ? "estimated"
-                       : run.drive_source == vision::DriveSource::kFromFile ? "from the file"
-                       : r.shake_hz > 0                                      ? "given"
-                                                                             : "unknown";
+  const char* source = run.drive_source == vision::DriveSource::kEstimated      ? "estimated"
+                       : run.drive_source == vision::DriveSource::kMeasuredBase ? "measured from the base"
+                       : run.drive_source == vision::DriveSource::kFromFile     ? "from the file"
+                       : r.shake_hz > 0                                          ? "given"
+                                                                                 : "unknown";
   std::fprintf(stderr, "symmetry: %lld frames, f = %.5g Hz (%s), %.3g periods, %zu columns of %d px -> %s%s%s\n",
                static_cast<long long>(r.frames), r.shake_hz, source, r.periods, r.columns.size(), run.options.column_px,
                o.output.c_str(), plot.empty() ? "" : ", ", plot.c_str());
@@ -345,7 +354,8 @@ void add_symmetry_command(CLI::App& app) {
   add_input_options(cmd, o->in);
   cmd->add_option("-o,--output", o->output, "Output HDF5 file (/symmetry/...)")->required();
   cmd->add_option("--shake-hz", o->sym.shake_hz,
-                  "Drive frequency f in Hz; default: estimated from the cell-averaged signals (base motion)")
+                  "Drive frequency f in Hz; default: with --follow-base the base plate's measured motion, else "
+                  "estimated from the cell-averaged signals")
       ->check(CLI::PositiveNumber);
   auto* col_px = cmd->add_option("--column-px", o->sym.column_px, "Column width in px")
                      ->capture_default_str()->check(CLI::Range(1, 100000));

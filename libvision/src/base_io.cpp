@@ -74,6 +74,28 @@ BaseDrive measure_drive(const BaseSeries& s, double fps, double px_per_m) {
   return d;
 }
 
+DriveEstimate drive_from_base(const BaseSeries& s, double fps) {
+  DriveEstimate e;
+  const BaseDrive d = measure_drive(s, fps, 0.0);
+  char buf[200];
+  if (!d.fit.ok) {
+    e.note = "the base plate gave no drive: " + d.no_fit_reason;
+    return e;
+  }
+  std::snprintf(buf, sizeof buf, "base plate sine fit over %lld of %lld frames: amplitude %.3g px, residual %.3g px",
+                static_cast<long long>(s.found), static_cast<long long>(s.frames()), d.fit.amplitude_px,
+                d.fit.residual_px);
+  e.note = buf;
+  if (!(d.fit.amplitude_px >= kMinDriveAmplitudePx) ||
+      !(d.fit.residual_px <= kMaxDriveResidualFraction * d.fit.amplitude_px)) {
+    e.note += " (not a drive: needs >= 1 px and residual <= 1/4 of it)";
+    return e;
+  }
+  e.found = true;
+  e.shake_hz = d.fit.frequency_hz;
+  return e;
+}
+
 void write_base(H5Writer& h5, const BaseSeries& s, const BaseDrive& d, const std::string& source_file, double fps) {
   const auto cr = [](const char* t) { return std::string(t); };
   h5.write("/base/row_px", s.row_px,

@@ -120,7 +120,10 @@ void write_symmetry(H5Writer& h5, const SymmetryResult& r, const ColumnSignals& 
   }
   Attrs a{{"fps", r.fps},
           {"shake_hz", r.shake_hz},
-          {"shake_hz_source", std::string(r.shake_hz_estimated ? "estimated" : (r.shake_hz > 0 ? "given" : "unknown"))},
+          {"shake_hz_source", std::string(r.shake_hz_from_base   ? "base"
+                                          : r.shake_hz_estimated ? "estimated"
+                                          : r.shake_hz > 0       ? "given"
+                                                                 : "unknown")},
           {"frames", std::int64_t{r.frames}},
           {"frames_lost", info.frames_lost},
           {"periods", r.periods},

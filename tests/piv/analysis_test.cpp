@@ -143,7 +143,11 @@ TEST(PivAccuracy, OpenPivTest14SubpixelPairs) {
 }
 
 // Lamb-Oseen vortex (peak 6 px) and shear up to 0.2 px/px: multi-pass with
-// deformation beats single pass, and the test shows by how much.
+// deformation beats single pass, and the test shows by how much. The single-pass
+// figure (0.93 px) counts invalid vectors as measured 0: the image-matching check
+// leaves 5 vectors of the vortex core invalid whose neighbour-median replacements
+// were 1.0-3.3 px wrong (without the check: 0.49 px; docs/piv.md), so it is a
+// coverage penalty, not a worse measurement.
 TEST(PivAccuracy, DeformationBeatsSinglePassOnVortexAndShear) {
   const auto seed = shakelab::test::test_seed(5);
   sp::FlowOptions vortex;

@@ -526,3 +526,39 @@ TEST(AutoMaskCli, NoVectorsOnTheMovingPlate) {
   EXPECT_GT(near, 0u);
   EXPECT_EQ(on_plate, 0u);
 }
+
+// `--mask auto --ensemble`: one mask for the summed correlation, the union of every
+// pair's, so no vector whose window the plate reaches in ANY frame carries a value.
+TEST(AutoMaskCli, EnsembleMasksThePlateOfEveryPair) {
+  const auto dir = shakelab::test::scratch_dir();
+  const auto movie = (dir / "bed.h5").string(), out = (dir / "piv.h5").string();
+  auto r = shakelab::test::run_cli({"synth-bed", "-o", movie, "--frames", "8", "--width", "256", "--height", "128",
+                                    "--base-row", "100", "--amplitude-px", "8", "-q"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = shakelab::test::run_cli(
+      {"piv", movie, "--fps", "1000", "-o", out, "--mask", "auto", "--ensemble", "--no-pictures"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("union of 7 pairs"), std::string::npos) << r.output;
+  shakelab::vision::H5Reader h5(out);
+  EXPECT_EQ(h5.attr_int("/piv", "ensemble_pairs"), 7);
+  const auto flag = h5.read<std::uint8_t>("/piv/flag");
+  const auto y = h5.read<float>("/piv/y");
+  sv::SyntheticBedOptions bed;
+  bed.width_px = 256;
+  bed.height_px = 128;
+  bed.base_rest_row = 100;
+  bed.amplitude_px = 8;
+  sv::SyntheticBed model(bed);
+  double highest = 1e9;  // smallest row the plate reaches over the 8 frames
+  for (int k = 0; k < 8; ++k) highest = std::min(highest, model.base_row(k / 1000.0));
+  std::size_t on_plate = 0, near = 0, values = 0;
+  for (std::size_t i = 0; i < flag.size(); ++i) {
+    const auto fl = static_cast<sp::Flag>(flag[i]);
+    const bool value = fl == sp::Flag::kValid || fl == sp::Flag::kReplaced;
+    values += value;
+    if (y[i] + 8 > highest + 1) on_plate += value, ++near;  // 16 px final windows
+  }
+  EXPECT_GT(near, 0u);
+  EXPECT_GT(values, 0u);  // the bed above the plate still has vectors
+  EXPECT_EQ(on_plate, 0u);
+}

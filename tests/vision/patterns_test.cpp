@@ -288,6 +288,26 @@ TEST(PatternsCli, FollowBaseFindsTheBaseOfAMovie) {
   EXPECT_FALSE(std::filesystem::exists(bad));
 }
 
+// --follow-base without --shake-hz: the drive frequency is the base plate's own
+// measured motion (issue 13), not the estimate from the bed's signals. synth-bed
+// drives its plate at 27.3 Hz; the base tests bound the fit's f to 0.1 %, so the
+// same bound holds here, and the wave and the gas come out as with f given.
+TEST(PatternsCli, FollowBaseMeasuresTheDriveForSymmetry) {
+  using shakelab::test::run_cli;
+  const auto dir = shakelab::test::scratch_dir();
+  const std::string movie = (dir / "bed.h5").string(), sym = (dir / "sym.h5").string();
+  ASSERT_EQ(run_cli({"synth-bed", "-o", movie, "--frames", "450", "--width", "256", "--height", "256", "--gas", "60",
+                     "-q"}).exit_code, 0);
+  const auto s = run_cli({"symmetry", movie, "--particle-diameter-px", "5", "--column-d", "2", "--follow-base", "-o",
+                          sym, "--no-pictures"});
+  ASSERT_EQ(s.exit_code, 0) << s.output;
+  EXPECT_NE(s.output.find("measured from the base plate"), std::string::npos) << s.output;
+  EXPECT_NE(s.output.find("period-2 wave for x in"), std::string::npos) << s.output;
+  sv::H5Reader h5(sym);
+  EXPECT_EQ(h5.attr_string("/symmetry", "shake_hz_source"), "base");
+  EXPECT_NEAR(h5.attr_double("/symmetry", "shake_hz"), 27.3, 27.3e-3);
+}
+
 // A velocity field from a PIV file (here piv-synth's 2-roll truth field): the
 // rolls are counted over the dense wave's columns, the gas stays a gas.
 TEST(PatternsCli, PivRollsOverTheWaveAreConvection) {

@@ -9,6 +9,7 @@
 #include "shakelab/vision/base.hpp"
 #include "shakelab/vision/frame.hpp"
 #include "shakelab/vision/hdf5_io.hpp"
+#include "shakelab/vision/symmetry.hpp"
 
 namespace shakelab::vision {
 
@@ -56,6 +57,16 @@ struct BaseDrive {
   double amplitude_m = 0, gamma = 0;
 };
 BaseDrive measure_drive(const BaseSeries& s, double fps, double px_per_m);
+
+// The drive frequency from the base motion, as an analysis's drive estimate
+// (symmetry --follow-base without --shake-hz): found only when the sine fit
+// succeeds, the plate moves at least kMinDriveAmplitudePx and the fit's RMS residual
+// is at most kMaxDriveResidualFraction of the amplitude (a plate that hardly moves,
+// or moves unlike a sine, does not measure the drive; the caller falls back to
+// the bed's signals).
+inline constexpr double kMinDriveAmplitudePx = 1.0;
+inline constexpr double kMaxDriveResidualFraction = 0.25;
+DriveEstimate drive_from_base(const BaseSeries& s, double fps);
 
 // Writes /base/row_px, time_s, frame_index, columns_used (true_row_px for a
 // simulation input) and the /base attributes (fit, walls, source).

@@ -4,7 +4,10 @@
 // records (MovieInfo::drive_hz), else estimated from the cell-averaged signals of a
 // first pass over the frames (estimate_drive_frequency), after which a second pass
 // analyses with it. When no drive is detectable, the first pass is the result
-// (every column undetermined, the reason a warning).
+// (every column undetermined, the reason a warning). A caller that measured the drive
+// itself during the first pass (the base plate's sine fit with --follow-base,
+// docs/base.md) offers it through `measured`: a direct measurement of the plate is
+// preferred to the estimate from the bed's signals.
 //
 // The frame loop itself is the caller's (progress, interruption): `pass` adds the
 // frames of a source to an analyser.
@@ -19,7 +22,7 @@
 
 namespace shakelab::vision {
 
-enum class DriveSource { kGiven, kFromFile, kEstimated, kUnknown };
+enum class DriveSource { kGiven, kFromFile, kEstimated, kMeasuredBase, kUnknown };
 const char* to_string(DriveSource s);
 
 struct SymmetryRun {
@@ -40,6 +43,9 @@ using SymmetryPass = std::function<bool(FrameSource& src, SymmetryAnalyzer& a, s
                                         const std::string& label)>;
 // Told when the drive frequency is decided (before the analysing pass).
 using DriveNotice = std::function<void(const SymmetryRun&)>;
+// Asked after the first pass for a drive the caller measured during it (found =
+// false when it has none); its note says how it was measured.
+using MeasuredDrive = std::function<DriveEstimate()>;
 
 // A pass with no progress or interruption (library users, tests).
 bool plain_symmetry_pass(FrameSource& src, SymmetryAnalyzer& a, std::vector<std::int64_t>& frame_index,
@@ -52,6 +58,7 @@ bool plain_symmetry_pass(FrameSource& src, SymmetryAnalyzer& a, std::vector<std:
 // frame range selects no frames").
 SymmetryRun run_symmetry_protocol(const std::function<std::unique_ptr<FrameSource>()>& open,
                                   const SymmetryOptions& options, const std::string& input_name,
-                                  const SymmetryPass& pass = plain_symmetry_pass, const DriveNotice& notice = {});
+                                  const SymmetryPass& pass = plain_symmetry_pass, const DriveNotice& notice = {},
+                                  const MeasuredDrive& measured = {});
 
 }  // namespace shakelab::vision

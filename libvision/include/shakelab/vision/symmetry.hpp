@@ -184,6 +184,7 @@ struct SymmetryResult {
   double fps = 0;
   double shake_hz = 0;          // used (given or estimated); 0 if unknown
   bool shake_hz_estimated = false;
+  bool shake_hz_from_base = false;  // the estimate is the base plate's measured motion (--follow-base)
   DriveEstimate drive;          // the estimate (when f was not given)
   std::int64_t frames = 0;
   double periods = 0;           // drive periods recorded
