@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <fstream>
+
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -242,7 +244,9 @@ sp::FloatImage load(const std::filesystem::path& p) {
   return out;
 }
 
-void real_pair(const std::string& dir, const std::string& fa, const std::string& fb) {
+// `max_beaten_pct`: the bound on the fraction of reported values that the judge
+// finds clearly contradicted by the images.
+void real_pair(const std::string& dir, const std::string& fa, const std::string& fb, double max_beaten_pct = 0.2) {
   const auto root = shakelab::test::shared_data(dir);
   if (root.empty() || !std::filesystem::exists(root / fa))
     GTEST_SKIP() << "shared data " << dir << " absent (../shared/data)";
@@ -276,7 +280,7 @@ void real_pair(const std::string& dir, const std::string& fa, const std::string&
   // The judge's candidates differ from the check's (plain 2n-window peaks reach 16 px
   // away, the check's n-window peaks 8 px), so allow what it alone finds up to 0.2 %
   // of the values (measured 0 on test5, 0.06 % on Karman: docs/piv.md).
-  EXPECT_LE(frac(j1.beaten, j1.values), 0.2);
+  EXPECT_LE(frac(j1.beaten, j1.values), max_beaten_pct);
   EXPECT_LE(j1.beaten, j0.beaten);
   // Coverage: at least 90 % of the vectors reported before stay values.
   EXPECT_GE(static_cast<double>(j1.values), 0.9 * static_cast<double>(j0.values));
@@ -285,6 +289,25 @@ void real_pair(const std::string& dir, const std::string& fa, const std::string&
 }  // namespace
 
 TEST(RealPairs, OpenPivTest5) { real_pair("openpiv_python_real_pairs/test5", "Pattern_1_A.tif", "Pattern_1_B.tif"); }
+
+// Pairs the defaults were not chosen on (docs/piv.md): the bound is the fraction
+// the issue measured for OpenPIV windef over its (held-out) real pairs, 1.2 %; the
+// robust validation must also beat the plain median test on each. Measured: test2
+// 0.29 %, test4 0.24 %, B005 0.46 % (strong vortex cores, where 16 px windows do not
+// resolve the gradient). test3 is left out: its winning candidates lie a median 27 px
+// away, sparse bright blobs aligning by chance (docs/piv.md).
+constexpr double kWindefBeatenPct = 1.2;
+TEST(RealPairs, OpenPivTest2StaticWall) {
+  real_pair("openpiv_python_real_pairs/test2", "2image_00.tif", "2image_01.tif", kWindefBeatenPct);
+}
+TEST(RealPairs, OpenPivTest4Impeller) {
+  // 2304 x 1720: ~20 s in Release, too long for the sanitizer build's scaled run.
+  if (shakelab::test::test_scale() < 1) GTEST_SKIP() << "full-size pair: run only at SHAKELAB_TEST_SCALE = 1";
+  real_pair("openpiv_python_real_pairs/test4", "Camera1-0101.tif", "Camera1-0102.tif", kWindefBeatenPct);
+}
+TEST(RealPairs, OpenPivDocsB005) {
+  real_pair("openpiv_python_real_pairs/docs_images", "B005_1.tif", "B005_2.tif", kWindefBeatenPct);
+}
 
 TEST(RealPairs, UvmatKarman) {
   real_pair("fluidimage_uvmat_oseen_karman/Karman/Images", "Karman_01.bmp", "Karman_02.bmp");
@@ -386,6 +409,87 @@ TEST(RealPairs, KarmanAgainstUvmatCiv) {
   EXPECT_GE(cover_ours, 0.9 * cover_peer);
 }
 
+
+// The peers on OpenPIV's tutorial pair exp1 (../shared/data/openpiv_cxx_shift5px_and_exp1,
+// SOURCE.md): the legacy OpenPIV C++/Qt result (660 vectors on a 16 px grid, y up:
+// row = H - y, v = -dy) and openpiv-python's tutorial1 result (extended search area
+// PIV, 32 px windows; coordinates and displacements scaled by 1/96.52, y up; flags 1 =
+// replaced by the local mean). The flow is nearly uniform (about 5.2 px downward), so
+// the judge's verdict does not hinge on exactly where each peer places its window
+// centres. All fields are judged alike in 32 px windows (64 px confirmation).
+TEST(RealPairs, Exp1AgainstOpenPiv) {
+  const auto root = shakelab::test::shared_data("openpiv_cxx_shift5px_and_exp1/exp1");
+  if (root.empty() || !std::filesystem::exists(root / "exp1_001_a.legacy_openpiv_cxx_result.txt"))
+    GTEST_SKIP() << "shared data openpiv_cxx_shift5px_and_exp1 absent (../shared/data)";
+  const auto a = load(root / "exp1_001_a.bmp"), b = load(root / "exp1_001_b.bmp");
+  const double H = a.height();
+  std::vector<Point> cxx, py;
+  {
+    std::ifstream in(root / "exp1_001_a.legacy_openpiv_cxx_result.txt");
+    std::string line;
+    std::getline(in, line);
+    for (double x, y, u, v, snr, valid, filtered, inten; in >> x >> y >> u >> v >> snr >> valid >> filtered >> inten;)
+      if (valid == 1 && filtered == 0) cxx.push_back({x, H - y, u, -v});
+  }
+  {
+    std::ifstream in(root / "test_data.openpiv_python_tutorial1_result.vec");
+    std::string line;
+    std::getline(in, line);
+    constexpr double kScale = 96.52;  // the tutorial's scaling_factor (SOURCE.md)
+    for (double x, y, u, v, flag, mask; in >> x >> y >> u >> v >> flag >> mask;)
+      if (mask == 0) py.push_back({x * kScale, H - y * kScale, u * kScale, -v * kScale});
+  }
+  ASSERT_GT(cxx.size(), 600u);
+  ASSERT_GT(py.size(), 50u);
+  const auto values = [](const sp::VectorField& f) {
+    std::vector<Point> p;
+    for (int iy = 0; iy < f.ny; ++iy)
+      for (int ix = 0; ix < f.nx; ++ix) {
+        const auto i = f.at(ix, iy);
+        if (f.flag[i] == sp::Flag::kValid || f.flag[i] == sp::Flag::kReplaced)
+          p.push_back({f.x_px[static_cast<std::size_t>(ix)], f.y_px[static_cast<std::size_t>(iy)], f.u[i], f.v[i]});
+      }
+    return p;
+  };
+  // Like for like: final 32 px windows as the peers (64 -> 32, step 16 as the C++
+  // grid), and the default 64 -> 32 -> 16 field.
+  sp::PivOptions o32;
+  o32.windows_px = {64, 32};
+  const auto f32 = sp::PivAnalyzer(o32).analyze(a, b), f16 = sp::PivAnalyzer(sp::PivOptions{}).analyze(a, b);
+  const auto ours32 = values(f32), ours16 = values(f16);
+  // The peers' mean displacement agrees with ours: the conversions above are right.
+  const auto mean_v = [](const std::vector<Point>& p) {
+    double s = 0;
+    for (const auto& q : p) s += q.v;
+    return s / static_cast<double>(p.size());
+  };
+  EXPECT_NEAR(mean_v(cxx), mean_v(ours32), 0.5);
+  EXPECT_NEAR(mean_v(py), mean_v(ours32), 0.5);
+  const double margin = sp::ValidationOptions{}.match_margin;
+  const auto bc = judge_points(a, b, cxx, 32, margin), bp = judge_points(a, b, py, 32, margin),
+             b32 = judge_points(a, b, ours32, 32, margin), b16 = judge_points(a, b, ours16, 16, margin),
+             b16at32 = judge_points(a, b, ours16, 32, margin);
+  const auto pct = [](std::size_t k, std::size_t n) { return 100.0 * static_cast<double>(k) / static_cast<double>(n); };
+  const double area = a.width() * H;
+  const double cover_cxx = static_cast<double>(cxx.size()) * 16 * 16 / area,
+               cover32 = static_cast<double>(ours32.size()) * f32.step_px * f32.step_px / area,
+               cover16 = static_cast<double>(ours16.size()) * f16.step_px * f16.step_px / area;
+  std::printf("exp1, 32 px windows: OpenPIV C++ %zu of %zu beaten (%.2f %%), area %.2f; openpiv-python tutorial1 %zu "
+              "of %zu (%.2f %%); shakelab 64-32 %zu of %zu (%.2f %%), area %.2f\n",
+              bc, cxx.size(), pct(bc, cxx.size()), cover_cxx, bp, py.size(), pct(bp, py.size()), b32, ours32.size(),
+              pct(b32, ours32.size()), cover32);
+  std::printf("exp1, shakelab 64-32-16: %zu of %zu beaten in its 16 px windows (%.2f %%), %zu (%.2f %%) in 32 px "
+              "windows; area %.2f\n",
+              b16, ours16.size(), pct(b16, ours16.size()), b16at32, pct(b16at32, ours16.size()), cover16);
+  // The issue's criterion against the peers, like for like: at least as often right
+  // (0.2 %: about one vector of the C++ peer's 660), coverage >= 90 % of the dense peer.
+  EXPECT_LE(pct(b32, ours32.size()), pct(bc, cxx.size()) + 0.2);
+  EXPECT_LE(pct(b32, ours32.size()), pct(bp, py.size()) + 0.2);
+  EXPECT_GE(cover32, 0.9 * cover_cxx);
+  // The default field, judged in the windows it reports on (as RealPairs above).
+  EXPECT_LE(pct(b16, ours16.size()), 0.2);
+  EXPECT_GE(cover16, 0.9 * cover_cxx);
+}
 
 namespace {
 // A pair with a static bright textured block (a wall or needle, as in test2) and a
