@@ -16,6 +16,10 @@ add_library(shakelab_sim
   src/sim_file.cpp
   # --- temporal-symmetry truth from particles (issue 16)
   src/particle_symmetry.cpp
+  # --- parameter sweeps and the phase diagram's data (issue 12)
+  src/sweep.cpp
+  src/sweep_task.cpp
+  src/sweep_merge.cpp
 )
 add_library(shakelab::sim ALIAS shakelab_sim)
 target_include_directories(shakelab_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -36,6 +36,9 @@ add_executable(shakelab
   cmd_segregation.cpp
   cmd_render.cpp
   cmd_compare.cpp
+  # parameter sweeps and the phase diagram (issue 12)
+  cmd_sweep.cpp
+  cmd_phase_diagram.cpp
 )
 target_compile_options(shakelab PRIVATE ${SHAKELAB_WARNINGS})
 target_link_libraries(shakelab PRIVATE shakelab::tools_support

@@ -67,5 +67,7 @@ void add_segregation_command(CLI::App& app);
 // renderer commands (issue 5)
 void add_render_command(CLI::App& app);
 void add_compare_command(CLI::App& app);
+void add_sweep_command(CLI::App& app);          // issue 12 (sweep, sweep-task)
+void add_phase_diagram_command(CLI::App& app);  // issue 12
 
 }  // namespace shakelab::tools

@@ -34,6 +34,9 @@ int main(int argc, char** argv) {
   // renderer commands (issue 5)
   tools::add_render_command(app);
   tools::add_compare_command(app);
+  // parameter sweeps (issue 12)
+  tools::add_sweep_command(app);
+  tools::add_phase_diagram_command(app);
   tools::install_interrupt_handler();
   try {
     app.parse(argc, argv);

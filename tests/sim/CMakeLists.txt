@@ -26,3 +26,16 @@ shakelab_add_test(sim_particle_symmetry_tests
 shakelab_add_test(sim_base_tests
   SOURCES base_render_test.cpp
   LIBS shakelab::sim)
+# --- parameter sweeps and the phase diagram (issue 12)
+shakelab_add_test(sim_sweep_tests
+  SOURCES sweep_test.cpp
+  LIBS shakelab::sim)
+shakelab_add_test(sim_sweep_cli_tests
+  SOURCES sweep_cli_test.cpp
+  LIBS shakelab::sim)
+# The SLURM tests start and stop the one-node cluster (fixed ports): one at a time.
+add_executable(sim_sweep_slurm_tests sweep_slurm_test.cpp)
+target_compile_options(sim_sweep_slurm_tests PRIVATE ${SHAKELAB_WARNINGS})
+target_link_libraries(sim_sweep_slurm_tests PRIVATE shakelab_test_support GTest::gtest_main shakelab::sim)
+add_dependencies(sim_sweep_slurm_tests shakelab)
+gtest_discover_tests(sim_sweep_slurm_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 RESOURCE_LOCK slurm_local_cluster)
