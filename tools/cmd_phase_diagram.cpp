@@ -85,14 +85,25 @@ Axes make_axes(const std::string& title, const std::string& y_label, double x0, 
 }
 
 struct Layout {
-  std::vector<double> ys;  // distinct y values (rows)
-  double dy = 1, dx = 1;   // half cell sizes
+  std::vector<double> ys, xs;  // distinct y values (rows), distinct Gamma stations
+  double dy = 1, dx = 1;       // half cell sizes (mean spacing)
   double x0, x1, y0, y1;
+  bool both = false;           // up- and down-sweeps: drawn side by side
+  // A station's cell along Gamma: to the midpoints with its neighbours.
+  std::pair<double, double> cell(double g) const {
+    const auto it = std::lower_bound(xs.begin(), xs.end(), g);
+    const double lo = it == xs.begin() ? g - dx : 0.5 * (g + *(it - 1));
+    const double hi = it + 1 == xs.end() ? g + dx : 0.5 * (g + *(it + 1));
+    return {lo, hi};
+  }
 };
 Layout layout_of(const sim::DiagramData& d, int yi) {
   Layout l;
-  std::vector<double> xs;
+  std::vector<double>& xs = l.xs;
+  bool up = false, down = false;
   for (const auto& p : d.points) {
+    up |= p.direction > 0;
+    down |= p.direction < 0;
     l.ys.push_back(yi >= 0 ? p.point[static_cast<std::size_t>(yi)] : 0.0);
     xs.push_back(p.station.gamma);
   }
@@ -102,6 +113,7 @@ Layout layout_of(const sim::DiagramData& d, int yi) {
   }
   l.dy = l.ys.size() > 1 ? 0.5 * (l.ys.back() - l.ys.front()) / double(l.ys.size() - 1) : 0.5;
   l.dx = xs.size() > 1 ? 0.5 * (xs.back() - xs.front()) / double(xs.size() - 1) : 0.5;
+  l.both = up && down;
   l.x0 = std::max(0.0, xs.front() - l.dx);
   l.x1 = xs.back() + l.dx;
   l.y0 = l.ys.front() - l.dy;
@@ -122,7 +134,7 @@ std::map<std::tuple<double, double, int>, int> majority(const sim::DiagramData& 
 
 cv::Mat pattern_panel(const sim::DiagramData& d, int yi, const std::string& y_label, const std::string& overlay) {
   const Layout l = layout_of(d, yi);
-  Axes a = make_axes("Patterns (filled: up-sweep, hollow: down-sweep)", y_label, l.x0, l.x1, l.y0, l.y1);
+  Axes a = make_axes(l.both ? "Patterns and boundaries (filled/black: up-sweep, hollow/red: down-sweep)" : "Patterns and boundaries", y_label, l.x0, l.x1, l.y0, l.y1);
   const auto lab = majority(d, yi);
   // Boundaries: between neighbouring stations of one row and direction whose labels differ.
   std::map<std::pair<double, int>, std::vector<std::pair<double, int>>> rows;
@@ -137,9 +149,22 @@ cv::Mat pattern_panel(const sim::DiagramData& d, int yi, const std::string& y_la
                  row.second < 0 ? cv::Scalar(0, 0, 200) : cv::Scalar(0, 0, 0), 2, cv::LINE_AA);
       }
   }
+  // ... and between neighbouring rows at one station.
+  std::map<std::pair<double, int>, std::vector<std::pair<double, int>>> cols;
+  for (const auto& [k, code] : lab) cols[{std::get<1>(k), std::get<2>(k)}].push_back({std::get<0>(k), code});
+  for (auto& [col, st] : cols) {
+    std::sort(st.begin(), st.end());
+    const auto [g0, g1] = l.cell(col.first);
+    for (std::size_t i = 1; i < st.size(); ++i)
+      if (st[i].second != st[i - 1].second) {
+        const double y = 0.5 * (st[i].first + st[i - 1].first);
+        cv::line(a.img, a.at(g0, y), a.at(g1, y), col.second < 0 ? cv::Scalar(0, 0, 200) : cv::Scalar(0, 0, 0), 2,
+                 cv::LINE_AA);
+      }
+  }
   for (const auto& [k, code] : lab) {
     const int dir = std::get<2>(k);
-    const cv::Point p = a.at(std::get<1>(k), std::get<0>(k)) + cv::Point(dir < 0 ? 7 : (dir > 0 ? -7 : 0), 0);
+    const cv::Point p = a.at(std::get<1>(k), std::get<0>(k)) + cv::Point(l.both ? (dir < 0 ? 7 : -7) : 0, 0);
     draw_marker(a.img, p, code, 7, dir < 0);
   }
   if (!overlay.empty()) {  // name,gamma,y rows: one polyline per name
@@ -178,8 +203,9 @@ cv::Mat pattern_panel(const sim::DiagramData& d, int yi, const std::string& y_la
   return out;
 }
 
-// A map of one per-station value as coloured cells (mean over repeats, up-sweeps
-// left half, down-sweeps right half of each cell).
+// A map of one per-station value as coloured cells reaching halfway to the
+// neighbouring stations (mean over repeats; with both directions, up-sweeps in the
+// left half and down-sweeps in the right half of each cell).
 cv::Mat value_panel(const sim::DiagramData& d, int yi, const std::string& y_label, const std::string& title,
                     double sim::StationResult::*field) {
   const Layout l = layout_of(d, yi);
@@ -200,7 +226,8 @@ cv::Mat value_panel(const sim::DiagramData& d, int yi, const std::string& y_labe
     cv::Mat col;
     cv::applyColorMap(one, col, cv::COLORMAP_VIRIDIS);
     const cv::Vec3b c = col.at<cv::Vec3b>(0, 0);
-    const double gx0 = dir < 0 ? g : g - 0.9 * l.dx, gx1 = dir > 0 ? g : g + 0.9 * l.dx;
+    auto [gx0, gx1] = l.cell(g);
+    if (l.both) (dir < 0 ? gx0 : gx1) = g;  // up-sweep left half, down-sweep right half
     cv::rectangle(a.img, a.at(gx0, y - 0.9 * l.dy), a.at(gx1, y + 0.9 * l.dy), cv::Scalar(c[0], c[1], c[2]), cv::FILLED);
   }
   cv::Mat bar(40, a.img.cols, CV_8UC3, cv::Scalar(255, 255, 255));
@@ -231,8 +258,6 @@ void run_phase_diagram(const DiagramOpts& o) {
   }
   const std::string y_label = yi >= 0 ? d.axis_keys[static_cast<std::size_t>(yi)] : "(no axis)";
   const std::string base = o.output.substr(0, o.output.size() - (o.output.size() > 4 && o.output.ends_with(".png") ? 4 : 0));
-  sim::write_diagram_h5(d, o.h5.empty() ? base + ".h5" : o.h5, command_line());
-  sim::write_diagram_csv(d, o.csv.empty() ? base + ".csv" : o.csv);
   std::vector<cv::Mat> panels{pattern_panel(d, yi, y_label, o.overlay),
                               value_panel(d, yi, y_label, "Segregation delta_z", &sim::StationResult::delta_z),
                               value_panel(d, yi, y_label, "Energy ratio E_s/E_g", &sim::StationResult::energy_ratio)};
@@ -241,6 +266,9 @@ void run_phase_diagram(const DiagramOpts& o) {
     if (p.rows < h) cv::copyMakeBorder(p, p, 0, h - p.rows, 0, 0, cv::BORDER_CONSTANT, cv::Scalar(255, 255, 255));
   cv::Mat all;
   cv::hconcat(panels, all);
+  // Drawn first: bad input (an overlay) leaves no output at all.
+  sim::write_diagram_h5(d, o.h5.empty() ? base + ".h5" : o.h5, command_line());
+  sim::write_diagram_csv(d, o.csv.empty() ? base + ".csv" : o.csv);
   write_png(o.output, all);
   std::printf("phase-diagram: %zu stations of '%s' -> %s (+ .h5, .csv)\n", d.points.size(), d.name.c_str(),
               o.output.c_str());

@@ -134,13 +134,15 @@ void run_local(const SweepOpts& o, const fs::path& dir, int n) {
   const auto t0 = std::chrono::steady_clock::now();
   const int done0 = n - static_cast<int>(queue.size());
   bool forwarded = false;
-  if (!o.quiet) progress_line(dir, n, 0, done0, t0);
+  bool report = !o.quiet;
   while (!queue.empty() || !running.empty()) {
     while (static_cast<int>(running.size()) < jobs && !queue.empty() && !interrupt_requested()) {
       const int k = queue.front();
       queue.pop_front();
       running[spawn_task(dir, k)] = k;
     }
+    if (report) progress_line(dir, n, static_cast<int>(running.size()), done0, t0);
+    report = false;
     int status = 0;
     pid_t pid = 0;
     // Polled, so that an interrupt (SIGINT/SIGTERM) reaches the tasks: they stop
@@ -165,8 +167,9 @@ void run_local(const SweepOpts& o, const fs::path& dir, int n) {
                    ++attempts[k] <= o.retries ? "; retrying from its checkpoint" : "");
       if (attempts[k] <= o.retries) queue.push_back(k);
     }
-    if (!o.quiet) progress_line(dir, n, static_cast<int>(running.size()), done0, t0);
+    report = !o.quiet;
   }
+  if (!o.quiet) progress_line(dir, n, 0, done0, t0);
 }
 
 std::string sbatch_command(const SweepOpts& o, const fs::path& dir, const std::string& sbatch,

@@ -22,6 +22,19 @@ TEST(SweepCli, LocalPoolWritesOneFilePerTaskAndTheDiagram) {
   const auto r = test::run_cli({"sweep", (dir / "tiny.toml").string(), "-o", (dir / "out").string()});
   EXPECT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("2/2 tasks done"), std::string::npos) << r.output;
+  // Boundaries to overlay: NAME,GAMMA,F rows; a malformed row is an error naming the line.
+  std::ofstream(dir / "lines.csv") << "name,gamma,F\nBB|gas,3.5,2.0\nBB|gas,6.0,3.0\n";
+  auto d = test::run_cli({"phase-diagram", (dir / "out").string(), "-o", (dir / "o.png").string(), "--overlay",
+                          (dir / "lines.csv").string()});
+  EXPECT_EQ(d.exit_code, 0) << d.output;
+  EXPECT_EQ(slurp(dir / "o.csv"), csv);
+  std::ofstream(dir / "bad.csv") << "name,gamma,F\nBB|gas,x,2.0\n";
+  d = test::run_cli({"phase-diagram", (dir / "out").string(), "-o", (dir / "b.png").string(), "--overlay",
+                     (dir / "bad.csv").string()});
+  EXPECT_EQ(d.exit_code, 1) << d.output;
+  EXPECT_NE(d.output.find("line 2"), std::string::npos) << d.output;
+  EXPECT_FALSE(fs::exists(dir / "b.png"));
+  EXPECT_FALSE(fs::exists(dir / "b.csv"));
 }
 
 TEST(SweepCli, KilledLocalTaskResumesFromItsCheckpointToTheSameDiagram) {
