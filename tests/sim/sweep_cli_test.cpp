@@ -62,6 +62,28 @@ TEST(SweepCli, KilledLocalTaskResumesFromItsCheckpointToTheSameDiagram) {
   EXPECT_EQ(slurp(dir / "diagram.csv"), reference_csv());
 }
 
+TEST(SweepCli, FailedTaskIsRetriedAndReportedWhileTheOthersFinish) {
+  const auto dir = test::scratch_dir();
+  const auto sweep = test::write_sweep(dir, "tiny.toml", test::kTinySweep);
+  test::write_scene(dir);
+  const auto out = dir / "out";
+  prepare_sweep_dir(load_sweep(sweep), out);
+  // A damaged checkpoint makes task 0 fail every time it starts.
+  std::ofstream(task_checkpoint(out, 0)) << "not an HDF5 file\n";
+  auto r = test::run_cli({"sweep", sweep, "-o", out.string(), "--jobs", "1", "--retries", "1"});
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("task 0 failed"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("retrying"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("1 of 2 tasks did not finish"), std::string::npos) << r.output;
+  EXPECT_EQ(task_state(out, 0), TaskState::kFailed);
+  EXPECT_EQ(task_state(out, 1), TaskState::kDone);
+  // Repaired, the rerun finishes it.
+  fs::remove(task_checkpoint(out, 0));
+  r = test::run_cli({"sweep", sweep, "-o", out.string(), "-q"});
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(task_state(out, 0), TaskState::kDone);
+}
+
 TEST(SweepCli, BadInputStartsNoTask) {
   const auto dir = test::scratch_dir();
   test::write_scene(dir);
