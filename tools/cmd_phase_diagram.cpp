@@ -134,7 +134,7 @@ std::map<std::tuple<double, double, int>, int> majority(const sim::DiagramData& 
 
 cv::Mat pattern_panel(const sim::DiagramData& d, int yi, const std::string& y_label, const std::string& overlay) {
   const Layout l = layout_of(d, yi);
-  Axes a = make_axes(l.both ? "Patterns and boundaries (filled/black: up-sweep, hollow/red: down-sweep)" : "Patterns and boundaries", y_label, l.x0, l.x1, l.y0, l.y1);
+  Axes a = make_axes(l.both ? "Patterns (filled, black lines: up; hollow, red: down)" : "Patterns and boundaries", y_label, l.x0, l.x1, l.y0, l.y1);
   const auto lab = majority(d, yi);
   // Boundaries: between neighbouring stations of one row and direction whose labels differ.
   std::map<std::pair<double, int>, std::vector<std::pair<double, int>>> rows;
