@@ -3,7 +3,8 @@
 set -euo pipefail
 pkgs=(build-essential cmake ninja-build pkg-config
       libopencv-dev libeigen3-dev libfftw3-dev libhdf5-dev
-      libgtest-dev libbenchmark-dev libcli11-dev libtomlplusplus-dev)
+      libgtest-dev libbenchmark-dev libcli11-dev libtomlplusplus-dev
+      clang)  # clang: the libFuzzer targets (tests/fuzz, issue 15)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

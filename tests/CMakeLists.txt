@@ -31,3 +31,7 @@ add_subdirectory(core)
 add_subdirectory(vision)
 add_subdirectory(piv)
 add_subdirectory(sim)
+add_subdirectory(tools)
+# Issue 15: a short libFuzzer run (builds the fuzz preset; skipped without clang/libFuzzer).
+add_test(NAME fuzz_short COMMAND ${CMAKE_SOURCE_DIR}/tests/fuzz/run_short.sh)
+set_tests_properties(fuzz_short PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 3600 LABELS fuzz)

@@ -4,6 +4,7 @@ add_library(shakelab_tools_support STATIC
   common.cpp
   frame_loop.cpp
   cli_names.cpp
+  guard.cpp
   piv_picture.cpp
   support/src/interrupt.cpp
   support/src/plot.cpp
@@ -16,8 +17,10 @@ target_compile_options(shakelab_tools_support PRIVATE ${SHAKELAB_WARNINGS})
 target_link_libraries(shakelab_tools_support PUBLIC
   shakelab::vision shakelab::piv shakelab::sim CLI11::CLI11 opencv_core opencv_imgproc opencv_imgcodecs)
 
-add_executable(shakelab
-  main.cpp
+# Every subcommand and the app that registers them (app.cpp), as a library so that
+# the tests build the same CLI::App as the program (tests/tools/options_test.cpp).
+add_library(shakelab_commands STATIC
+  app.cpp
   # libvision commands
   cmd_info.cpp
   cmd_base.cpp
@@ -37,8 +40,14 @@ add_executable(shakelab
   cmd_render.cpp
   cmd_compare.cpp
 )
+add_library(shakelab::commands ALIAS shakelab_commands)
+target_compile_options(shakelab_commands PRIVATE ${SHAKELAB_WARNINGS})
+target_link_libraries(shakelab_commands PUBLIC shakelab::tools_support
+  shakelab::vision shakelab::piv shakelab::sim CLI11::CLI11 opencv_core opencv_imgproc opencv_imgcodecs)
+
+add_executable(shakelab main.cpp)
 target_compile_options(shakelab PRIVATE ${SHAKELAB_WARNINGS})
-target_link_libraries(shakelab PRIVATE shakelab::tools_support
+target_link_libraries(shakelab PRIVATE shakelab::commands shakelab::tools_support
   shakelab::vision shakelab::piv shakelab::sim CLI11::CLI11 opencv_imgproc opencv_imgcodecs)
 # Put the binary at the top of the build tree: build/release/shakelab.
 set_target_properties(shakelab PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

@@ -40,7 +40,7 @@ constexpr Name kNames[] = {
     {"RenderOptions::gradient_x/gradient_z", "--render-gradient-x/-z"},
     {"FlowOptions::vortex_core_px", "--core-px"},
     {"FlowOptions::rolls", "--rolls"},
-    {"ParticleOptions::width_px/height_px", "--size"},
+    {"ParticleOptions::width_px/height_px", "--width/--height"},
     {"ParticleOptions::diameter_px", "--diameter-px"},
     {"ParticleOptions::density_per_px2", "--density"},
     {"ParticleOptions::intensity_spread", "--intensity-spread"},

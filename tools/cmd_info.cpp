@@ -2,6 +2,7 @@
 #include <cstdio>
 
 #include "common.hpp"
+#include "guard.hpp"
 
 namespace shakelab::tools {
 
@@ -9,8 +10,13 @@ void add_info_command(CLI::App& app) {
   auto opt = std::make_shared<InputOptions>();
   auto* cmd = app.add_subcommand("info", "Print frames, size, bit depth, stored rate and duration of a movie");
   cmd->add_option("MOVIE", opt->path, "Video, image sequence (directory or pattern) or HDF5 stack")->required();
-  cmd->add_option("--fps", opt->fps, "Recording frame rate (frames/s), to print the real duration");
-  cmd->callback([opt] {
+  cmd->add_option("--fps", opt->fps, "Recording frame rate (frames/s), to print the real duration")->check(positive_number());
+  auto count = std::make_shared<bool>(false);
+  cmd->add_flag("--count", *count,
+                "Decode every frame and report how many are decodable (differs from the container's count for a "
+                "truncated or damaged file)");
+  cmd->callback([opt, count] {
+    if (*count) opt->allow_truncated = true;  // count what decodes instead of failing at the first bad frame
     const auto src = open_input(*opt);
     const auto& i = src->info();
     std::printf("file:         %s\n", i.path.c_str());
@@ -34,6 +40,22 @@ void add_info_command(CLI::App& app) {
           std::printf("image sizes:  MIXED: %s\n", e.what());
         }
       }
+    }
+    if (*count) {
+      std::int64_t n = 0;
+      std::string stop;
+      try {
+        vision::Frame f;
+        while (src->next(f)) ++n;
+      } catch (const Error& e) {
+        stop = e.what();
+      }
+      std::printf("decodable:    %lld frames%s\n", static_cast<long long>(n),
+                  n == i.frame_count ? " (as the container says)" : "");
+      if (n != i.frame_count)
+        std::printf("warning:      the container says %lld frames but %lld decode%s\n",
+                    static_cast<long long>(i.frame_count), static_cast<long long>(n),
+                    stop.empty() ? " (truncated or damaged file)" : ("; stopped at: " + stop).c_str());
     }
     if (i.stored_fps > 0) {
       std::printf("stored rate:  %.6g frames/s (duration at that rate %.4g s)\n", i.stored_fps,

@@ -2,6 +2,7 @@
 // binary mixture (libsim), with time series, snapshots at a camera rate and
 // checkpoints that continue bit-identically (--resume).
 #include <chrono>
+#include <filesystem>
 #include <cmath>
 #include <cstdio>
 
@@ -88,11 +89,16 @@ void run_simulate(const SimulateOpts& o) {
   bar.finish();
   const double wall_s = seconds();
   rec.finish(*runner, {wall_s, complete, o.resume, ckpt});
-  runner->write_checkpoint(ckpt);
+  // Interrupted inside a period: the last period-end checkpoint (if any) stays the
+  // resumption point.
+  if (!runner->stopped_mid_period()) runner->write_checkpoint(ckpt);
   if (!complete) {
     out.keep_partial();
-    std::fprintf(stderr, "simulate: interrupted after %lld periods; checkpoint %s; output kept as %s (complete=0)\n",
-                 static_cast<long long>(runner->periods_done()), ckpt.c_str(), out.temp_path().c_str());
+    const bool have_ckpt = std::filesystem::exists(ckpt);
+    std::fprintf(stderr, "simulate: interrupted after %lld periods%s; checkpoint %s; output kept as %s (complete=0)\n",
+                 static_cast<long long>(runner->periods_done()),
+                 runner->stopped_mid_period() ? " (inside a period)" : "",
+                 have_ckpt ? ckpt.c_str() : "none yet", out.temp_path().c_str());
     throw Interrupted();
   }
   out.commit();

@@ -1,7 +1,9 @@
 #include "common.hpp"
 
+#include <cstdio>
 #include <filesystem>
 
+#include "guard.hpp"
 #include "shakelab/vision/parse.hpp"
 
 namespace shakelab::tools {
@@ -34,7 +36,8 @@ void add_input_options(CLI::App* cmd, InputOptions& opt, bool positional_optiona
   cmd->add_option("--frames", opt.frames, "Frame range START:STOP[:STEP] (STOP exclusive), e.g. 100:2000:2");
   cmd->add_option("--roi", opt.roi, "Region of interest x,y,w,h in pixels of the full frame");
   cmd->add_option("--fps", opt.fps,
-                  "Recording frame rate in frames/s (high-speed files often store a playback rate)");
+                  "Recording frame rate in frames/s (high-speed files often store a playback rate)")
+      ->check(positive_number());
   cmd->add_option("--bit-depth", opt.bit_depth,
                   "Significant bits per pixel (e.g. 12 for 12-bit data in 16-bit TIFF); default: from the file")
       ->check(CLI::Range(1, 16));
@@ -128,6 +131,8 @@ std::unique_ptr<vision::FrameSource> open_input(const InputOptions& opt) {
     src = std::make_unique<sim::RenderedSource>(opt.path, opt.to_source_options(), opt.render);
   else
     src = vision::open_movie(opt.path, opt.to_source_options());
+  // Notes from the source (e.g. a numbering gap that ended an image sequence).
+  if (!src->info().warning.empty()) std::fprintf(stderr, "shakelab: warning: %s\n", src->info().warning.c_str());
   if (opt.bit_depth > 0 && opt.bit_depth != src->info().bit_depth) {
     if (opt.bit_depth > src->info().bit_depth)
       throw Error("--bit-depth " + std::to_string(opt.bit_depth) + ": '" + opt.path +

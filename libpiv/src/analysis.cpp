@@ -263,11 +263,22 @@ void PivOptions::validate() const {
   if (!(overlap >= 0 && overlap < 1))
     throw Error("overlap " + std::to_string(overlap) + ": expected a fraction in [0, 1)");
   if (final_iterations < 0) throw Error("final_iterations: expected >= 0");
+  // Each repeat is a full correlation pass; beyond 100 nothing converges further
+  // that did not converge already, and huge counts only look like a hang.
+  if (final_iterations > 100) throw Error("final_iterations " + std::to_string(final_iterations) + ": expected <= 100");
   if (!(iteration_tolerance_px >= 0)) throw Error("iteration_tolerance_px: expected >= 0");
   if (!(min_texture >= 0)) throw Error("min_texture: expected >= 0");
   if (!(max_masked_fraction >= 0 && max_masked_fraction <= 1))
     throw Error("max_masked_fraction: expected in [0, 1]");
   if (threads < 0) throw Error("threads: expected >= 0 (0 = all cores)");
+  {
+    // More workers than 4x the cores only adds stacks and FFT buffers (thousands of
+    // threads exhausted the machine: issue 15).
+    const int cores = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+    if (threads > 4 * cores)
+      throw Error("threads " + std::to_string(threads) + ": expected <= " + std::to_string(4 * cores) +
+                  " (4 x the " + std::to_string(cores) + " cores of this machine)");
+  }
   validation.validate();
 }
 

@@ -73,6 +73,11 @@ void displacement(const FlowOptions& f, int width, int height, double x, double 
 
 void ParticleOptions::validate() const {
   if (width_px < 8 || height_px < 8) throw Error("ParticleOptions::width_px/height_px: expected at least 8x8 px");
+  // A frame is rendered as float images (several copies): 16384 x 16384 px is
+  // already 1 GiB each; larger sizes only end in bad_alloc (issue 15).
+  if (width_px > 16384 || height_px > 16384)
+    throw Error("ParticleOptions::width_px/height_px = " + std::to_string(width_px) + "x" + std::to_string(height_px) +
+                ": expected at most 16384 px each (a 16384^2 float image is 1 GiB)");
   if (!(diameter_px > 0.3 && diameter_px < 50)) throw Error("ParticleOptions::diameter_px: expected 0.3 .. 50 px");
   if (!(density_per_px2 > 0 && density_per_px2 <= 1)) throw Error("ParticleOptions::density_per_px2: expected 0 < particles per px <= 1");
   if (!(intensity_spread >= 0 && intensity_spread <= 1)) throw Error("ParticleOptions::intensity_spread: expected 0 .. 1");

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <filesystem>
@@ -13,6 +14,7 @@ namespace shakelab::sim {
 namespace {
 
 constexpr std::int64_t kCheckpointFormat = 1;
+constexpr std::int64_t kEventsPerStopPoll = 100000;
 
 double particle_volume(const Scene& s) { return kPi * s.diameter_m * s.diameter_m * s.diameter_m / 6.0; }
 
@@ -134,7 +136,15 @@ bool Runner::run(std::int64_t target_periods, const Callbacks& cb) {
       const double t_sample = rate > 0 ? static_cast<double>(sample_index_ + 1) / rate : kInf;
       const double t_field = t_start + period_s * static_cast<double>(field_index_ + 1) / kFieldSamplesPerPeriod;
       const double t = std::min({t_frame, t_sample, t_field, t_end});
-      sim.run_until(t);
+      // Poll stop() inside the period too, every kEventsPerStopPoll events (tens of
+      // ms at the 1e6-1e7 events/s of the event core), so that SIGINT/SIGTERM take
+      // effect within a second whatever the scene, even one whose period never
+      // ends (issue 15). A stop here leaves the state mid-period: no checkpoint.
+      while (!sim.run_until(t, kEventsPerStopPoll))
+        if (cb.stop && cb.stop()) {
+          stopped_mid_period_ = true;
+          return false;
+        }
       if (t == t_frame) {
         if (cb.frame) cb.frame(sim, t);
         ++frame_index_;
@@ -269,6 +279,74 @@ std::unique_ptr<Runner> Runner::resume(const std::string& path, const Scene& sce
   const auto cross_t = rd.read<double>("/checkpoint/crossing_t");
   const auto cross_code = rd.read<std::int32_t>("/checkpoint/crossing_code");
   const std::size_t n = t.size();
+  // Issue 15: a checkpoint is input like any other. Shapes, ranges and finiteness are
+  // checked before any of it reaches the event core (which trusts its state), and
+  // the restored state must be free of overlaps.
+  {
+    const auto bad = [&](const std::string& dataset, const std::string& what) {
+      throw Error("--resume '" + path + "': " + dataset + " " + what + "; not a valid checkpoint of this scene");
+    };
+    if (rd.has_attr("/checkpoint", "format") && rd.attr_int("/checkpoint", "format") != kCheckpointFormat)
+      bad("attribute /checkpoint:format", "= " + std::to_string(rd.attr_int("/checkpoint", "format")) +
+                                              " (this version reads format " + std::to_string(kCheckpointFormat) + ")");
+    const std::size_t expect = static_cast<std::size_t>(scene.n_glass()) + static_cast<std::size_t>(scene.n_steel());
+    if (n != expect) bad("/checkpoint/t", "holds " + std::to_string(n) + " particles, the scene has " + std::to_string(expect));
+    const auto size_is = [&](const std::string& name, std::size_t got, std::size_t want) {
+      if (got != want) bad("/checkpoint/" + name, "has " + std::to_string(got) + " values, expected " + std::to_string(want));
+    };
+    size_is("r", r.size(), 3 * n), size_is("v", v.size(), 3 * n), size_is("w", w.size(), 3 * n);
+    size_is("cell", cell.size(), 3 * n), size_is("t_coll", tc.size(), n), size_is("count", count.size(), n);
+    size_is("species", species.size(), n), size_is("event_t", ev_t.size(), n);
+    size_is("event_partner", ev_partner.size(), n), size_is("event_kind", ev_kind.size(), n);
+    size_is("event_partner_count", ev_count.size(), n), size_is("crossing_t", cross_t.size(), n);
+    size_is("crossing_code", cross_code.size(), n);
+    const auto num = [](double x) {
+      char b[32];
+      std::snprintf(b, sizeof b, "%.6g", x);
+      return std::string(b);
+    };
+    const auto finite = [&](const std::string& name, const std::vector<double>& xs, bool inf_ok) {
+      for (std::size_t i = 0; i < xs.size(); ++i)
+        if (std::isnan(xs[i]) || (!inf_ok && std::isinf(xs[i])))
+          bad("/checkpoint/" + name, "[" + std::to_string(i) + "] = " + num(xs[i]) + " (expected a finite number)");
+    };
+    finite("r", r, false), finite("v", v, false), finite("w", w, false), finite("t", t, false);
+    finite("t_coll", tc, true), finite("event_t", ev_t, true), finite("crossing_t", cross_t, true);
+    const double now = rd.attr_double("/checkpoint", "now_s");
+    if (!std::isfinite(now) || now < 0) bad("attribute now_s", "= " + num(now) + " (expected a finite time >= 0)");
+    const auto nspecies = static_cast<std::int32_t>(scene.system().mass_kg.size());
+    const auto nc = Simulation(scene.system()).cell_counts();
+    for (std::size_t i = 0; i < n; ++i) {
+      if (species[i] < 0 || species[i] >= nspecies)
+        bad("/checkpoint/species", "[" + std::to_string(i) + "] = " + std::to_string(species[i]) + " (expected 0.." +
+                                       std::to_string(nspecies - 1) + ")");
+      for (int k = 0; k < 3; ++k) {
+        const auto c = cell[3 * i + static_cast<std::size_t>(k)];
+        if (c < 0 || c >= nc[static_cast<std::size_t>(k)])
+          bad("/checkpoint/cell", "[" + std::to_string(i) + "][" + std::to_string(k) + "] = " + std::to_string(c) +
+                                      " (expected 0.." + std::to_string(nc[static_cast<std::size_t>(k)] - 1) + ")");
+      }
+      if (ev_kind[i] < 0 || ev_kind[i] > static_cast<std::int32_t>(EventKind::kSegment))
+        bad("/checkpoint/event_kind", "[" + std::to_string(i) + "] = " + std::to_string(ev_kind[i]) + " (unknown event kind)");
+      if (static_cast<EventKind>(ev_kind[i]) == EventKind::kPair &&
+          (ev_partner[i] < 0 || static_cast<std::size_t>(ev_partner[i]) >= n || static_cast<std::size_t>(ev_partner[i]) == i))
+        bad("/checkpoint/event_partner", "[" + std::to_string(i) + "] = " + std::to_string(ev_partner[i]) + " (expected another particle 0.." +
+                                             std::to_string(n - 1) + ")");
+      if (static_cast<EventKind>(ev_kind[i]) == EventKind::kWall && (ev_partner[i] < kWallX0 || ev_partner[i] > kLid))
+        bad("/checkpoint/event_partner", "[" + std::to_string(i) + "] = " + std::to_string(ev_partner[i]) + " (expected a wall 0..5)");
+      if (cross_t[i] < kInf && (cross_code[i] < 0 || cross_code[i] > 5))
+        bad("/checkpoint/crossing_code", "[" + std::to_string(i) + "] = " + std::to_string(cross_code[i]) + " (expected 0..5)");
+      if (count[i] < 0 || ev_count[i] < 0) bad("/checkpoint/count", "[" + std::to_string(i) + "] is negative");
+    }
+    for (const char* a : {"periods_done", "frame_index", "settle_events", "field_samples"})
+      if (rd.attr_int("/checkpoint", a) < 0)
+        bad(std::string("attribute ") + a, "= " + std::to_string(rd.attr_int("/checkpoint", a)) + " (expected >= 0)");
+    if (rd.attr_int("/checkpoint", "sample_index") < -1)
+      bad("attribute sample_index", "= " + std::to_string(rd.attr_int("/checkpoint", "sample_index")) + " (expected >= -1)");
+    const auto d = rd.read<double>("/checkpoint/drive");
+    if (d.size() != 7) bad("/checkpoint/drive", "has " + std::to_string(d.size()) + " values, expected 7");
+    finite("drive", d, false);
+  }
   for (std::size_t i = 0; i < n; ++i) {
     Particle p;
     for (int k = 0; k < 3; ++k) {
@@ -299,6 +377,16 @@ std::unique_ptr<Runner> Runner::resume(const std::string& path, const Scene& sce
              static_cast<std::int64_t>(d.at(6))};
   s.stats = stats_from(rd.read<double>("/checkpoint/stats"));
   run->sim_->set_state(s);
+  // Overlapping or escaped particles would make the event predictions meaningless.
+  // Tolerance: 1e-9 of a diameter, far above the rounding of a stored contact and
+  // far below any overlap a corrupted or hand-edited file would show.
+  {
+    const StateCheck chk = run->sim_->check_state(s.now, 1e-9 * 2 * run->sim_->radius());
+    if (chk.overlapping_pairs > 0 || chk.wall_violations > 0)
+      throw Error("--resume '" + path + "': /checkpoint/r: " + std::to_string(chk.overlapping_pairs) +
+                  " overlapping pairs and " + std::to_string(chk.wall_violations) +
+                  " wall penetrations (deepest " + std::to_string(chk.max_overlap_m) + " m); not a valid checkpoint");
+  }
   run->period_rows_ = read_rows(rd, "/checkpoint/period_rows");
   run->sampled_rows_ = read_rows(rd, "/checkpoint/sampled_rows");
   run->fields_.count_ = rd.read<double>("/checkpoint/field_count");

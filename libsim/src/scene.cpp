@@ -341,6 +341,31 @@ Scene parse_scene(const std::string& toml_text, const std::string& source,
   s.checkpoint_every_periods = get_i(tbl, "output.checkpoint_every_periods");
   s.field_cell_d = get_d(tbl, "output.field_cell_d");
 
+  // Every number must be finite (issue 15: inf in any key hung the run or gave NaN
+  // series in a file marked complete); then the rules of each key.
+  for (const Key& k : schema())
+    if (k.type == T::kDouble) {
+      const double v = get_d(tbl, std::string(k.name).c_str());
+      require(std::isfinite(v), where, std::string(k.name), v, "must be a finite number");
+      require(std::fabs(v) <= 1e12, where, std::string(k.name), v, "is out of range (no scene quantity exceeds 1e12 in its unit)");
+    }
+  // Bounds that protect the machine: the event core keeps every sphere in memory
+  // (about 1 kB each with cell lists and events) and a run of 2 million spheres
+  // already takes days; counts are computed in double so that they cannot overflow.
+  {
+    constexpr double kMaxSpheres = 2e6;
+    const double n_d = layer_count(s.glass_layers, s.packing_fraction, s.length_d, s.depth_d) +
+                       layer_count(s.steel_layers, s.packing_fraction, s.length_d, s.depth_d);
+    if (n_d > kMaxSpheres)
+      throw Error(where + ": the fill asks for " + fmt(n_d) +
+                  " spheres (fill.glass_layers, fill.steel_layers, box.length_d, box.depth_d); at most 2e6 are "
+                  "allowed (every sphere is held in memory and such a run takes days)");
+    require(s.periods <= 100000000, where, "run.periods", static_cast<double>(s.periods),
+            "must be <= 1e8 (longer runs are sequences of --resume)");
+    require(s.frames_fps <= 1e7, where, "output.frames_fps", s.frames_fps,
+            "must be <= 1e7 frames/s (above any camera; each frame stores every sphere)");
+    require(s.sample_hz <= 1e7, where, "output.sample_hz", s.sample_hz, "must be <= 1e7 samples/s");
+  }
   // Rules beyond types.
   require(s.gravity_m_s2 >= 0, where, "gravity_m_s2", s.gravity_m_s2, "must be >= 0");
   require(s.diameter_m > 0, where, "particles.diameter_m", s.diameter_m, "must be > 0");

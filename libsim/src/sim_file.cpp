@@ -9,15 +9,30 @@
 #include "shakelab/vision/error.hpp"
 #include "shakelab/vision/frame_source.hpp"
 
+#include <cerrno>
+
+#include "shakelab/core/fs_error.hpp"
+#include "shakelab/core/hdf5_io.hpp"
+
 namespace shakelab::sim {
 
 bool is_simulation_file(const std::string& path) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) return false;
   if (!vision::is_hdf5_file(path)) return false;
-  H5::Exception::dontPrint();
+  core::hdf5_quiet();
+  H5::H5File f;
   try {
-    H5::H5File f(path, H5F_ACC_RDONLY);
+    f = H5::H5File(path, H5F_ACC_RDONLY);
+  } catch (const H5::Exception& e) {
+    // HDF5's file lock: another program (a running simulate) writes it.
+    const std::string why = core::hdf5_failure(e, path);
+    if (why.find(core::errno_text(EWOULDBLOCK)) != std::string::npos)
+      throw Error("'" + path + "' is open for writing by another program (HDF5 file lock: " + why +
+                  "); wait for it to finish");
+    return false;
+  }
+  try {
     if (!f.nameExists("/sim")) return false;
     if (f.childObjType("/sim") != H5O_TYPE_GROUP) return false;
     return f.nameExists("/sim/species");

@@ -5,6 +5,8 @@ add_library(shakelab_core
   src/fft.cpp
   src/hdf5_io.cpp
   src/output_file.cpp
+  src/pattern.cpp
+  src/fs_error.cpp
 )
 add_library(shakelab::core ALIAS shakelab_core)
 target_include_directories(shakelab_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

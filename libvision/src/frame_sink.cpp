@@ -7,6 +7,8 @@
 
 #include "shakelab/vision/error.hpp"
 #include "shakelab/vision/output_file.hpp"
+#include "shakelab/core/pattern.hpp"
+#include "shakelab/core/fs_error.hpp"
 
 namespace fs = std::filesystem;
 
@@ -43,6 +45,7 @@ class VideoSink : public FrameSink {
   std::int64_t written() const override { return n_; }
   void commit() override {
     writer_.release();
+    verify_written();
     out_.commit();
   }
   void keep_partial() override {
@@ -51,6 +54,26 @@ class VideoSink : public FrameSink {
   }
 
  private:
+  // OpenCV's VideoWriter reports no write errors (a full disk loses frames
+  // silently), so the closed file is read back: its frame count must be what was
+  // written (issue 15).
+  void verify_written() {
+    std::int64_t stored = -1;
+    try {
+      cv::VideoCapture cap(out_.temp_path().string(), cv::CAP_FFMPEG);
+      if (cap.isOpened()) {
+        stored = 0;
+        cv::Mat m;
+        while (cap.read(m)) ++stored;
+      }
+    } catch (const cv::Exception&) {
+      stored = -1;
+    }
+    if (stored != n_)
+      throw Error("video '" + out_.final_path().string() + "': wrote " + std::to_string(n_) + " frames but the file " +
+                  (stored < 0 ? std::string("cannot be read back") : "holds " + std::to_string(stored)) +
+                  core::space_note(out_.temp_path()) + "; output not committed");
+  }
   OutputFile out_;
   cv::VideoWriter writer_;
   int w_, h_;
@@ -96,23 +119,23 @@ class Hdf5Sink : public FrameSink {
   std::unique_ptr<H5Appender<std::uint8_t>> appender_;
 };
 
-// PNG sequence: files go into a temporary directory that is renamed at the end.
-// pattern "dir/frame_%05d.png" -> directory "dir" must not exist beforehand? No:
-// frames are written to "<dir>/.partial/<name>" and moved into "<dir>" on commit.
+// PNG sequence: frames are written to "<dir>/.shakelab.partial.<pattern>/" and moved
+// into "<dir>" on commit. The pattern is an IndexPattern (never a printf format),
+// the output is locked against a second run, and a partial directory of an earlier
+// run is moved aside, not deleted.
 class PngSink : public FrameSink {
  public:
-  explicit PngSink(const std::string& pattern) {
-    fs::path p(pattern);
-    if (pattern.back() == '/') p = p / "frame_%06d.png";
-    dir_ = p.has_parent_path() ? p.parent_path() : fs::path(".");
-    name_ = p.filename().string();
-    if (name_.find('%') == std::string::npos)
-      throw Error("output '" + pattern + "': a PNG sequence needs a printf pattern such as "
-                  "frames/frame_%05d.png, or a directory name ending in '/'");
-    fs::create_directories(dir_);
-    tmp_ = dir_ / ".shakelab.partial";
-    fs::remove_all(tmp_);
-    fs::create_directories(tmp_);
+  explicit PngSink(const std::string& pattern)
+      : dir_(pattern_dir(pattern)), name_(pattern_name(pattern)), index_(name_, "output pattern") {
+    std::error_code mk;
+    fs::create_directories(dir_, mk);
+    core::require_writable_directory(dir_, "output", pattern);
+    lock_ = std::make_unique<core::OutputLock>(dir_ / index_.without_field());
+    tmp_ = dir_ / (".shakelab.partial." + index_.without_field());
+    if (fs::exists(fs::symlink_status(tmp_))) core::set_aside(tmp_);
+    std::error_code ec;
+    fs::create_directories(tmp_, ec);  // the pattern's directory too, as before
+    if (ec) throw Error("output '" + pattern + "': cannot create '" + tmp_.string() + "': " + ec.message());
   }
   ~PngSink() override {
     if (!done_) {
@@ -121,24 +144,48 @@ class PngSink : public FrameSink {
     }
   }
   void write(ImageView<std::uint8_t> f) override {
-    char buf[1024];
-    std::snprintf(buf, sizeof buf, name_.c_str(), static_cast<int>(n_));
+    const std::string name = index_.format(n_);
     cv::Mat m(f.height(), f.width(), CV_8U, const_cast<std::uint8_t*>(f.data()), static_cast<std::size_t>(f.stride()));
-    if (!cv::imwrite((tmp_ / buf).string(), m))
-      throw Error("cannot write PNG '" + (dir_ / buf).string() + "'");
+    bool ok = false;
+    try {
+      ok = cv::imwrite((tmp_ / name).string(), m);
+    } catch (const cv::Exception& e) {
+      throw Error("cannot write PNG '" + (tmp_ / name).string() + "': " + e.what());
+    }
+    if (!ok) throw Error("cannot write PNG '" + (tmp_ / name).string() + "'" + core::space_note(tmp_));
     ++n_;
   }
   std::int64_t written() const override { return n_; }
   void commit() override {
-    for (const auto& e : fs::directory_iterator(tmp_)) fs::rename(e.path(), dir_ / e.path().filename());
-    fs::remove_all(tmp_);
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(tmp_)) {
+      fs::rename(e.path(), dir_ / e.path().filename(), ec);
+      if (ec) throw Error("cannot move '" + e.path().string() + "' into '" + dir_.string() + "': " + ec.message());
+    }
+    fs::remove_all(tmp_, ec);
     done_ = true;
+    lock_->release();
   }
   void keep_partial() override { done_ = true; }
 
  private:
-  fs::path dir_, tmp_;
+  static fs::path pattern_dir(const std::string& pattern) {
+    const fs::path p(pattern.empty() || pattern.back() == '/' ? pattern + "frame_%06d.png" : pattern);
+    return p.has_parent_path() ? p.parent_path() : fs::path(".");
+  }
+  static std::string pattern_name(const std::string& pattern) {
+    const fs::path p(pattern.empty() || pattern.back() == '/' ? pattern + "frame_%06d.png" : pattern);
+    const std::string name = p.filename().string();
+    if (name.find('%') == std::string::npos)
+      throw Error("output '" + pattern + "': a PNG sequence needs a numbered pattern such as "
+                  "frames/frame_%05d.png, or a directory name ending in '/'");
+    return name;
+  }
+  fs::path dir_;
   std::string name_;
+  core::IndexPattern index_;
+  std::unique_ptr<core::OutputLock> lock_;
+  fs::path tmp_;
   std::int64_t n_ = 0;
   bool done_ = false;
 };

@@ -1,6 +1,7 @@
 #include "shakelab/vision/frame_source.hpp"
 
 #include "shakelab/vision/hdf5_io.hpp"
+#include "shakelab/core/pattern.hpp"
 
 #include <H5Cpp.h>
 
@@ -260,7 +261,7 @@ bool natural_less(const std::string& a, const std::string& b) {
   return a.size() - i < b.size() - j;
 }
 
-std::vector<std::string> list_sequence(const std::string& path) {
+std::vector<std::string> list_sequence(const std::string& path, std::string* gap_note = nullptr) {
   std::vector<std::string> files;
   if (fs::is_directory(path)) {
     for (const auto& e : fs::directory_iterator(path))
@@ -270,19 +271,29 @@ std::vector<std::string> list_sequence(const std::string& path) {
       throw Error("directory '" + path + "' holds no TIFF/PNG/BMP/PGM/JPEG images");
     return files;
   }
-  // printf-style pattern: find the first index that exists (0..9999), then run on.
-  char buf[4096];
-  int start = -1;
-  for (int i = 0; i < 10000 && start < 0; ++i) {
-    std::snprintf(buf, sizeof buf, path.c_str(), i);
-    if (fs::exists(buf)) start = i;
+  // Numbered pattern (never used as a printf format): find the first index that
+  // exists (0..9999), then run on until the first missing number.
+  const core::IndexPattern pattern(path, "input pattern");
+  std::int64_t start = -1;
+  for (std::int64_t i = 0; i < 10000 && start < 0; ++i)
+    if (fs::exists(pattern.format(i))) start = i;
+  if (start < 0) throw Error("no file matches the image pattern '" + path + "' (numbers 0..9999 tried)");
+  std::int64_t i = start;
+  for (;; ++i) {
+    std::string name = pattern.format(i);
+    if (!fs::exists(name)) break;
+    files.push_back(std::move(name));
   }
-  if (start < 0) throw Error("no file matches the image pattern '" + path + "'");
-  for (int i = start;; ++i) {
-    std::snprintf(buf, sizeof buf, path.c_str(), i);
-    if (!fs::exists(buf)) break;
-    files.emplace_back(buf);
-  }
+  // A numbering gap ends the sequence; say so when later numbers exist, so that a
+  // missing file does not silently shorten the movie.
+  if (gap_note != nullptr)
+    for (std::int64_t k = i + 1; k < i + 1000; ++k)
+      if (fs::exists(pattern.format(k))) {
+        *gap_note = "image sequence '" + path + "' stops at a numbering gap: '" + pattern.format(i) +
+                    "' is missing but '" + pattern.format(k) + "' exists; read " + std::to_string(files.size()) +
+                    " files (" + std::to_string(start) + ".." + std::to_string(i - 1) + ")";
+        break;
+      }
   return files;
 }
 
@@ -302,7 +313,8 @@ class SequenceSource : public IndexedSource {
       : IndexedSource(std::move(info), opt), files_(std::move(files)), depth_(depth) {}
 
   static std::unique_ptr<FrameSource> open(const std::string& path, const SourceOptions& opt) {
-    auto files = list_sequence(path);
+    std::string gap;
+    auto files = list_sequence(path, &gap);
     const cv::Mat first = read_image(files.front());
     MovieInfo info;
     info.path = path;
@@ -312,6 +324,7 @@ class SequenceSource : public IndexedSource {
     info.width = first.cols;
     info.height = first.rows;
     info.bit_depth = depth_bits(first.depth());
+    info.warning = gap;
     return std::make_unique<SequenceSource>(info, std::move(files), first.depth(), opt);
   }
 
@@ -359,7 +372,7 @@ class Hdf5Source : public IndexedSource {
 
   static std::unique_ptr<FrameSource> open(const std::string& path, const std::string& dataset,
                                            const SourceOptions& opt) {
-    H5::Exception::dontPrint();
+    core::hdf5_quiet();
     try {
       H5::H5File file(path, H5F_ACC_RDONLY);
       const std::string name = dataset.empty() ? find_stack(file, path) : dataset;

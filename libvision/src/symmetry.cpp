@@ -147,7 +147,13 @@ void SymmetryOptions::validate() const {
     throw Error(what + " " + buf + ": expected " + rule);
   };
   if (!(fps > 0)) bad("--fps", fps, "the recording rate in frames/s (> 0)");
+  if (!std::isfinite(fps)) bad("--fps", fps, "a finite recording rate in frames/s");
   if (!(shake_hz >= 0) || !std::isfinite(shake_hz)) bad("--shake-hz", shake_hz, "a frequency in Hz (> 0)");
+  // Two drive periods of frames are held per column (the ring buffer): a drive far
+  // slower than the camera (e.g. --shake-hz 1e-9) would ask for more memory than
+  // any machine has (issue 15).
+  if (shake_hz > 0 && fps / shake_hz > 1e6)
+    bad("--shake-hz", shake_hz, "at most 1e6 frames per drive period (--fps / --shake-hz; two periods are held in memory)");
   if (column_px < 1) bad("--column-px", column_px, "a width >= 1 px");
   if (row_bin_px < 0) bad("row_bin_px", row_bin_px, ">= 0 px (0 = column width)");
   if (!(surface_quantile > 0 && surface_quantile < 1)) bad("surface_quantile", surface_quantile, "a fraction in (0, 1)");

@@ -26,3 +26,7 @@ shakelab_add_test(sim_particle_symmetry_tests
 shakelab_add_test(sim_base_tests
   SOURCES base_render_test.cpp
   LIBS shakelab::sim)
+# --- issue 15: corrupted checkpoints, hostile scene values, interrupts, kill -9
+shakelab_add_test(sim_hardening_tests
+  SOURCES checkpoint_test.cpp
+  LIBS shakelab::sim)

@@ -2,10 +2,14 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <ctime>
+#include <vector>
 
 #include "shakelab/core/error.hpp"
+#include "shakelab/core/fs_error.hpp"
 
 #ifndef SHAKELAB_VERSION
 #define SHAKELAB_VERSION "unknown"
@@ -35,7 +39,75 @@ const H5::PredType& h5_type<std::uint32_t>() { return H5::PredType::NATIVE_UINT3
 template <>
 const H5::PredType& h5_type<std::uint64_t>() { return H5::PredType::NATIVE_UINT64; }
 
+// The OS reason of the latest failed HDF5 call, taken from HDF5's error stack while
+// it is still intact (the automatic error handler runs inside the failing call;
+// by the time a C++ exception is caught, destructors of H5 objects have cleared
+// the stack). The sec2 driver records it as "errno = 28, error message = '...'".
+thread_local std::string t_os_reason;
+
+herr_t walk_error(unsigned, const H5E_error2_t* e, void*) {
+  if (e != nullptr && e->desc != nullptr) {
+    const std::string d = e->desc;
+    const std::string key = "error message = '";
+    if (const auto p = d.find(key); p != std::string::npos) {
+      const auto q = d.find('\'', p + key.size());
+      t_os_reason = d.substr(p + key.size(), q == std::string::npos ? std::string::npos : q - p - key.size());
+    }
+  }
+  return 0;
+}
+
+// After a failed write (disk full, read-only, I/O error) HDF5 1.10 may crash in
+// H5Fclose of that file (seen: segfault in H5F__close when simulate's recorder was
+// destroyed on a full disk). The run is failing anyway, so every file open for
+// writing is abandoned: an extra reference keeps the destructors' closes from
+// really closing it, and main() leaves with _Exit, skipping HDF5's atexit close.
+// What was flushed before stays readable; the .partial name says it is incomplete.
+void abandon_writable_files() {
+  static std::vector<hid_t> abandoned;
+  const ssize_t n = H5Fget_obj_count(H5F_OBJ_ALL, H5F_OBJ_FILE);
+  if (n <= 0) return;
+  std::vector<hid_t> ids(static_cast<std::size_t>(n));
+  const ssize_t got = H5Fget_obj_ids(H5F_OBJ_ALL, H5F_OBJ_FILE, static_cast<std::size_t>(n), ids.data());
+  for (ssize_t i = 0; i < got; ++i) {
+    const hid_t id = ids[static_cast<std::size_t>(i)];
+    unsigned intent = 0;
+    if (H5Fget_intent(id, &intent) < 0 || !(intent & H5F_ACC_RDWR)) continue;
+    if (std::find(abandoned.begin(), abandoned.end(), id) != abandoned.end()) continue;
+    H5Iinc_ref(id);
+    abandoned.push_back(id);
+  }
+}
+
+bool is_write_failure(const std::string& reason) {
+  for (int e : {ENOSPC, EDQUOT, EROFS, EIO, EFBIG})
+    if (reason == std::strerror(e)) return true;
+  return false;
+}
+
+herr_t capture_error(hid_t stack, void*) {
+  t_os_reason.clear();
+  H5Ewalk2(stack, H5E_WALK_DOWNWARD, walk_error, nullptr);
+  if (is_write_failure(t_os_reason)) {
+    const std::string keep = t_os_reason;  // the calls below run through this handler only on failure
+    abandon_writable_files();
+    t_os_reason = keep;
+  }
+  return 0;  // print nothing: the message reaches the user through shakelab::Error
+}
+
 }  // namespace
+
+void hdf5_quiet() { H5Eset_auto2(H5E_DEFAULT, capture_error, nullptr); }
+
+std::string hdf5_failure(const H5::Exception& e, const std::string& path) {
+  std::string why = e.getDetailMsg();
+  std::string os = std::move(t_os_reason);
+  t_os_reason.clear();
+  if (os.empty() && !path.empty()) os = file_system_reason(path);
+  if (!os.empty()) why += ": " + os;
+  return why;
+}
 
 bool hdf5_path_exists(H5::H5File& f, const std::string& name) {
   try {
@@ -125,11 +197,11 @@ std::string join_command_line(int argc, const char* const* argv) {
 }
 
 H5Writer::H5Writer(const std::string& path) : path_(path) {
-  H5::Exception::dontPrint();
+  hdf5_quiet();
   try {
     file_ = H5::H5File(path, H5F_ACC_TRUNC);
   } catch (const H5::Exception& e) {
-    throw Error("cannot create HDF5 file '" + path + "': " + e.getDetailMsg());
+    throw Error("cannot create HDF5 file '" + path + "': " + hdf5_failure(e, path));
   }
 }
 
@@ -159,7 +231,7 @@ void H5Writer::set_attrs(const std::string& object_path, const Attrs& attrs) {
     }
   } catch (const H5::Exception& e) {
     throw Error("cannot write attributes of '" + object_path + "' in '" + path_ +
-                "': " + e.getDetailMsg());
+                "': " + hdf5_failure(e, path_));
   }
 }
 
@@ -183,7 +255,7 @@ void H5Writer::write(const std::string& name, const T* data, const std::vector<h
     if (total > 0) ds.write(data, h5_type<T>());
     for (const auto& a : attrs) write_attr(ds, a);
   } catch (const H5::Exception& e) {
-    throw Error("cannot write dataset '" + name + "' to '" + path_ + "': " + e.getDetailMsg());
+    throw Error("cannot write dataset '" + name + "' to '" + path_ + "': " + hdf5_failure(e, path_));
   }
 }
 
@@ -197,15 +269,41 @@ void H5Writer::write_string(const std::string& name, const std::string& text, co
     ds.write(text.c_str(), st);
     for (const auto& a : attrs) write_attr(ds, a);
   } catch (const H5::Exception& e) {
-    throw Error("cannot write '" + name + "' to '" + path_ + "': " + e.getDetailMsg());
+    throw Error("cannot write '" + name + "' to '" + path_ + "': " + hdf5_failure(e, path_));
   }
 }
+
+void H5Writer::flush() {
+  try {
+    file_.flush(H5F_SCOPE_GLOBAL);
+  } catch (const H5::Exception& e) {
+    throw Error("cannot flush HDF5 file '" + path_ + "': " + hdf5_failure(e, path_));
+  }
+}
+
+double hdf5_flush_interval_s() {
+  static const double s = [] {
+    if (const char* e = std::getenv("SHAKELAB_FLUSH_S")) {
+      char* end = nullptr;
+      const double v = std::strtod(e, &end);
+      if (end != e && v >= 0 && v < 1e6) return v;
+    }
+    return 2.0;
+  }();
+  return s;
+}
+
+namespace {
+double steady_s() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+}  // namespace
 
 void H5Writer::close() {
   try {
     file_.close();
   } catch (const H5::Exception& e) {
-    throw Error("cannot close HDF5 file '" + path_ + "': " + e.getDetailMsg());
+    throw Error("cannot close HDF5 file '" + path_ + "': " + hdf5_failure(e, path_));
   }
 }
 
@@ -227,7 +325,7 @@ SHAKELAB_INSTANTIATE(std::uint64_t)
 template <class T>
 H5Appender<T>::H5Appender(H5Writer& w, const std::string& name, std::vector<hsize_t> record_dims,
                           const Attrs& attrs, int records_per_chunk)
-    : record_dims_(std::move(record_dims)), where_("'" + name + "' in '" + w.path() + "'") {
+    : record_dims_(std::move(record_dims)), where_("'" + name + "' in '" + w.path() + "'"), file_path_(w.path()) {
   try {
     std::vector<hsize_t> dims{0}, maxdims{H5S_UNLIMITED}, chunk{static_cast<hsize_t>(records_per_chunk)};
     for (auto d : record_dims_) {
@@ -243,8 +341,9 @@ H5Appender<T>::H5Appender(H5Writer& w, const std::string& name, std::vector<hsiz
     ds_ = w.file().createDataSet(name, h5_type<T>(), space, plist, H5::DSetAccPropList(),
                                  make_parents());
     for (const auto& a : attrs) write_attr(ds_, a);
+    last_flush_s_ = steady_s();
   } catch (const H5::Exception& e) {
-    throw Error("cannot create dataset " + where_ + ": " + e.getDetailMsg());
+    throw Error("cannot create dataset " + where_ + ": " + hdf5_failure(e, w.path()));
   }
 }
 
@@ -263,8 +362,13 @@ void H5Appender<T>::append(const T* record) {
     H5::DataSpace mspace(static_cast<int>(count.size()), count.data());
     ds_.write(record, h5_type<T>(), mspace, fspace);
     ++count_;
+    const double now = steady_s();
+    if (now - last_flush_s_ >= hdf5_flush_interval_s()) {
+      if (H5Fflush(ds_.getId(), H5F_SCOPE_GLOBAL) < 0) throw H5::FileIException("H5Fflush", "flush failed");
+      last_flush_s_ = now;
+    }
   } catch (const H5::Exception& e) {
-    throw Error("cannot append to dataset " + where_ + ": " + e.getDetailMsg());
+    throw Error("cannot append to dataset " + where_ + ": " + hdf5_failure(e, file_path_));
   }
 }
 
@@ -278,11 +382,11 @@ template class H5Appender<std::int64_t>;
 
 // -------------------------------------------------------------------- reader
 H5Reader::H5Reader(const std::string& path) : path_(path) {
-  H5::Exception::dontPrint();
+  hdf5_quiet();
   try {
     file_ = H5::H5File(path, H5F_ACC_RDONLY);
   } catch (const H5::Exception& e) {
-    throw Error("cannot open HDF5 file '" + path + "' (missing, or not HDF5)");
+    throw Error("cannot open HDF5 file '" + path + "' (missing, or not HDF5): " + hdf5_failure(e, ""));
   }
 }
 
@@ -305,7 +409,7 @@ std::vector<T> H5Reader::read(const std::string& name, std::vector<hsize_t>* dim
   try {
     if (n) file_.openDataSet(name).read(out.data(), h5_type<T>());
   } catch (const H5::Exception& e) {
-    throw Error("cannot read dataset '" + name + "' of '" + path_ + "': " + e.getDetailMsg());
+    throw Error("cannot read dataset '" + name + "' of '" + path_ + "': " + hdf5_failure(e, path_));
   }
   if (dims_out) *dims_out = d;
   return out;

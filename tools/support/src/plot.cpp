@@ -46,6 +46,13 @@ void vertical_text(cv::Mat& img, const std::string& s, cv::Point center, double 
   cv::putText(t, s, cv::Point(2, sz.height + 2), kFont, scale, kInk, 1, cv::LINE_AA);
   cv::Mat r;
   cv::rotate(t, r, cv::ROTATE_90_COUNTERCLOCKWISE);
+  // A label longer than the picture is high (e.g. a space-time diagram of 10
+  // frames) is cut to the picture instead of drawing outside it (issue 15: the
+  // OpenCV ROI assertion of profile --frames 0:10).
+  if (r.rows > img.rows || r.cols > img.cols) {
+    const int rows = std::min(r.rows, img.rows), cols = std::min(r.cols, img.cols);
+    r = r(cv::Rect((r.cols - cols) / 2, (r.rows - rows) / 2, cols, rows)).clone();
+  }
   const int x0 = std::clamp(center.x - r.cols / 2, 0, img.cols - r.cols);
   const int y0 = std::clamp(center.y - r.rows / 2, 0, img.rows - r.rows);
   r.copyTo(img(cv::Rect(x0, y0, r.cols, r.rows)));

@@ -48,6 +48,9 @@ class Runner {
   // Runs until periods_done() == target_periods (true) or stop() (false).
   bool run(std::int64_t target_periods, const Callbacks& cb);
   void write_checkpoint(const std::string& path) const;
+  // True when run() returned because stop() was true in the middle of a period: the
+  // state is then not at a period end, and no checkpoint should be written from it.
+  bool stopped_mid_period() const { return stopped_mid_period_; }
 
   Simulation& sim() { return *sim_; }
   const Simulation& sim() const { return *sim_; }
@@ -77,6 +80,7 @@ class Runner {
   double rest_height_m_ = 0, rest_phi_ = 0;
   std::int64_t settle_events_ = 0;
   std::array<double, 2> cycle_mc2_{0, 0};  // sums of <m C^2> per species over this period's field phases
+  bool stopped_mid_period_ = false;
 };
 
 }  // namespace shakelab::sim

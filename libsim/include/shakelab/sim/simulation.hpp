@@ -130,6 +130,8 @@ class Simulation {
   const Particle& particle(int i) const { return p_[static_cast<std::size_t>(i)]; }
   double mass(int i) const { return cfg_.mass_kg[static_cast<std::size_t>(p_[static_cast<std::size_t>(i)].species)]; }
   double radius() const { return radius_; }
+  // Cells of the cell lists along x, y, z (for validating restored states).
+  std::array<int, 3> cell_counts() const { return ncell_; }
 
   // Free-flight state at time t >= the particle's stored time (no side effects).
   Vec3 position(int i, double t) const;

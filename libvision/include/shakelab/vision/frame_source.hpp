@@ -23,6 +23,7 @@ struct MovieInfo {
   int bit_depth = 8;
   double stored_fps = 0.0;  // rate stored in the file (often a playback rate); 0 if none
   double drive_hz = 0.0;    // shaking frequency recorded in the file (simulations); 0 if unknown
+  std::string warning;      // for the user, e.g. a numbering gap that ended an image sequence; empty if none
 };
 
 // Which part of a colour frame becomes the grey frame: ITU-R BT.601 luma (OpenCV's

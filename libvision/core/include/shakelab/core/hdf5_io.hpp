@@ -32,6 +32,15 @@ const char* shakelab_version();
 // argv joined with shell-style quoting where needed.
 std::string join_command_line(int argc, const char* const* argv);
 
+// Silences HDF5's own error printing and records the OS reason of each failed call
+// (errno text from the error stack) for hdf5_failure. Call instead of
+// H5::Exception::dontPrint().
+void hdf5_quiet();
+// The message of a caught HDF5 exception with the OS reason of the failure
+// ("No space left on device", "Read-only file system") when one is known, from
+// the error stack or, failing that, from the file system holding `path`.
+std::string hdf5_failure(const H5::Exception& e, const std::string& path);
+
 // Whether a (possibly nested) link exists; unlike H5Lexists it does not fail
 // when a parent group is missing.
 bool hdf5_path_exists(H5::H5File& file, const std::string& name);
@@ -55,6 +64,9 @@ class H5Writer {
     write(name, data.data(), {static_cast<hsize_t>(data.size())}, attrs);
   }
   void write_string(const std::string& name, const std::string& text, const Attrs& attrs = {});
+  // Writes everything buffered to disk (H5Fflush): the file is readable from here on
+  // even if the process is killed.
+  void flush();
   void close();
 
  private:
@@ -77,7 +89,16 @@ class H5Appender {
   std::vector<hsize_t> record_dims_;
   hsize_t count_ = 0;
   std::string where_;
+  std::string file_path_;
+  double last_flush_s_ = 0;  // steady-clock seconds of the last flush (hdf5_flush_interval_s)
 };
+
+// Crash safety (issue 15): every H5Appender flushes its whole file (H5Fflush) when
+// hdf5_flush_interval_s() seconds have passed since its last flush, so that after
+// kill -9 a streaming output is readable with the records up to the last flush.
+// 2 s by default; the environment variable SHAKELAB_FLUSH_S overrides it (0: after
+// every record, for tests).
+double hdf5_flush_interval_s();
 
 // Reading.
 class H5Reader {

@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Short fuzz run for CI (issue 15): builds the libFuzzer targets in the "fuzz"
+# preset (clang++, ASan+UBSan) and runs each for FUZZ_SECONDS (default 15 s, so
+# <= 60 s of fuzzing in all) on a copy of the corpus in tests/fuzz/corpus/.
+# Exit 77 (ctest: skipped) when clang++ or libFuzzer is missing.
+# Longer: FUZZ_SECONDS=3600 tests/fuzz/run_short.sh (see docs/formats.md).
+set -euo pipefail
+src="$(cd "$(dirname "$0")/../.." && pwd)"
+secs="${FUZZ_SECONDS:-15}"
+if ! command -v clang++ >/dev/null 2>&1; then
+  echo "fuzz_short: SKIPPED: clang++ not found (scripts/install-deps.sh installs clang)"; exit 77
+fi
+probe="$(mktemp -d)"
+printf 'extern "C" int LLVMFuzzerTestOneInput(const unsigned char*, unsigned long){return 0;}\n' > "$probe/p.cpp"
+if ! clang++ -fsanitize=fuzzer "$probe/p.cpp" -o "$probe/p" >/dev/null 2>&1; then
+  rm -rf "$probe"; echo "fuzz_short: SKIPPED: clang++ has no libFuzzer (-fsanitize=fuzzer)"; exit 77
+fi
+rm -rf "$probe"
+cd "$src"
+cmake --preset fuzz >/dev/null
+cmake --build --preset fuzz
+status=0
+for t in scene checkpoint frames; do
+  work="$(mktemp -d)"
+  cp -r "tests/fuzz/corpus/$t/." "$work/" 2>/dev/null || true
+  echo "fuzz_short: fuzz_$t for ${secs} s"
+  # -rss_limit_mb: HDF5 and FFmpeg may allocate on hostile sizes; a real leak or
+  # blow-up beyond 2 GB is reported as a failure.
+  if ! "build/fuzz/tests/fuzz/fuzz_$t" -max_total_time="$secs" -rss_limit_mb=2048 -timeout=20 \
+       -artifact_prefix="build/fuzz/crash_${t}_" "$work" 2>"build/fuzz/fuzz_$t.log"; then
+    echo "fuzz_short: fuzz_$t FOUND A CRASH; see build/fuzz/fuzz_$t.log and build/fuzz/crash_${t}_*"
+    tail -40 "build/fuzz/fuzz_$t.log"
+    status=1
+  fi
+  rm -rf "$work"
+done
+exit $status

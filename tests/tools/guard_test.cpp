@@ -1,0 +1,210 @@
+// End-to-end checks every command inherits (issue 15): the format-string hole,
+// outputs that would destroy an input or each other, concurrent runs of the same
+// output, the exit-code table, and a full file system.
+#include "guard.hpp"
+
+#include <gtest/gtest.h>
+#include <sys/mount.h>
+#include <sys/wait.h>
+#include <csignal>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "shakelab/core/output_file.hpp"
+#include "shakelab/vision/hdf5_io.hpp"
+#include "test_support.hpp"
+
+namespace shakelab::tools {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A short movie in the scratch directory (never the source tree: these tests try
+// to make commands overwrite their input).
+fs::path scratch_movie(const fs::path& dir) {
+  const fs::path src = fs::path(SHAKELAB_SOURCE_DIR) / "sample_data" / "synthetic_bed.mkv";
+  const fs::path movie = dir / "movie.mkv";
+  fs::copy_file(src, movie);
+  return movie;
+}
+
+std::uintmax_t size_of(const fs::path& p) { return fs::file_size(p); }
+
+TEST(Guard, PatternsWithNonIntegerOrTwoFieldsAreRefusedNamingThePattern) {
+  const auto dir = test::scratch_dir();
+  fs::create_directory(dir / "seq");
+  const auto movie = scratch_movie(dir);
+  for (const std::string pat : {"seq/img_%s.png", "seq/img_%n.png", "seq/img_%d_%d.png"}) {
+    auto r = test::run_cli({"info", (dir / pat).string()});
+    EXPECT_EQ(r.exit_code, 1) << r.output;
+    EXPECT_NE(r.output.find("img_%"), std::string::npos) << r.output;
+    r = test::run_cli({"binarize", movie.string(), "--frames", "0:3", "-q", "-o", (dir / pat).string()});
+    EXPECT_EQ(r.exit_code, 1) << r.output;
+    EXPECT_NE(r.output.find("output pattern"), std::string::npos) << r.output;
+  }
+  // Nothing was written, not even a partial directory with "(null)" names.
+  EXPECT_TRUE(test::list_dir(dir / "seq").empty());
+}
+
+TEST(Guard, OutputsThatAreAnInputOrEachOtherAreRefusedBeforeAnyWork) {
+  const auto dir = test::scratch_dir();
+  const auto movie = scratch_movie(dir);
+  const auto before = size_of(movie);
+  fs::create_hard_link(movie, dir / "link.mkv");
+  const std::vector<std::vector<std::string>> cases{
+      {"binarize", movie.string(), "-q", "-o", movie.string()},
+      {"binarize", movie.string(), "-q", "-o", (dir / "link.mkv").string()},  // a hard link of the input
+      {"binarize", movie.string(), "-q", "-o", (dir / "." / "movie.mkv").string()},
+      {"profile", movie.string(), "--strip-y", "10:20", "-q", "-o", (dir / "p.h5").string(), "--csv", movie.string()},
+      {"profile", movie.string(), "--strip-y", "10:20", "-q", "-o", (dir / "p.h5").string(), "--plot", movie.string()},
+      {"profile", movie.string(), "--strip-y", "10:20", "-q", "-o", (dir / "p.h5").string(), "--csv",
+       (dir / "p.h5").string()},
+      {"symmetry", movie.string(), "-q", "-o", movie.string()},
+      {"piv", movie.string(), "-q", "-o", movie.string()},
+  };
+  for (const auto& args : cases) {
+    const auto r = test::run_cli(args);
+    EXPECT_EQ(r.exit_code, 1) << args[0] << ": " << r.output;
+    EXPECT_TRUE(r.output.find("refusing to overwrite an input") != std::string::npos ||
+                r.output.find("are the same file") != std::string::npos)
+        << r.output;
+  }
+  EXPECT_EQ(size_of(movie), before);
+  EXPECT_FALSE(fs::exists(dir / "p.h5"));
+  // simulate: the scene as output, and the checkpoint as the output or its partial.
+  const auto scene = dir / "s.toml";
+  std::ofstream(scene) << "[box]\nlength_d = 10\n[fill]\nglass_layers = 0.5\nsteel_layers = 0.5\n[run]\nperiods = 1\n";
+  for (const auto& args : std::vector<std::vector<std::string>>{
+           {"simulate", scene.string(), "-q", "-o", scene.string()},
+           {"simulate", scene.string(), "-q", "-o", (dir / "r.h5").string(), "--checkpoint", (dir / "r.h5").string()},
+           {"simulate", scene.string(), "-q", "-o", (dir / "r.h5").string(), "--checkpoint",
+            (dir / "r.partial.h5").string()}}) {
+    const auto r = test::run_cli(args);
+    EXPECT_EQ(r.exit_code, 1) << r.output;
+  }
+  EXPECT_FALSE(fs::exists(dir / "r.h5"));
+  // A missing output directory is reported before any work (not after the run).
+  const auto r = test::run_cli({"simulate", scene.string(), "-q", "-o", (dir / "r.h5").string(), "--checkpoint",
+                                (dir / "no_such_dir" / "c.h5").string()});
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("no_such_dir"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("simulate:"), std::string::npos) << "the run started: " << r.output;
+}
+
+TEST(Guard, SecondRunWithTheSameOutputRefusesAndKeepsTheFirstRunsPartial) {
+  const auto dir = test::scratch_dir();
+  const auto movie = scratch_movie(dir);
+  const auto out = dir / "b.h5";
+  // Hold the output as a running shakelab would (same lock, same partial name).
+  core::OutputFile first(out);
+  std::ofstream(first.temp_path()) << "first run's work";
+  const auto r = test::run_cli({"binarize", movie.string(), "--frames", "0:3", "-q", "-o", out.string()});
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("another shakelab run"), std::string::npos) << r.output;
+  EXPECT_TRUE(fs::exists(first.temp_path()));
+  first.keep_partial();
+}
+
+TEST(Guard, ExitCodesFollowTheTable) {
+  EXPECT_EQ(test::run_cli({"--help"}).exit_code, 0);
+  EXPECT_EQ(test::run_cli({"info", "--no-such-flag"}).exit_code, 2);                 // usage
+  EXPECT_EQ(test::run_cli({}).exit_code, 2);                                          // no subcommand
+  EXPECT_EQ(test::run_cli({"info", "/nonexistent/movie.mkv"}).exit_code, 1);          // input error
+  EXPECT_EQ(test::run_cli({"info", "x.mkv", "--fps", "nan"}).exit_code, 1);           // refused value
+  EXPECT_EQ(test::run_cli({"info", "x.mkv", "--fps", "0"}).exit_code, 1);
+  EXPECT_EQ(test::run_cli({"info", "x.mkv", "--fps", "-1"}).exit_code, 1);
+  EXPECT_EQ(test::run_cli({"profile", "x.mkv", "--strip-y", "1:2", "-o", "p.h5", "--fps", "0"}).exit_code, 1);
+  const auto r = test::run_cli({"info", "x.mkv", "--fps", "1e400"});
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_LT(r.output.size(), 400u) << r.output;
+}
+
+// kill -9 in the middle of a streaming output: the .partial.h5 opens and holds the
+// profiles flushed so far (SHAKELAB_FLUSH_S=0: a flush after every record, so any
+// moment of the kill is after some flush).
+TEST(KillNine, ProfilePartialIsReadable) {
+  const auto dir = test::scratch_dir();
+  const int frames = 20000;
+  {
+    vision::H5Writer w((dir / "long.h5").string());
+    std::vector<std::uint8_t> px(static_cast<std::size_t>(frames) * 16 * 16);
+    for (std::size_t i = 0; i < px.size(); ++i) px[i] = static_cast<std::uint8_t>(i * 7);
+    w.write("/frames", px.data(), {static_cast<hsize_t>(frames), 16, 16});
+  }
+  const auto partial = dir / "p.partial.h5";
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    const std::string in = (dir / "long.h5").string(), o = (dir / "p.h5").string();
+    ::setenv("SHAKELAB_FLUSH_S", "0", 1);
+    execl(SHAKELAB_CLI, SHAKELAB_CLI, "profile", in.c_str(), "--strip-y", "4:8", "-o", o.c_str(), "-q",
+          static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  for (int i = 0; i < 2000 && !fs::exists(partial); ++i) usleep(5000);
+  usleep(300000);
+  kill(pid, SIGKILL);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(fs::exists(partial));
+  vision::H5Reader h(partial.string());
+  const auto dims = h.dims("/profile/intensity");
+  EXPECT_GT(dims[0], 0u) << "no profile survived the kill";
+  EXPECT_EQ(dims[1], 16u);
+  // The next run moves the killed run's partial aside instead of deleting it.
+  const auto r = test::run_cli({"profile", (dir / "long.h5").string(), "--frames", "0:5", "--strip-y", "4:8", "-o",
+                                (dir / "p.h5").string(), "-q", "--no-pictures"});
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(fs::exists(dir / "p.partial.1.h5")) << r.output;
+}
+
+// A full disk: a 128 KiB tmpfs (we need root to mount one; skip otherwise).
+class FullDisk : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = test::scratch_dir() / "small_fs";
+    fs::create_directories(dir_);
+    if (::geteuid() != 0 || ::mount("tmpfs", dir_.c_str(), "tmpfs", 0, "size=128k") != 0)
+      GTEST_SKIP() << "cannot mount a small tmpfs here (needs root and mount permission); disk-full test skipped";
+    mounted_ = true;
+  }
+  void TearDown() override {
+    if (mounted_) ::umount2(dir_.c_str(), MNT_DETACH);
+  }
+  fs::path dir_;
+  bool mounted_ = false;
+};
+
+TEST_F(FullDisk, WritersReportNoSpaceAndCommitNothing) {
+  const auto movie = scratch_movie(dir_.parent_path());
+  for (const std::string name : {"b.h5", "b.mkv"}) {
+    const auto r = test::run_cli({"binarize", movie.string(), "--frames", "0:200", "-q", "-o", (dir_ / name).string()});
+    EXPECT_EQ(r.exit_code, 1) << name << ": " << r.output;
+    EXPECT_NE(r.output.find("No space left on device"), std::string::npos) << name << ": " << r.output;
+    EXPECT_FALSE(fs::exists(dir_ / name)) << name << " committed on a full disk";
+  }
+  const auto scene = dir_.parent_path() / "s.toml";
+  std::ofstream(scene) << "[box]\nlength_d = 20\n[fill]\nglass_layers = 1\nsteel_layers = 1\nsettle_s = 0.005\n"
+                          "[run]\nperiods = 3\n";
+  const auto r = test::run_cli({"simulate", scene.string(), "-q", "--frames-fps", "2000", "-o", (dir_ / "r.h5").string()});
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("No space left on device"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(dir_ / "r.h5"));
+}
+
+TEST_F(FullDisk, ReadOnlyFileSystemIsNamedBeforeAnyWork) {
+  const auto ro = dir_.parent_path() / "ro_fs";
+  fs::create_directories(ro);
+  if (::mount("tmpfs", ro.c_str(), "tmpfs", MS_RDONLY, "size=64k") != 0)
+    GTEST_SKIP() << "cannot mount a read-only tmpfs here";
+  const auto movie = scratch_movie(dir_.parent_path());
+  const auto r = test::run_cli({"binarize", movie.string(), "--frames", "0:3", "-q", "-o", (ro / "b.h5").string()});
+  ::umount2(ro.c_str(), MNT_DETACH);
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("Read-only file system"), std::string::npos) << r.output;
+}
+
+}  // namespace
+}  // namespace shakelab::tools

@@ -1,0 +1,189 @@
+#include "guard.hpp"
+
+#include <sys/stat.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <set>
+
+#include "shakelab/core/output_file.hpp"
+#include "shakelab/vision/error.hpp"
+
+namespace fs = std::filesystem;
+
+namespace shakelab::tools {
+namespace {
+
+bool is_numeric_type(const std::string& t) {
+  return t.find("FLOAT") != std::string::npos || t.find("INT") != std::string::npos ||
+         t.find("NUMBER") != std::string::npos;
+}
+
+// A copy of user text short enough for a message.
+std::string shown(const std::string& s) { return s.size() <= 40 ? s : s.substr(0, 37) + "..."; }
+
+std::string numeric_check(std::string& text) {
+  const char* b = text.c_str();
+  char* end = nullptr;
+  const double v = std::strtod(b, &end);
+  if (end == b) return "";  // not a number: CLI11's conversion reports it
+  while (*end == ' ') ++end;
+  if (*end != '\0') return "";
+  if (!std::isfinite(v)) return "'" + shown(text) + "' is not a finite number";
+  if (std::fabs(v) > kMaxOptionMagnitude)
+    return "'" + shown(text) + "' is out of range: no shakelab option takes a magnitude above 1e15";
+  return "";
+}
+
+}  // namespace
+
+void add_numeric_guards(CLI::App& app) {
+  for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) {
+    for (CLI::Option* opt : sub->get_options([](const CLI::Option*) { return true; })) {
+      if (opt->get_expected_min() == 0 || !is_numeric_type(opt->get_type_name())) continue;
+      opt->transform(CLI::Validator(numeric_check, "", "finite"));
+    }
+    add_numeric_guards(*sub);  // option groups are subcommands without a name
+  }
+}
+
+CLI::Validator positive_number() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        char* end = nullptr;
+        const double v = std::strtod(text.c_str(), &end);
+        if (end == text.c_str()) return "";  // CLI11's conversion reports non-numbers
+        if (!(v > 0)) return "'" + shown(text) + "': expected a value > 0";
+        return "";
+      },
+      "> 0", "positive");
+}
+
+PathRole path_role(const std::string& command, const CLI::Option& opt) {
+  if (opt.get_expected_min() == 0) return PathRole::kNone;  // a flag
+  const std::string t = opt.get_type_name();
+  if (is_numeric_type(t)) return PathRole::kNone;
+  const std::string name = opt.get_name(false, true);
+  // Positional arguments are the command's inputs (MOVIE, scene, FIELD, ...).
+  if (opt.nonpositional() == false) return PathRole::kInput;
+  static const std::set<std::string> outputs{"-o", "--output", "--plot", "--csv", "--spacetime", "--checkpoint",
+                                             "--thin-copy", "--piv-png", "--profiles"};
+  static const std::set<std::string> inputs{"--resume", "--piv", "--mask"};
+  for (const auto& n : opt.get_lnames())
+    if (outputs.count("--" + n)) return PathRole::kOutput;
+  for (const auto& n : opt.get_snames())
+    if (outputs.count("-" + n)) return PathRole::kOutput;
+  for (const auto& n : opt.get_lnames())
+    if (inputs.count("--" + n)) return PathRole::kInput;
+  // profile --overlay names profile files to draw together (in compare it is a list of overlay kinds).
+  if (command == "profile" && name.find("overlay") != std::string::npos) return PathRole::kInput;
+  return PathRole::kNone;
+}
+
+std::vector<PathUse> collect_paths(const std::string& command, CLI::App& cmd) {
+  std::vector<PathUse> uses;
+  const auto add_from = [&](CLI::App& a, auto& self) -> void {
+    for (const CLI::Option* opt : a.get_options([](const CLI::Option*) { return true; })) {
+      const PathRole role = path_role(command, *opt);
+      if (role == PathRole::kNone || opt->count() == 0) continue;
+      for (const std::string& v : opt->results()) {
+        if (v.empty() || (role == PathRole::kInput && v == "auto")) continue;
+        uses.push_back({opt->get_name(), v, role});
+      }
+    }
+    for (CLI::App* g : a.get_subcommands([](CLI::App* s) { return s->get_name().empty(); })) self(*g, self);
+  };
+  add_from(cmd, add_from);
+  return uses;
+}
+
+namespace {
+// What a path refers to: device and inode when it exists (hard links and symlinks
+// compare equal), and its absolute lexical form for names not yet created.
+struct Identity {
+  bool exists = false;
+  dev_t dev = 0;
+  ino_t ino = 0;
+  std::string name;
+};
+
+Identity identify(const std::string& path) {
+  Identity id;
+  std::string file = path;
+  // "file.h5:/dataset" inputs name the file before ':/'.
+  if (const auto p = file.rfind(":/"); p != std::string::npos && p > 0 && !fs::exists(file)) file = file.substr(0, p);
+  struct stat st {};
+  if (::stat(file.c_str(), &st) == 0) {
+    id.exists = true;
+    id.dev = st.st_dev;
+    id.ino = st.st_ino;
+  }
+  std::error_code ec;
+  fs::path abs = fs::weakly_canonical(fs::absolute(file, ec), ec);
+  id.name = (ec ? fs::path(file) : abs).lexically_normal().string();
+  while (id.name.size() > 1 && id.name.back() == '/') id.name.pop_back();
+  return id;
+}
+
+bool same(const Identity& a, const Identity& b) {
+  if (a.exists && b.exists) return a.dev == b.dev && a.ino == b.ino;
+  return a.name == b.name;
+}
+
+void check_output_directory(const PathUse& u) {
+  fs::path p(u.path);
+  // A PNG pattern "dir/f_%05d.png" or a directory "dir/" is created by the sink:
+  // the nearest existing ancestor must be writable.
+  const bool creates_dir = u.path.back() == '/' || u.path.find('%') != std::string::npos;
+  fs::path dir = p.has_parent_path() ? p.parent_path() : fs::path(".");
+  if (u.path.back() == '/') dir = p.parent_path();
+  if (creates_dir)
+    while (!dir.empty() && !fs::exists(dir) && dir.has_parent_path() && dir.parent_path() != dir)
+      dir = dir.parent_path();
+  if (dir.empty()) dir = ".";
+  core::require_writable_directory(dir, u.flag, p);
+  std::error_code ec;
+  if (!creates_dir && fs::is_directory(p, ec))
+    throw Error(u.flag + " '" + u.path + "' is a directory, expected a file name");
+}
+}  // namespace
+
+void check_paths(const std::string& command, const std::vector<PathUse>& uses) {
+  struct Entry {
+    const PathUse* use;
+    Identity id;
+    bool partial;
+  };
+  std::vector<Entry> inputs, outputs;
+  for (const auto& u : uses) {
+    if (u.role == PathRole::kInput) inputs.push_back({&u, identify(u.path), false});
+    if (u.role == PathRole::kOutput) {
+      check_output_directory(u);
+      outputs.push_back({&u, identify(u.path), false});
+      // Its .partial name is written too (and renamed over the final name).
+      outputs.push_back({&u, identify(core::partial_path(u.path).string()), true});
+    }
+  }
+  const auto describe = [](const Entry& e) {
+    return e.use->flag + " '" + e.use->path + "'" + (e.partial ? " (its temporary .partial file)" : "");
+  };
+  for (std::size_t i = 0; i < outputs.size(); ++i) {
+    for (const auto& in : inputs) {
+      // simulate rewrites the checkpoint it resumed from, by design (it is read
+      // completely first): --checkpoint X --resume X continues a run in place.
+      if (command == "simulate" && outputs[i].use->flag == "--checkpoint" && in.use->flag == "--resume" &&
+          !outputs[i].partial)
+        continue;
+      if (same(outputs[i].id, in.id))
+        throw Error("output " + describe(outputs[i]) + " is the input " + describe(in) +
+                    ": refusing to overwrite an input; choose another output name");
+    }
+    for (std::size_t j = i + 1; j < outputs.size(); ++j)
+      if (outputs[i].use != outputs[j].use && same(outputs[i].id, outputs[j].id))
+        throw Error("outputs " + describe(outputs[i]) + " and " + describe(outputs[j]) +
+                    " are the same file; give them different names");
+  }
+}
+
+}  // namespace shakelab::tools
