@@ -138,10 +138,15 @@ void check_output_directory(const PathUse& u) {
   const bool creates_dir = u.path.back() == '/' || u.path.find('%') != std::string::npos;
   fs::path dir = p.has_parent_path() ? p.parent_path() : fs::path(".");
   if (u.path.back() == '/') dir = p.parent_path();
-  if (creates_dir)
-    while (!dir.empty() && !fs::exists(dir) && dir.has_parent_path() && dir.parent_path() != dir)
-      dir = dir.parent_path();
   if (dir.empty()) dir = ".";
+  if (creates_dir)
+    while (!fs::exists(dir)) {
+      if (!dir.has_parent_path() || dir.parent_path() == dir) {
+        dir = ".";
+        break;
+      }
+      dir = dir.parent_path();
+    }
   core::require_writable_directory(dir, u.flag, p);
   std::error_code ec;
   if (!creates_dir && fs::is_directory(p, ec))

@@ -121,6 +121,40 @@ TEST(Guard, ExitCodesFollowTheTable) {
   EXPECT_LT(r.output.size(), 400u) << r.output;
 }
 
+TEST(Info, CountSaysWhenDecodableFramesDifferAndGapsAreNamed) {
+  const auto dir = test::scratch_dir();
+  const auto movie = scratch_movie(dir);
+  {  // a copy cut to a quarter: the container still says the full count
+    std::ifstream in(movie, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::ofstream(dir / "cut.mkv", std::ios::binary) << bytes.substr(0, bytes.size() / 4);
+  }
+  auto r = test::run_cli({"info", (dir / "cut.mkv").string(), "--count"});
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("the container says"), std::string::npos) << r.output;
+  r = test::run_cli({"info", movie.string(), "--count"});
+  EXPECT_NE(r.output.find("(as the container says)"), std::string::npos) << r.output;
+  // A numbering gap ends an image sequence with a warning naming the gap.
+  r = test::run_cli({"binarize", movie.string(), "--frames", "0:6", "-q", "-o", (dir / "seq" / "f_%03d.png").string()});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  fs::remove(dir / "seq" / "f_003.png");
+  r = test::run_cli({"info", (dir / "seq" / "f_%03d.png").string()});
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("numbering gap"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("f_003.png' is missing"), std::string::npos) << r.output;
+}
+
+// The pictures of a short run (10 frames: a space-time diagram lower than its axis
+// label) used to stop with an OpenCV ROI assertion.
+TEST(Profile, TenFramesDrawTheirPictures) {
+  const auto dir = test::scratch_dir();
+  const auto movie = scratch_movie(dir);
+  const auto r = test::run_cli({"profile", movie.string(), "--strip-y", "100:120", "--frames", "0:10", "-q", "-o",
+                                (dir / "p.h5").string()});
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(fs::exists(dir / "p_spacetime.png"));
+}
+
 // kill -9 in the middle of a streaming output: the .partial.h5 opens and holds the
 // profiles flushed so far (SHAKELAB_FLUSH_S=0: a flush after every record, so any
 // moment of the kill is after some flush).

@@ -86,7 +86,7 @@ TEST(OptionTable, OrdinaryValuesPassTheGenericGuard) {
       ran = true;
       throw Stop{};
     });
-    std::vector<std::string> args{value, "--fps", "in.mkv", "info"};
+    std::vector<std::string> args{value, "--u", "x", "-o", "piv-synth"};  // --u: a displacement of either sign
     try {
       app.parse(args);
     } catch (const CLI::ParseError& e) {

@@ -1,5 +1,7 @@
 #include "shakelab/tools/plot.hpp"
 
+#include "shakelab/core/fs_error.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -298,7 +300,7 @@ void write_png(const std::string& path, const cv::Mat& image) {
   } catch (const cv::Exception& e) {
     ok = false;
   }
-  if (!ok) throw Error("cannot write PNG '" + path + "'");
+  if (!ok) throw Error("cannot write PNG '" + path + "'" + core::space_note(tmp));
   if (tmp != out.temp_path().string()) std::filesystem::rename(tmp, out.temp_path());
   out.commit();
 }
