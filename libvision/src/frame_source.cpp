@@ -540,6 +540,13 @@ std::unique_ptr<FrameSource> open_movie(const std::string& path, const SourceOpt
   if (!fs::exists(file)) throw Error("input '" + file + "' does not exist");
   if (fs::is_directory(file)) return SequenceSource::open(file, options);
   if (is_hdf5_file(file)) return Hdf5Source::open(file, dataset, options);
+  {
+    // A file named .h5 that is not HDF5 (e.g. text) is not "an unreadable video".
+    std::string ext = fs::path(file).extension().string();
+    for (auto& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    if (ext == ".h5" || ext == ".hdf5")
+      throw Error("input '" + file + "' is named like an HDF5 file but is not one (no HDF5 signature)");
+  }
   if (fs::file_size(file) == 0) throw Error("input '" + file + "' is empty (0 bytes)");
   if (has_image_extension(file) && !fs::path(file).extension().string().empty()) {
     // A single image is a one-frame sequence.

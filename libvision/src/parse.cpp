@@ -70,7 +70,8 @@ std::pair<int, int> parse_int_interval(const std::string& text, const std::strin
   if (parts.size() != 2) throw Error(option + " '" + text + "': expected " + kForm);
   const int a = parse_int<int>(parts[0], option, text, kForm);
   const int b = parse_int<int>(parts[1], option, text, kForm);
-  if (a < 0 || b <= a) throw Error(option + " '" + text + "': expected " + kForm);
+  if (a < 0) throw Error(option + " '" + text + "': A = " + std::to_string(a) + " is negative (rows and columns start at 0)");
+  if (b <= a) throw Error(option + " '" + text + "': expected " + kForm);
   return {a, b};
 }
 
