@@ -260,7 +260,12 @@ std::unique_ptr<Runner> Runner::resume(const std::string& path, const Scene& sce
   if (!rd.exists("/checkpoint/r") || !rd.has_attr("/checkpoint", "scene_toml"))
     throw Error("--resume '" + path + "': not a shakelab simulation checkpoint (no /checkpoint)");
   const std::string old_scene = rd.attr_string("/checkpoint", "scene_toml");
-  const std::string diff = scene_difference(old_scene, canonical);
+  std::string diff;
+  try {
+    diff = scene_difference(old_scene, canonical);
+  } catch (const Error& e) {
+    throw Error("--resume '" + path + "': attribute /checkpoint:scene_toml: " + e.what());
+  }
   if (!diff.empty())
     throw Error("--resume '" + path + "': the checkpoint is from another scene (" + diff +
                 " [checkpoint vs this run])");

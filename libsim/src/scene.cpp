@@ -429,7 +429,16 @@ Scene load_scene(const std::string& path, const std::vector<std::string>& overri
 }
 
 std::string scene_difference(const std::string& a, const std::string& b) {
-  const toml::table ta = toml::parse(a), tb = toml::parse(b);
+  // Found by fuzz_checkpoint (issue 15): a damaged scene stored in a checkpoint
+  // threw toml::parse_error past Runner::resume.
+  const auto parse = [](const std::string& text, const char* which) {
+    try {
+      return toml::parse(text);
+    } catch (const toml::parse_error& e) {
+      throw Error(std::string(which) + " scene is not valid TOML (" + std::string(e.description()) + ")");
+    }
+  };
+  const toml::table ta = parse(a, "the first"), tb = parse(b, "the second");
   for (const auto& k : schema()) {
     const std::string name = k.name;
     if (name == "run.periods" || name.rfind("output.", 0) == 0) continue;

@@ -20,6 +20,8 @@ cd "$src"
 cmake --preset fuzz >/dev/null
 cmake --build --preset fuzz
 status=0
+export LSAN_OPTIONS="suppressions=$src/tests/fuzz/lsan.supp${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
+export OPENCV_LOG_LEVEL=SILENT OPENCV_FFMPEG_LOGLEVEL=-8
 for t in scene checkpoint frames; do
   work="$(mktemp -d)"
   cp -r "tests/fuzz/corpus/$t/." "$work/" 2>/dev/null || true

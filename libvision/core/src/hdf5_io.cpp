@@ -394,10 +394,18 @@ bool H5Reader::exists(const std::string& name) const { return hdf5_path_exists(f
 
 std::vector<hsize_t> H5Reader::dims(const std::string& name) const {
   if (!exists(name)) throw Error("'" + path_ + "' has no dataset '" + name + "'");
-  H5::DataSpace sp = file_.openDataSet(name).getSpace();
-  std::vector<hsize_t> d(static_cast<std::size_t>(sp.getSimpleExtentNdims()));
-  sp.getSimpleExtentDims(d.data());
-  return d;
+  // Found by fuzz_checkpoint (issue 15): a group or a non-simple dataspace where a
+  // dataset is expected threw H5::Exception past every caller.
+  try {
+    H5::DataSpace sp = file_.openDataSet(name).getSpace();
+    const int rank = sp.getSimpleExtentNdims();
+    if (rank < 0) throw Error("'" + path_ + "': '" + name + "' has no simple shape");
+    std::vector<hsize_t> d(static_cast<std::size_t>(rank));
+    sp.getSimpleExtentDims(d.data());
+    return d;
+  } catch (const H5::Exception& e) {
+    throw Error("'" + path_ + "': '" + name + "' is not a readable dataset: " + hdf5_failure(e, ""));
+  }
 }
 
 template <class T>
@@ -424,10 +432,14 @@ template std::vector<std::int64_t> H5Reader::read<std::int64_t>(const std::strin
 
 std::string H5Reader::read_string(const std::string& name) const {
   if (!exists(name)) throw Error("'" + path_ + "' has no dataset '" + name + "'");
-  H5::DataSet ds = file_.openDataSet(name);
-  std::string s;
-  ds.read(s, ds.getStrType());
-  return s;
+  try {
+    H5::DataSet ds = file_.openDataSet(name);
+    std::string s;
+    ds.read(s, ds.getStrType());
+    return s;
+  } catch (const H5::Exception& e) {
+    throw Error("'" + path_ + "': '" + name + "' is not a readable string dataset: " + hdf5_failure(e, ""));
+  }
 }
 
 namespace {
@@ -455,26 +467,47 @@ bool H5Reader::has_attr(const std::string& obj, const std::string& attr) const {
 }
 double H5Reader::attr_double(const std::string& obj, const std::string& attr) const {
   double v = 0;
-  open_attr(file_, obj, attr, path_).read(H5::PredType::NATIVE_DOUBLE, &v);
+  try {
+    H5::Attribute a = open_attr(file_, obj, attr, path_);
+    if (a.getSpace().getSimpleExtentNpoints() != 1) throw Error("'" + path_ + "': attribute '" + obj + ":" + attr + "' is not a scalar");
+    a.read(H5::PredType::NATIVE_DOUBLE, &v);
+  } catch (const H5::Exception& e) {
+    throw Error("'" + path_ + "': attribute '" + obj + ":" + attr + "' is not a number: " + hdf5_failure(e, ""));
+  }
   return v;
 }
 std::int64_t H5Reader::attr_int(const std::string& obj, const std::string& attr) const {
   std::int64_t v = 0;
-  open_attr(file_, obj, attr, path_).read(H5::PredType::NATIVE_INT64, &v);
+  try {
+    H5::Attribute a = open_attr(file_, obj, attr, path_);
+    if (a.getSpace().getSimpleExtentNpoints() != 1) throw Error("'" + path_ + "': attribute '" + obj + ":" + attr + "' is not a scalar");
+    a.read(H5::PredType::NATIVE_INT64, &v);
+  } catch (const H5::Exception& e) {
+    throw Error("'" + path_ + "': attribute '" + obj + ":" + attr + "' is not an integer: " + hdf5_failure(e, ""));
+  }
   return v;
 }
 std::string H5Reader::attr_string(const std::string& obj, const std::string& attr) const {
-  H5::Attribute a = open_attr(file_, obj, attr, path_);
-  std::string s;
-  a.read(a.getStrType(), s);
-  return s;
+  try {
+    H5::Attribute a = open_attr(file_, obj, attr, path_);
+    std::string s;
+    a.read(a.getStrType(), s);
+    return s;
+  } catch (const H5::Exception& e) {
+    throw Error("'" + path_ + "': attribute '" + obj + ":" + attr + "' is not a string: " + hdf5_failure(e, ""));
+  }
 }
 std::vector<double> H5Reader::attr_doubles(const std::string& obj, const std::string& attr) const {
-  H5::Attribute a = open_attr(file_, obj, attr, path_);
-  const auto n = a.getSpace().getSimpleExtentNpoints();
-  std::vector<double> v(static_cast<std::size_t>(n));
-  if (n) a.read(H5::PredType::NATIVE_DOUBLE, v.data());
-  return v;
+  try {
+    H5::Attribute a = open_attr(file_, obj, attr, path_);
+    const auto n = a.getSpace().getSimpleExtentNpoints();
+    if (n < 0) throw Error("'" + path_ + "': attribute '" + obj + ":" + attr + "' has no simple shape");
+    std::vector<double> v(static_cast<std::size_t>(n));
+    if (n) a.read(H5::PredType::NATIVE_DOUBLE, v.data());
+    return v;
+  } catch (const H5::Exception& e) {
+    throw Error("'" + path_ + "': attribute '" + obj + ":" + attr + "' is not a list of numbers: " + hdf5_failure(e, ""));
+  }
 }
 
 }  // namespace shakelab::core
