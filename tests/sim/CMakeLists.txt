@@ -39,3 +39,7 @@ target_compile_options(sim_sweep_slurm_tests PRIVATE ${SHAKELAB_WARNINGS})
 target_link_libraries(sim_sweep_slurm_tests PRIVATE shakelab_test_support GTest::gtest_main shakelab::sim)
 add_dependencies(sim_sweep_slurm_tests shakelab)
 gtest_discover_tests(sim_sweep_slurm_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 RESOURCE_LOCK slurm_local_cluster)
+# --- issue 15: corrupted checkpoints, hostile scene values, interrupts, kill -9
+shakelab_add_test(sim_hardening_tests
+  SOURCES checkpoint_test.cpp
+  LIBS shakelab::sim)
