@@ -9,6 +9,10 @@ option(SHAKELAB_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(SHAKELAB_BUILD_BENCH "Build the benchmarks" ON)
 set(SHAKELAB_WARNINGS "" CACHE STRING "Extra compile options applied to shakelab targets (set by presets)")
 
+# Link only the shared libraries a binary actually uses (Debian does not default to
+# it): start-up time is dominated by loading libraries (issue 14, docs/benchmarks.md).
+add_link_options("LINKER:--as-needed")
+
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(HDF5 REQUIRED COMPONENTS CXX)

@@ -11,6 +11,7 @@ add_library(shakelab_vision
   src/drive_frequency.cpp
   src/frame_sink.cpp
   src/frame_source.cpp
+  src/media.cpp
   src/parse.cpp
   src/pattern_bed.cpp
   src/patterns.cpp
@@ -28,4 +29,16 @@ target_compile_features(shakelab_vision PUBLIC cxx_std_20)
 target_compile_options(shakelab_vision PRIVATE ${SHAKELAB_WARNINGS})
 target_link_libraries(shakelab_vision
   PUBLIC shakelab::core opencv_core opencv_imgproc shakelab_hdf5 Eigen3::Eigen
-  PRIVATE opencv_imgcodecs opencv_videoio PkgConfig::FFTW3F Threads::Threads)
+  PRIVATE PkgConfig::FFTW3F Threads::Threads ${CMAKE_DL_LIBS})
+
+# Image and video codecs in a module loaded on first use (media.hpp, issue 14): the
+# executables do not link imgcodecs/videoio and start without their ~190 libraries.
+add_library(shakelab_media MODULE media/media_module.cpp)
+target_include_directories(shakelab_media PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_compile_features(shakelab_media PRIVATE cxx_std_20)
+target_compile_options(shakelab_media PRIVATE ${SHAKELAB_WARNINGS})
+target_link_libraries(shakelab_media PRIVATE opencv_core opencv_imgcodecs opencv_videoio)
+# Beside build/release/shakelab, where the loader looks first.
+set_target_properties(shakelab_media PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+add_dependencies(shakelab_vision shakelab_media)
+target_compile_definitions(shakelab_vision PRIVATE SHAKELAB_MEDIA_MODULE_BUILD_PATH="$<TARGET_FILE:shakelab_media>")

@@ -14,7 +14,7 @@ target_include_directories(shakelab_tools_support PUBLIC ${CMAKE_CURRENT_SOURCE_
                                                   ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_options(shakelab_tools_support PRIVATE ${SHAKELAB_WARNINGS})
 target_link_libraries(shakelab_tools_support PUBLIC
-  shakelab::vision shakelab::piv shakelab::sim CLI11::CLI11 opencv_core opencv_imgproc opencv_imgcodecs)
+  shakelab::vision shakelab::piv shakelab::sim CLI11::CLI11 opencv_core opencv_imgproc)
 
 add_executable(shakelab
   main.cpp
@@ -39,6 +39,6 @@ add_executable(shakelab
 )
 target_compile_options(shakelab PRIVATE ${SHAKELAB_WARNINGS})
 target_link_libraries(shakelab PRIVATE shakelab::tools_support
-  shakelab::vision shakelab::piv shakelab::sim CLI11::CLI11 opencv_imgproc opencv_imgcodecs)
+  shakelab::vision shakelab::piv shakelab::sim CLI11::CLI11 opencv_imgproc)
 # Put the binary at the top of the build tree: build/release/shakelab.
 set_target_properties(shakelab PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

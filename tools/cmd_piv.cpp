@@ -17,6 +17,7 @@
 #include "shakelab/piv/pair_stream.hpp"
 #include "shakelab/tools/interrupt.hpp"
 #include "shakelab/vision/output_file.hpp"
+#include "shakelab/vision/media.hpp"
 #include "shakelab/vision/parse.hpp"
 #include "shakelab/tools/plot.hpp"
 #include "shakelab/tools/progress.hpp"
@@ -41,7 +42,7 @@ struct PivCliOpts {
 
 // One image file as a frame (8- or 16-bit grey; colour is converted to grey).
 vision::Frame read_image(const std::string& path, int bit_depth_override, vision::Channel channel) {
-  const cv::Mat m = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
+  const cv::Mat m = shakelab::vision::media::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
   if (m.empty()) throw Error("cannot read image '" + path + "'");
   cv::Mat g = m;
   if (m.channels() >= 3 && channel != vision::Channel::kLuma)  // --channel (B, G, R order in OpenCV)
@@ -137,7 +138,7 @@ piv::PivOptions piv_options(const PivCliOpts& o, std::vector<piv::DerivedQuantit
 piv::MaskImage read_mask(const std::string& path, int w, int h) {
   piv::MaskImage mask;
   if (path.empty()) return mask;
-  const cv::Mat m = cv::imread(path, cv::IMREAD_GRAYSCALE);
+  const cv::Mat m = shakelab::vision::media::imread(path, cv::IMREAD_GRAYSCALE);
   if (m.empty()) throw Error("--mask '" + path + "': cannot read the image");
   if (m.cols != w || m.rows != h)
     throw Error("--mask '" + path + "' is " + std::to_string(m.cols) + "x" + std::to_string(m.rows) +

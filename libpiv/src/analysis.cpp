@@ -3,8 +3,12 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <thread>
+#if defined(__GNUC__) && defined(__x86_64__)
+#include <immintrin.h>
+#endif
 
 #include "shakelab/vision/error.hpp"
 
@@ -168,7 +172,10 @@ void correlate_windows(const FloatImage& a, const FloatImage& b, PassSetup& ps, 
   std::atomic<int> next{0};
   run_workers(threads, [&](int) {
     FftCorrelator corr(plans);
-    std::vector<float> wa(nn), wb(nn), plane(nn);
+    // Windows are extracted straight into the correlator's FFT inputs and the peak
+    // is searched in its output, scaled on the fly (no copies, no normalisation pass).
+    float* const wa = corr.window_a();
+    float* const wb = corr.window_b();
     // Windows are taken in chunks of kChunk consecutive ones: fewer atomic
     // operations and no two threads writing the same cache lines of the outputs.
     for (int c; (c = next.fetch_add(kChunk)) < count;)
@@ -187,17 +194,18 @@ void correlate_windows(const FloatImage& a, const FloatImage& b, PassSetup& ps, 
         }
         eff_x[static_cast<std::size_t>(i)] = xb - xa;
         eff_y[static_cast<std::size_t>(i)] = yb - ya;
-        const double ea = extract(a, xa, ya, n, wa.data());
+        const double ea = extract(a, xa, ya, n, wa);
         // No texture (s.d. of window a below min_texture): masked, not invalid. Each
         // window's byte is written by one thread only.
         if (min_texture > 0 && ea < min_texture * min_texture * static_cast<double>(nn)) {
           ps.masked[static_cast<std::size_t>(i)] = 1;
           continue;
         }
-        const double eb = extract(b, xb, yb, n, wb.data());
+        const double eb = extract(b, xb, yb, n, wb);
         // Flat windows (blank, saturated) have no peak: leave Peak{} (found = false).
         if (!(ea > 1e-10 * static_cast<double>(nn)) || !(eb > 1e-10 * static_cast<double>(nn))) continue;
-        corr.correlate(wa.data(), wb.data(), plane.data());
+        corr.correlate_inputs();
+        float* plane = corr.plane();
         if (sum_planes) {
           float* dst = sum_planes + static_cast<std::size_t>(i) * nn;
           for (std::size_t k = 0; k < nn; ++k) dst[k] += plane[k];
@@ -205,22 +213,10 @@ void correlate_windows(const FloatImage& a, const FloatImage& b, PassSetup& ps, 
           sum_energy[2 * i + 1] += eb;
         } else {
           const float norm = static_cast<float>(1.0 / std::sqrt(ea * eb));
-          for (auto& q : plane) q *= norm;
-          const Peak p0 = find_peak(plane.data(), n, method);
-          (*peaks)[static_cast<std::size_t>(i)] = p0;
-          // Secondary peaks, candidates for the image-matching check: the plane with
-          // a 5x5 box blanked around each peak found so far.
-          if (alternatives && p0.found) {
-            Peak* alt = alternatives->data() + 2 * static_cast<std::size_t>(i);
-            Peak prev = p0;
-            for (int k = 0; k < 2 && prev.found; ++k) {
-              const int cx = static_cast<int>(std::lround(prev.dx)), cy = static_cast<int>(std::lround(prev.dy));
-              for (int dy = -2; dy <= 2; ++dy)
-                for (int dx = -2; dx <= 2; ++dx)
-                  plane[static_cast<std::size_t>((((cy + dy) % n + n) % n) * n + (((cx + dx) % n + n) % n))] = 0.0f;
-              prev = alt[k] = find_peak(plane.data(), n, method);
-            }
-          }
+          // The primary peak and, for the image-matching check, two secondary ones
+          // (the plane with a 5x5 box zeroed around each peak found so far).
+          (*peaks)[static_cast<std::size_t>(i)] =
+              find_peak_scaled(plane, n, norm, method, alternatives ? alternatives->data() + 2 * static_cast<std::size_t>(i) : nullptr);
         }
       }
   });
@@ -379,7 +375,7 @@ inline V4 load4(const float* p) {
 
 inline int floor_int(float v) {
   const int i = static_cast<int>(v);  // std::floor is a libm call without SSE4.1
-  return v < static_cast<float>(i) ? i - 1 : i;
+  return i - static_cast<int>(v < static_cast<float>(i));  // branch-free: vectorisable
 }
 
 template <bool kBSpline>
@@ -398,6 +394,165 @@ inline void cubic_weights(float t, float* c) {
     c[3] = 0.5f * t3 - 0.5f * t2;
   }
 }
+
+// The 4x4 taps of one row of output pixels: out[x] = sum_j wy_j sum_i wx_i
+// img(y0 + j, x0 + i), borders replicated. Weights are in planes wxs[q][x].
+void taps_row_generic(const FloatImage& img, const int* ix, const int* iy0, const float* const* wxs,
+                      const float* const* wys, int x_begin, int x_end, float* o) {
+  const int w = img.width(), h = img.height();
+  const std::ptrdiff_t st = img.stride();
+  for (int x = x_begin; x < x_end; ++x) {
+    const int x0 = ix[x], y0 = iy0[x];
+    const float wx[4] = {wxs[0][x], wxs[1][x], wxs[2][x], wxs[3][x]};
+    const float wy[4] = {wys[0][x], wys[1][x], wys[2][x], wys[3][x]};
+    float acc = 0;
+    if (x0 >= 0 && y0 >= 0 && x0 + 3 < w && y0 + 3 < h) {
+      // 4-wide: column sums over the 4 rows, then the dot product with wx.
+      const float* r = img.row(y0) + x0;
+      const V4 col = wy[0] * load4(r) + wy[1] * load4(r + st) + wy[2] * load4(r + 2 * st) + wy[3] * load4(r + 3 * st);
+      const V4 prod = col * V4{wx[0], wx[1], wx[2], wx[3]};
+      acc = (prod[0] + prod[1]) + (prod[2] + prod[3]);
+    } else {  // borders replicated
+      for (int j = 0; j < 4; ++j) {
+        const float* r = img.row(std::clamp(y0 + j, 0, h - 1));
+        float rs = 0;
+        for (int i = 0; i < 4; ++i) rs += wx[i] * r[std::clamp(x0 + i, 0, w - 1)];
+        acc += wy[j] * rs;
+      }
+    }
+    o[x] = acc;
+  }
+}
+
+#if defined(__GNUC__) && defined(__x86_64__)
+#define SHAKELAB_PIV_AVX2 1
+// The same with AVX2 + FMA, two output pixels per 256-bit register (the build
+// targets baseline x86-64; chosen at run time). Results differ from the generic
+// path in the last bits (fused multiply-adds) but depend only on the pixel, never
+// on the thread count.
+__attribute__((target("avx2,fma"))) void taps_row_avx2(const FloatImage& img, const int* ix, const int* iy0,
+                                                      const float* const* wxs, const float* const* wys, int w_out,
+                                                      float* o) {
+  const int w = img.width(), h = img.height();
+  const std::ptrdiff_t st = img.stride();
+  const float* base = img.data();
+  int x = 0;
+  for (; x + 1 < w_out; x += 2) {
+    const int xa = ix[x], ya = iy0[x], xb = ix[x + 1], yb = iy0[x + 1];
+    const bool inside = xa >= 0 && ya >= 0 && xa + 3 < w && ya + 3 < h && xb >= 0 && yb >= 0 && xb + 3 < w && yb + 3 < h;
+    if (!inside) {
+      taps_row_generic(img, ix, iy0, wxs, wys, x, x + 2, o);
+      continue;
+    }
+    const float* ra = base + ya * st + xa;
+    const float* rb = base + yb * st + xb;
+    __m256 col = _mm256_mul_ps(_mm256_set_m128(_mm_loadu_ps(rb), _mm_loadu_ps(ra)),
+                               _mm256_set_m128(_mm_set1_ps(wys[0][x + 1]), _mm_set1_ps(wys[0][x])));
+    for (int j = 1; j < 4; ++j)
+      col = _mm256_fmadd_ps(_mm256_set_m128(_mm_loadu_ps(rb + j * st), _mm_loadu_ps(ra + j * st)),
+                            _mm256_set_m128(_mm_set1_ps(wys[j][x + 1]), _mm_set1_ps(wys[j][x])), col);
+    const __m256 wx = _mm256_set_ps(wxs[3][x + 1], wxs[2][x + 1], wxs[1][x + 1], wxs[0][x + 1], wxs[3][x], wxs[2][x],
+                                    wxs[1][x], wxs[0][x]);
+    __m256 prod = _mm256_mul_ps(col, wx);
+    prod = _mm256_hadd_ps(prod, prod);  // (p0 + p1), (p2 + p3) in each half
+    prod = _mm256_hadd_ps(prod, prod);  // (p0 + p1) + (p2 + p3)
+    o[x] = _mm_cvtss_f32(_mm256_castps256_ps128(prod));
+    o[x + 1] = _mm_cvtss_f32(_mm256_extractf128_ps(prod, 1));
+  }
+  taps_row_generic(img, ix, iy0, wxs, wys, x, w_out, o);
+}
+
+bool have_avx2() {
+  // SHAKELAB_NO_AVX2 (any value) forces the generic path, for comparisons.
+  static const bool yes = !std::getenv("SHAKELAB_NO_AVX2") && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return yes;
+}
+#endif
+
+// Tap origins and cubic weights of a row of sample positions, in loops the compiler
+// vectorises (plain restrict pointers; the AVX2 copy is the same source compiled
+// for AVX2 + FMA, chosen at run time).
+#define SHAKELAB_WEIGHTS_BODY                                                           \
+  float* __restrict wx0 = wxs[0].data();                                                \
+  float* __restrict wx1 = wxs[1].data();                                                \
+  float* __restrict wx2 = wxs[2].data();                                                \
+  float* __restrict wx3 = wxs[3].data();                                                \
+  float* __restrict wy0 = wys[0].data();                                                \
+  float* __restrict wy1 = wys[1].data();                                                \
+  float* __restrict wy2 = wys[2].data();                                                \
+  float* __restrict wy3 = wys[3].data();                                                \
+  for (int x = 0; x < w; ++x) {                                                         \
+    const int fx = floor_int(px[x]), fy = floor_int(py[x]);                             \
+    ix[x] = fx - 1;                                                                     \
+    iy0[x] = fy - 1;                                                                    \
+    float c[4];                                                                         \
+    cubic_weights<kBSpline>(px[x] - static_cast<float>(fx), c);                         \
+    wx0[x] = c[0], wx1[x] = c[1], wx2[x] = c[2], wx3[x] = c[3];                         \
+    cubic_weights<kBSpline>(py[x] - static_cast<float>(fy), c);                         \
+    wy0[x] = c[0], wy1[x] = c[1], wy2[x] = c[2], wy3[x] = c[3];                         \
+  }
+
+template <bool kBSpline>
+void weights_row(const float* __restrict px, const float* __restrict py, int w, int* __restrict ix,
+                 int* __restrict iy0, std::vector<std::vector<float>>& wxs, std::vector<std::vector<float>>& wys) {
+  SHAKELAB_WEIGHTS_BODY
+}
+
+#ifdef SHAKELAB_PIV_AVX2
+// Eight pixels at a time (GCC does not vectorise the loop above by itself).
+template <bool kBSpline>
+__attribute__((target("avx2,fma"))) void weights_axis_avx2(const float* p, int* origin, float* c0, float* c1,
+                                                         float* c2, float* c3, int x) {
+  const __m256 v = _mm256_loadu_ps(p + x);
+  const __m256 f = _mm256_floor_ps(v);
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(origin + x),
+                      _mm256_sub_epi32(_mm256_cvttps_epi32(f), _mm256_set1_epi32(1)));
+  const __m256 t = _mm256_sub_ps(v, f), t2 = _mm256_mul_ps(t, t), t3 = _mm256_mul_ps(t2, t);
+  __m256 w0, w1, w2, w3;
+  if constexpr (kBSpline) {
+    const __m256 m = _mm256_sub_ps(_mm256_set1_ps(1), t);
+    w0 = _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(m, m), m), _mm256_set1_ps(1.0f / 6));
+    w1 = _mm256_mul_ps(_mm256_add_ps(_mm256_sub_ps(_mm256_mul_ps(_mm256_set1_ps(3), t3), _mm256_mul_ps(_mm256_set1_ps(6), t2)), _mm256_set1_ps(4)), _mm256_set1_ps(1.0f / 6));
+    w2 = _mm256_mul_ps(_mm256_add_ps(_mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(_mm256_set1_ps(-3), t3), _mm256_mul_ps(_mm256_set1_ps(3), t2)),
+                                                   _mm256_mul_ps(_mm256_set1_ps(3), t)),
+                                     _mm256_set1_ps(1)),
+                       _mm256_set1_ps(1.0f / 6));
+    w3 = _mm256_mul_ps(t3, _mm256_set1_ps(1.0f / 6));
+  } else {  // Keys, a = -0.5
+    w0 = _mm256_sub_ps(_mm256_add_ps(_mm256_mul_ps(_mm256_set1_ps(-0.5f), t3), t2), _mm256_mul_ps(_mm256_set1_ps(0.5f), t));
+    w1 = _mm256_add_ps(_mm256_sub_ps(_mm256_mul_ps(_mm256_set1_ps(1.5f), t3), _mm256_mul_ps(_mm256_set1_ps(2.5f), t2)), _mm256_set1_ps(1));
+    w2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(_mm256_set1_ps(-1.5f), t3), _mm256_mul_ps(_mm256_set1_ps(2), t2)), _mm256_mul_ps(_mm256_set1_ps(0.5f), t));
+    w3 = _mm256_sub_ps(_mm256_mul_ps(_mm256_set1_ps(0.5f), t3), _mm256_mul_ps(_mm256_set1_ps(0.5f), t2));
+  }
+  _mm256_storeu_ps(c0 + x, w0);
+  _mm256_storeu_ps(c1 + x, w1);
+  _mm256_storeu_ps(c2 + x, w2);
+  _mm256_storeu_ps(c3 + x, w3);
+}
+
+template <bool kBSpline>
+__attribute__((target("avx2,fma"))) void weights_row_avx2(const float* __restrict px, const float* __restrict py, int w,
+                                                        int* __restrict ix, int* __restrict iy0,
+                                                        std::vector<std::vector<float>>& wxs,
+                                                        std::vector<std::vector<float>>& wys) {
+  int x = 0;
+  for (; x + 8 <= w; x += 8) {
+    weights_axis_avx2<kBSpline>(px, ix, wxs[0].data(), wxs[1].data(), wxs[2].data(), wxs[3].data(), x);
+    weights_axis_avx2<kBSpline>(py, iy0, wys[0].data(), wys[1].data(), wys[2].data(), wys[3].data(), x);
+  }
+  for (; x < w; ++x) {  // the last few: as the generic loop
+    const int fx = floor_int(px[x]), fy = floor_int(py[x]);
+    ix[x] = fx - 1;
+    iy0[x] = fy - 1;
+    float c[4];
+    cubic_weights<kBSpline>(px[x] - static_cast<float>(fx), c);
+    for (int q = 0; q < 4; ++q) wxs[static_cast<std::size_t>(q)][static_cast<std::size_t>(x)] = c[q];
+    cubic_weights<kBSpline>(py[x] - static_cast<float>(fy), c);
+    for (int q = 0; q < 4; ++q) wys[static_cast<std::size_t>(q)][static_cast<std::size_t>(x)] = c[q];
+  }
+}
+#endif
+#undef SHAKELAB_WEIGHTS_BODY
 
 template <bool kBSpline>
 void deform_rows(const FloatImage& img, const VectorField& pred, float s, FloatImage& out, int threads) {
@@ -435,39 +590,23 @@ void deform_rows(const FloatImage& img, const VectorField& pred, float s, FloatI
         px[x] = x - ((1 - t) * ur[k0] + t * ur[k1]);
         py[x] = y - ((1 - t) * vr[k0] + t * vr[k1]);
       }
-      for (int x = 0; x < w; ++x) {
-        const int fx = floor_int(px[x]), fy = floor_int(py[x]);
-        ix[x] = fx - 1;
-        iy0[x] = fy - 1;
-        float c[4];
-        cubic_weights<kBSpline>(px[x] - fx, c);
-        for (int q = 0; q < 4; ++q) wxs[q][x] = c[q];
-        cubic_weights<kBSpline>(py[x] - fy, c);
-        for (int q = 0; q < 4; ++q) wys[q][x] = c[q];
-      }
+      // Integer tap origins and the 4 + 4 cubic weights of every pixel of the row.
+#ifdef SHAKELAB_PIV_AVX2
+      if (have_avx2())
+        weights_row_avx2<kBSpline>(px.data(), py.data(), w, ix.data(), iy0.data(), wxs, wys);
+      else
+#endif
+        weights_row<kBSpline>(px.data(), py.data(), w, ix.data(), iy0.data(), wxs, wys);
       float* o = out.row(y);
-      for (int x = 0; x < w; ++x) {
-        const int x0 = ix[x], y0 = iy0[x];
-        const float wx[4] = {wxs[0][x], wxs[1][x], wxs[2][x], wxs[3][x]};
-        const float wy[4] = {wys[0][x], wys[1][x], wys[2][x], wys[3][x]};
-        float acc = 0;
-        if (x0 >= 0 && y0 >= 0 && x0 + 3 < w && y0 + 3 < h) {
-          // 4-wide: column sums over the 4 rows, then the dot product with wx.
-          const float* r = img.row(y0) + x0;
-          const std::ptrdiff_t st = img.stride();
-          const V4 col = wy[0] * load4(r) + wy[1] * load4(r + st) + wy[2] * load4(r + 2 * st) + wy[3] * load4(r + 3 * st);
-          const V4 prod = col * V4{wx[0], wx[1], wx[2], wx[3]};
-          acc = (prod[0] + prod[1]) + (prod[2] + prod[3]);
-        } else {  // borders replicated
-          for (int j = 0; j < 4; ++j) {
-            const float* r = img.row(std::clamp(y0 + j, 0, h - 1));
-            float rs = 0;
-            for (int i = 0; i < 4; ++i) rs += wx[i] * r[std::clamp(x0 + i, 0, w - 1)];
-            acc += wy[j] * rs;
-          }
-        }
-        o[x] = acc;
+      const float* const wxp[4] = {wxs[0].data(), wxs[1].data(), wxs[2].data(), wxs[3].data()};
+      const float* const wyp[4] = {wys[0].data(), wys[1].data(), wys[2].data(), wys[3].data()};
+#ifdef SHAKELAB_PIV_AVX2
+      if (have_avx2()) {
+        taps_row_avx2(img, ix.data(), iy0.data(), wxp, wyp, w, o);
+        continue;
       }
+#endif
+      taps_row_generic(img, ix.data(), iy0.data(), wxp, wyp, 0, w, o);
     }
   });
 }

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <vector>
 
 #include "shakelab/vision/error.hpp"
 
@@ -42,12 +43,14 @@ FftCorrelator::FftCorrelator(std::shared_ptr<const FftPlans> plans) : plans_(std
   const std::size_t nc = static_cast<std::size_t>(n) * (n / 2 + 1);
   // fftwf_alloc_* gives the SIMD alignment the plans were made with.
   real_ = fftwf_alloc_real(static_cast<std::size_t>(n) * n);
+  real_b_ = fftwf_alloc_real(static_cast<std::size_t>(n) * n);
   fa_ = fftwf_alloc_complex(nc);
   fb_ = fftwf_alloc_complex(nc);
 }
 
 FftCorrelator::~FftCorrelator() {
   fftwf_free(real_);
+  fftwf_free(real_b_);
   fftwf_free(fa_);
   fftwf_free(fb_);
 }
@@ -69,6 +72,21 @@ void FftCorrelator::correlate(const float* a, const float* b, float* plane) {
   }
   fftwf_execute_dft_c2r(plans_->inverse(), fa_, real_);
   std::memcpy(plane, real_, nn * sizeof(float));
+}
+
+void FftCorrelator::correlate_inputs() {
+  const int n = plans_->size();
+  const std::size_t nc = static_cast<std::size_t>(n) * (n / 2 + 1);
+  fftwf_execute_dft_r2c(plans_->forward(), real_, fa_);
+  fftwf_execute_dft_r2c(plans_->forward(), real_b_, fb_);
+  // As in correlate().
+  const float scale = 1.0f / static_cast<float>(static_cast<std::size_t>(n) * n);
+  for (std::size_t k = 0; k < nc; ++k) {
+    const float ar = fa_[k][0], ai = -fa_[k][1], br = fb_[k][0], bi = fb_[k][1];
+    fa_[k][0] = (ar * br - ai * bi) * scale;
+    fa_[k][1] = (ar * bi + ai * br) * scale;
+  }
+  fftwf_execute_dft_c2r(plans_->inverse(), fa_, real_);
 }
 
 const char* to_string(SubpixelMethod m) {
@@ -222,6 +240,110 @@ Peak find_peak(float* plane, int n, SubpixelMethod method) {
   subpixel_offset(plane, n, ix, iy, method, ox, oy);
   p.dx = signed_shift(ix, n) + ox;
   p.dy = signed_shift(iy, n) + oy;
+  return p;
+}
+
+}  // namespace shakelab::piv
+
+namespace shakelab::piv {
+namespace {
+
+// Maximum of the plane (eight partial maxima: vectorisable without relaxed
+// floating-point flags), starting from `init`, and the first index holding it.
+float plane_max(const float* plane, int nn, float init, int& index) {
+  constexpr int kLanes = 8;
+  float lane[kLanes];
+  for (float& l : lane) l = init;
+  int k = 0;
+  for (; k + kLanes <= nn; k += kLanes)
+    for (int l = 0; l < kLanes; ++l) lane[l] = lane[l] > plane[k + l] ? lane[l] : plane[k + l];
+  float top = init;
+  for (; k < nn; ++k) top = std::max(top, plane[k]);
+  for (float q : lane) top = std::max(top, q);
+  index = 0;
+  while (index < nn - 1 && plane[index] != top) ++index;
+  return top;
+}
+
+// Sets the (wrapped) box of half-width `reach` around (cx, cy) to `value`, saving
+// what was there (duplicates, for boxes wider than the plane, saved once).
+void blank_box(float* plane, int n, int cx, int cy, int reach, float value, std::vector<int>& where,
+               std::vector<float>& saved) {
+  const std::size_t first = where.size();
+  const bool may_repeat = 2 * reach + 1 > n;  // only a box wider than the plane wraps onto itself
+  for (int dy = -reach; dy <= reach; ++dy)
+    for (int dx = -reach; dx <= reach; ++dx) {
+      const int k = wrap(cy + dy, n) * n + wrap(cx + dx, n);
+      bool dup = false;
+      if (may_repeat)
+        for (std::size_t q = first; q < where.size(); ++q) dup = dup || where[q] == k;
+      if (dup) continue;
+      where.push_back(k);
+      saved.push_back(plane[k]);
+    }
+  for (std::size_t q = first; q < where.size(); ++q) plane[where[q]] = value;
+}
+
+void restore(float* plane, std::vector<int>& where, std::vector<float>& saved) {
+  for (std::size_t q = where.size(); q-- > 0;) plane[where[q]] = saved[q];  // last saved first
+  where.clear();
+  saved.clear();
+}
+
+// Sub-pixel offset at (ix, iy) of the plane times scale.
+void offset_scaled(const float* plane, int n, float scale, int ix, int iy, SubpixelMethod method, double& ox,
+                   double& oy) {
+  float v[9];
+  for (int j = 0; j < 3; ++j)
+    for (int i = 0; i < 3; ++i) v[j * 3 + i] = plane[wrap(iy + j - 1, n) * n + wrap(ix + i - 1, n)] * scale;
+  subpixel_offset(v, 3, 1, 1, method, ox, oy);
+}
+
+}  // namespace
+
+Peak find_peak_scaled(float* raw, int n, float scale, SubpixelMethod method, Peak* alternatives) {
+  thread_local std::vector<int> where;
+  thread_local std::vector<float> saved;
+  const int nn = n * n;
+  Peak p;
+  if (alternatives) alternatives[0] = alternatives[1] = Peak{};
+  // Maxima of raw and of raw * scale (scale > 0) are at the same place, and
+  // fl(scale * max) = max of fl(scale * raw): the plane need never be scaled.
+  int best;
+  const float top = plane_max(raw, nn, raw[0], best) * scale;
+  if (!(top > 0) || !std::isfinite(top)) return p;
+  const int ix = best % n, iy = best / n;
+  // Second peak: highest value outside the 5x5 box around the first, as find_peak.
+  blank_box(raw, n, ix, iy, std::min(2, (n - 1) / 2), -std::numeric_limits<float>::infinity(), where, saved);
+  int unused;
+  const float second = plane_max(raw, nn, 0.0f, unused) * scale;
+  restore(raw, where, saved);
+  p.found = true;
+  p.height = top;
+  p.peak_ratio = second > 0 ? std::min(1000.0, static_cast<double>(top) / second) : 1000.0;
+  double ox, oy;
+  offset_scaled(raw, n, scale, ix, iy, method, ox, oy);
+  p.dx = signed_shift(ix, n) + ox;
+  p.dy = signed_shift(iy, n) + oy;
+  if (!alternatives) return p;
+  // Candidates: zero a 5x5 box around the last peak's rounded position, search again.
+  Peak prev = p;
+  for (int k = 0; k < 2; ++k) {
+    blank_box(raw, n, static_cast<int>(std::lround(prev.dx)), static_cast<int>(std::lround(prev.dy)), 2, 0.0f, where,
+              saved);
+    int at;
+    const float m = plane_max(raw, nn, raw[0], at) * scale;
+    if (!(m > 0) || !std::isfinite(m)) break;
+    Peak& a = alternatives[k];
+    a.found = true;
+    a.height = m;
+    const int ax = at % n, ay = at / n;
+    offset_scaled(raw, n, scale, ax, ay, method, ox, oy);
+    a.dx = signed_shift(ax, n) + ox;
+    a.dy = signed_shift(ay, n) + oy;
+    prev = a;
+  }
+  restore(raw, where, saved);
   return p;
 }
 

@@ -30,6 +30,17 @@ void ValidationOptions::validate() const {
 namespace {
 double median(std::vector<double>& v) {
   const std::size_t m = v.size() / 2;
+  if (v.size() <= 32) {
+    // Neighbourhoods hold at most 24 values: an insertion sort beats nth_element
+    // there (this runs several times per vector per pass). Same value either way.
+    for (std::size_t i = 1; i < v.size(); ++i) {
+      const double x = v[i];
+      std::size_t j = i;
+      for (; j > 0 && v[j - 1] > x; --j) v[j] = v[j - 1];
+      v[j] = x;
+    }
+    return v.size() % 2 == 1 ? v[m] : 0.5 * (v[m - 1] + v[m]);
+  }
   std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(m), v.end());
   double hi = v[m];
   if (v.size() % 2 == 1) return hi;
@@ -200,7 +211,10 @@ inline void keys_weights(double t, double* c) {
 
 // n x n samples of img at pixel centres of the window centred at (xc, yc), shifted
 // by (sx, sy): one fractional offset for the whole window, so the 4x4 weights are
-// computed once.
+// computed once and the interpolation is separable: 4 taps along each row of the
+// n + 3 rows needed, then 4 down the columns (8 multiply-adds per sample instead of
+// 16; the sums are formed in the same order as the 4x4 loop, so the values are the
+// same).
 void sample_window(const vision::Image<float>& img, double xc, double yc, double sx, double sy, int n, double* out) {
   const double x0 = xc - 0.5 * n + 0.5 + sx - 0.5, y0 = yc - 0.5 * n + 0.5 + sy - 0.5;  // pixel-centre -> index
   const double fx = std::floor(x0), fy = std::floor(y0);
@@ -209,17 +223,28 @@ void sample_window(const vision::Image<float>& img, double xc, double yc, double
   keys_weights(y0 - fy, wy);
   const int ix0 = static_cast<int>(fx) - 1, iy0 = static_cast<int>(fy) - 1;
   const int w = img.width(), h = img.height();
-  for (int j = 0; j < n; ++j)
-    for (int i = 0; i < n; ++i) {
-      double acc = 0;
-      for (int q = 0; q < 4; ++q) {
-        const float* r = img.row(std::clamp(iy0 + j + q, 0, h - 1));
+  thread_local std::vector<double> rows;
+  rows.resize(static_cast<std::size_t>(n + 3) * static_cast<std::size_t>(n));
+  const bool inside_x = ix0 >= 0 && ix0 + n + 2 < w;
+  for (int j = 0; j < n + 3; ++j) {
+    const float* r = img.row(std::clamp(iy0 + j, 0, h - 1));
+    double* t = rows.data() + static_cast<std::ptrdiff_t>(j) * n;
+    if (inside_x) {
+      const float* s = r + ix0;
+      for (int i = 0; i < n; ++i) t[i] = wx[0] * s[i] + wx[1] * s[i + 1] + wx[2] * s[i + 2] + wx[3] * s[i + 3];
+    } else {
+      for (int i = 0; i < n; ++i) {
         double rs = 0;
         for (int p = 0; p < 4; ++p) rs += wx[p] * r[std::clamp(ix0 + i + p, 0, w - 1)];
-        acc += wy[q] * rs;
+        t[i] = rs;
       }
-      out[j * n + i] = acc;
     }
+  }
+  for (int j = 0; j < n; ++j) {
+    const double* t0 = rows.data() + static_cast<std::ptrdiff_t>(j) * n;
+    for (int i = 0; i < n; ++i)
+      out[j * n + i] = wy[0] * t0[i] + wy[1] * t0[i + n] + wy[2] * t0[i + 2 * n] + wy[3] * t0[i + 3 * n];
+  }
 }
 
 template <class Work>
@@ -237,7 +262,10 @@ void parallel(int threads, const Work& work) {
 
 double window_zncc(const vision::Image<float>& a, const vision::Image<float>& b, double x, double y, double u,
                    double v, int n) {
-  std::vector<double> wa(static_cast<std::size_t>(n) * n), wb(wa.size());
+  // Per-thread buffers: this runs for every vector of every pair.
+  thread_local std::vector<double> wa, wb;
+  wa.resize(static_cast<std::size_t>(n) * n);
+  wb.resize(wa.size());
   sample_window(a, x, y, -0.5 * u, -0.5 * v, n, wa.data());
   sample_window(b, x, y, +0.5 * u, +0.5 * v, n, wb.data());
   double ma = 0, mb = 0;

@@ -2,10 +2,11 @@
 
 #include <cstdio>
 #include <filesystem>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/videoio.hpp>
+#include <opencv2/imgcodecs.hpp>  // flags only: the codecs load lazily (media.hpp)
+#include <opencv2/videoio.hpp>  // constants only
 
 #include "shakelab/vision/error.hpp"
+#include "shakelab/vision/media.hpp"
 #include "shakelab/vision/output_file.hpp"
 
 namespace fs = std::filesystem;
@@ -22,7 +23,7 @@ std::string lower_ext(const std::string& path) {
 class VideoSink : public FrameSink {
  public:
   VideoSink(const std::string& path, int w, int h, double fps) : out_(path), w_(w), h_(h) {
-    const int fourcc = cv::VideoWriter::fourcc('F', 'F', 'V', '1');
+    const int fourcc = media::VideoWriter::fourcc('F', 'F', 'V', '1');
     // A video container must store a rate; inventing one (25 frames/s) would make
     // every later analysis of the output trust a rate the input never had (issue 13).
     if (!(fps > 0))
@@ -52,7 +53,7 @@ class VideoSink : public FrameSink {
 
  private:
   OutputFile out_;
-  cv::VideoWriter writer_;
+  media::VideoWriter writer_;  // codecs loaded on first use
   int w_, h_;
   std::int64_t n_ = 0;
 };
@@ -124,7 +125,7 @@ class PngSink : public FrameSink {
     char buf[1024];
     std::snprintf(buf, sizeof buf, name_.c_str(), static_cast<int>(n_));
     cv::Mat m(f.height(), f.width(), CV_8U, const_cast<std::uint8_t*>(f.data()), static_cast<std::size_t>(f.stride()));
-    if (!cv::imwrite((tmp_ / buf).string(), m))
+    if (!media::imwrite((tmp_ / buf).string(), m))
       throw Error("cannot write PNG '" + (dir_ / buf).string() + "'");
     ++n_;
   }

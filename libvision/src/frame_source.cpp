@@ -1,6 +1,7 @@
 #include "shakelab/vision/frame_source.hpp"
 
 #include "shakelab/vision/hdf5_io.hpp"
+#include "shakelab/vision/media.hpp"
 
 #include <H5Cpp.h>
 
@@ -13,9 +14,9 @@
 #include <fstream>
 #include <mutex>
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgcodecs.hpp>  // flags only: the codecs load lazily (media.hpp)
 #include <opencv2/imgproc.hpp>
-#include <opencv2/videoio.hpp>
+#include <opencv2/videoio.hpp>  // constants only
 #include <thread>
 
 namespace fs = std::filesystem;
@@ -221,7 +222,7 @@ class VideoSource : public FrameSource {
     std::fprintf(stderr, "shakelab: warning: %s\n", msg.c_str());
     return false;
   }
-  cv::VideoCapture cap_;
+  media::VideoCapture cap_;  // codecs loaded on first use
   cv::Mat mat_;
   MovieInfo info_;
   SourceOptions opt_;
@@ -288,7 +289,7 @@ std::vector<std::string> list_sequence(const std::string& path) {
 
 cv::Mat read_image(const std::string& file) {
   if (!fs::exists(file)) throw Error("image '" + file + "' does not exist");
-  cv::Mat m = cv::imread(file, cv::IMREAD_UNCHANGED);
+  cv::Mat m = media::imread(file, cv::IMREAD_UNCHANGED);
   if (m.empty()) throw Error("cannot read image '" + file + "' (unreadable or not an image)");
   if (m.depth() != CV_8U && m.depth() != CV_16U)
     throw Error("image '" + file + "' is not 8- or 16-bit unsigned");

@@ -6,7 +6,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <memory>
 #include <random>
+#include <string>
 
 #include "shakelab/vision/error.hpp"
 #include "test_support.hpp"
@@ -121,5 +123,58 @@ TEST(Subpixel, ParseNamesOption) {
     FAIL();
   } catch (const shakelab::Error& e) {
     EXPECT_NE(std::string(e.what()).find("--subpixel"), std::string::npos);
+  }
+}
+
+// The fused, scaled peak search of the analysis (find_peak_scaled) against the
+// reference it replaces: find_peak on the normalised plane, then the two secondary
+// peaks found by zeroing a 5x5 box around each peak so far. Random planes with
+// few distinct values would tie; correlation planes of blob windows do not, so the
+// results must be identical, bit for bit.
+TEST(FindPeakScaled, MatchesNormaliseThenSearch) {
+  const auto seed = shakelab::test::test_seed(23);
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> shift(-5, 5);
+  for (int n : {4, 5, 8, 16, 17, 32}) {
+    auto plans = std::make_shared<const sp::FftPlans>(n);
+    sp::FftCorrelator corr(plans);
+    for (int trial = 0; trial < 20; ++trial) {
+      const auto a = blobs(n, 0, 0, seed + 100 * n + trial);
+      auto b = blobs(n, shift(rng), shift(rng), seed + 100 * n + trial);
+      if (trial % 5 == 4)  // unrelated windows: weak, ambiguous peaks
+        b = blobs(n, 0, 0, seed + 7777 + trial);
+      std::vector<float> raw(static_cast<std::size_t>(n) * n);
+      corr.correlate(a.data(), b.data(), raw.data());
+      const float scale = 0.37f / static_cast<float>(n);
+      for (auto m : {sp::SubpixelMethod::kGauss3, sp::SubpixelMethod::kGauss2d, sp::SubpixelMethod::kParabolic,
+                     sp::SubpixelMethod::kCentroid}) {
+        std::vector<float> plane(raw);
+        for (auto& q : plane) q *= scale;
+        const sp::Peak p0 = sp::find_peak(plane.data(), n, m);
+        sp::Peak ref[2];
+        sp::Peak prev = p0;
+        for (int k = 0; k < 2 && prev.found; ++k) {
+          const int cx = static_cast<int>(std::lround(prev.dx)), cy = static_cast<int>(std::lround(prev.dy));
+          for (int dy = -2; dy <= 2; ++dy)
+            for (int dx = -2; dx <= 2; ++dx)
+              plane[static_cast<std::size_t>((((cy + dy) % n + n) % n) * n + (((cx + dx) % n + n) % n))] = 0.0f;
+          prev = ref[k] = sp::find_peak(plane.data(), n, m);
+        }
+        sp::Peak alt[2];
+        const sp::Peak p = sp::find_peak_scaled(raw.data(), n, scale, m, alt);
+        SCOPED_TRACE("n = " + std::to_string(n) + ", trial " + std::to_string(trial) + ", " + sp::to_string(m));
+        EXPECT_EQ(p.found, p0.found);
+        EXPECT_EQ(p.dx, p0.dx);
+        EXPECT_EQ(p.dy, p0.dy);
+        EXPECT_EQ(p.height, p0.height);
+        EXPECT_EQ(p.peak_ratio, p0.peak_ratio);
+        for (int k = 0; k < 2; ++k) {
+          EXPECT_EQ(alt[k].found, ref[k].found) << "alternative " << k;
+          if (!ref[k].found) continue;
+          EXPECT_EQ(alt[k].dx, ref[k].dx) << "alternative " << k;
+          EXPECT_EQ(alt[k].dy, ref[k].dy) << "alternative " << k;
+        }
+      }
+    }
   }
 }

@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "shakelab/vision/error.hpp"
+#include "shakelab/vision/media.hpp"
 #include "shakelab/vision/output_file.hpp"
 
 namespace shakelab::tools {
@@ -287,7 +288,7 @@ void write_png(const std::string& path, const cv::Mat& image) {
   if (out.temp_path().extension() != ".png") tmp += ".png";
   bool ok = false;
   try {
-    ok = cv::imwrite(tmp, image);
+    ok = shakelab::vision::media::imwrite(tmp, image);
   } catch (const cv::Exception& e) {
     ok = false;
   }

@@ -72,9 +72,19 @@ class FftCorrelator final : public Correlator {
   int size() const override { return plans_->size(); }
   void correlate(const float* a, const float* b, float* plane) override;
 
+  // Zero-copy use (the analysis): write the two windows into window_a() and
+  // window_b() (n*n floats each), call correlate_inputs(); the plane (as correlate()
+  // gives it) is then in plane(), valid until the next call. The windows are
+  // overwritten.
+  float* window_a() { return real_; }
+  float* window_b() { return real_b_; }
+  void correlate_inputs();
+  float* plane() { return real_; }
+
  private:
   std::shared_ptr<const FftPlans> plans_;
   float* real_ = nullptr;
+  float* real_b_ = nullptr;
   fftwf_complex* fa_ = nullptr;
   fftwf_complex* fb_ = nullptr;
 };
@@ -109,5 +119,13 @@ Peak find_peak(float* plane, int n, SubpixelMethod method);
 // Sub-pixel offset (in [-1, 1] when the fit is sane) of the peak at (ix, iy).
 void subpixel_offset(const float* plane, int n, int ix, int iy, SubpixelMethod method,
                      double& ox, double& oy);
+
+// find_peak on the plane raw * scale (scale > 0) without forming it. Gives what find_peak gives on the
+// scaled plane (up to which of exactly tied maxima is taken) and, with
+// `alternatives` (2 Peaks), what the analysis gets by zeroing a 5x5 box around
+// the peak found so far (centred at its rounded sub-pixel position) and searching
+// again, twice: the candidates of the image-matching check. `raw` is used as
+// scratch and restored before the call returns.
+Peak find_peak_scaled(float* raw, int n, float scale, SubpixelMethod method, Peak* alternatives = nullptr);
 
 }  // namespace shakelab::piv

@@ -1,0 +1,69 @@
+#!/bin/sh
+# The speed figures of docs/benchmarks.md (issue 14) in one run:
+#   bench/run_all.sh [BUILD_DIR] [REFERENCE_SHAKELAB]
+# BUILD_DIR defaults to build/release. REFERENCE_SHAKELAB (optional) is another
+# shakelab binary (e.g. a build of main) timed beside this one for start-up and the
+# movie, so that before/after ratios come from the same run.
+# Prints: machine load; start-up (--help, one-pair piv) against a bare process;
+# PIV analysis per pair vs the FFT floor on 1 and 2 threads; movie throughput; the
+# simulator's events/s and collisions/s for the fluid (N = 10^3 ... 10^5) and the
+# study's cases; the load again at the end. Takes about 3-5 minutes on 2 cores.
+set -eu
+B=${1:-build/release}
+REF=${2:-}
+T=$(mktemp -d)
+trap 'rm -rf "$T"' EXIT
+echo "## run_all $(date -u '+%Y-%m-%d %H:%M UTC'), $(nproc) cores"
+echo "load at start: $(uptime | sed 's/.*load average: //')"
+
+# Wall time of the best of 7 runs of a command, ms (start-up is a few ms: the
+# minimum is the undisturbed cost on a shared machine).
+best_ms() {
+  best=999999
+  for i in 1 2 3 4 5 6 7; do
+    s=$(date +%s%N); "$@" >/dev/null 2>&1 || true; e=$(date +%s%N)
+    t=$(( (e - s) / 1000 ))
+    [ "$t" -lt "$best" ] && best=$t
+  done
+  echo "$best" | awk '{printf "%.1f", $1 / 1000}'
+}
+
+echo
+echo "### start-up (best of 7, wall ms)"
+"$B/shakelab" piv-synth -o "$T/small" --width 128 --height 128 --flow uniform >/dev/null
+"$B/shakelab" piv-synth -o "$T/mov" --width 1024 --height 1024 --flow rolls --frames 21 --noise 0.01 >/dev/null
+echo "| binary | shared libraries | /bin/true | --help | --help - true | one 128^2 pair piv |"
+echo "|---|---|---|---|---|---|"
+for bin in "$B/shakelab" $REF; do
+  libs=$(ldd "$bin" | wc -l)
+  t0=$(best_ms /bin/true)
+  th=$(best_ms "$bin" --help)
+  tp=$(best_ms "$bin" piv "$T/small_a.png" "$T/small_b.png" -o "$T/p.h5" -q --threads 1)
+  echo "| $bin | $libs | $t0 | $th | $(echo "$th $t0" | awk '{printf "%.1f", $1 - $2}') | $tp |"
+done
+
+echo
+"$B/bench/piv_bench" --speed-only --reps 5
+
+echo
+echo "### movie: 21 frames 1024x1024 PNG (20 pairs), shakelab piv, wall s (best of 2)"
+echo "| binary | threads | wall s | pairs/s |"
+echo "|---|---|---|---|"
+for bin in "$B/shakelab" $REF; do
+  for th in 1 2; do
+    best=999999
+    for i in 1 2; do
+      s=$(date +%s%N); "$bin" piv "$T/mov_%04d.png" -o "$T/m.h5" -q --threads $th >/dev/null; e=$(date +%s%N)
+      t=$(( (e - s) / 1000000 )); [ "$t" -lt "$best" ] && best=$t
+      rm -f "$T/m.h5"
+    done
+    echo "| $bin | $th | $(echo $best | awk '{printf "%.2f", $1/1000}') | $(echo $best | awk '{printf "%.1f", 20000/$1}') |"
+  done
+done
+
+echo
+echo "### simulator (one thread; rates per CPU second)"
+"$B/bench/sim_bench" --benchmark_min_time=1 --benchmark_filter='BM_ElasticFluid|BM_StudyCase/(wave_gas_F3_G9|leidenfrost|convection)$' 2>&1 |
+  grep -E "^BM_|^-|Benchmark" || true
+echo
+echo "load at end: $(uptime | sed 's/.*load average: //')"
