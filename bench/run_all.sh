@@ -1,16 +1,18 @@
 #!/bin/sh
 # The speed figures of docs/benchmarks.md (issue 14) in one run:
-#   bench/run_all.sh [BUILD_DIR] [REFERENCE_SHAKELAB]
-# BUILD_DIR defaults to build/release. REFERENCE_SHAKELAB (optional) is another
-# shakelab binary (e.g. a build of main) timed beside this one for start-up and the
-# movie, so that before/after ratios come from the same run.
+#   bench/run_all.sh [BUILD_DIR] [REFERENCE_BUILD_DIR]
+# BUILD_DIR defaults to build/release. REFERENCE_BUILD_DIR (optional) is the build
+# directory of another version (e.g. main before issue 14) whose shakelab, piv_bench
+# and sim_bench run beside this one's, so that before/after ratios come from the
+# same run.
 # Prints: machine load; start-up (--help, one-pair piv) against a bare process;
 # PIV analysis per pair vs the FFT floor on 1 and 2 threads; movie throughput; the
 # simulator's events/s and collisions/s for the fluid (N = 10^3 ... 10^5) and the
 # study's cases; the load again at the end. Takes about 3-5 minutes on 2 cores.
 set -eu
 B=${1:-build/release}
-REF=${2:-}
+R=${2:-}
+REF=${R:+$R/shakelab}
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 echo "## run_all $(date -u '+%Y-%m-%d %H:%M UTC'), $(nproc) cores"
@@ -42,8 +44,11 @@ for bin in "$B/shakelab" $REF; do
   echo "| $bin | $libs | $t0 | $th | $(echo "$th $t0" | awk '{printf "%.1f", $1 - $2}') | $tp |"
 done
 
-echo
-"$B/bench/piv_bench" --speed-only --reps 5
+for d in "$B" $R; do
+  echo
+  echo "### PIV speed: $d"
+  "$d/bench/piv_bench" --speed-only --reps 5
+done
 
 echo
 echo "### movie: 21 frames 1024x1024 PNG (20 pairs), shakelab piv, wall s (best of 2)"
@@ -62,8 +67,12 @@ for bin in "$B/shakelab" $REF; do
 done
 
 echo
-echo "### simulator (one thread; rates per CPU second)"
-"$B/bench/sim_bench" --benchmark_min_time=1 --benchmark_filter='BM_ElasticFluid|BM_StudyCase/(wave_gas_F3_G9|leidenfrost|convection)$' 2>&1 |
-  grep -E "^BM_|^-|Benchmark" || true
+for d in "$B" $R; do
+  echo "### simulator: $d (one thread; rates per CPU second)"
+  "$d/bench/sim_bench" --benchmark_min_time=1 \
+    --benchmark_filter='BM_ElasticFluid|BM_StudyCase/(wave_gas_F3_G9|leidenfrost_F6_G50|convection_F6_5pc_steel_G50)$' 2>&1 |
+    grep -E "^BM_" || true
+  echo
+done
 echo
 echo "load at end: $(uptime | sed 's/.*load average: //')"

@@ -29,19 +29,24 @@ class HeapQueue final : public EventQueue {
  public:
   void reset(int n) override;
   void set(int particle, double t) override;
-  int top() const override { return heap_[0]; }
-  double top_time() const override { return t_[static_cast<std::size_t>(heap_[0])]; }
+  int top() const override { return heap_[0].id; }
+  double top_time() const override { return heap_[0].t; }
   double time(int particle) const override { return t_[static_cast<std::size_t>(particle)]; }
 
  private:
-  bool less(int a, int b) const {
-    const double ta = t_[static_cast<std::size_t>(a)], tb = t_[static_cast<std::size_t>(b)];
-    return ta < tb || (ta == tb && a < b);
-  }
+  // Heap nodes carry their key: sifting compares neighbouring nodes in one array
+  // instead of chasing particle indices into t_ (issue 14: half the queue's cost
+  // was those cache misses).
+  struct Node {
+    double t;
+    int id;
+  };
+  static bool less(const Node& a, const Node& b) { return a.t < b.t || (a.t == b.t && a.id < b.id); }
   void sift_up(int pos);
   void sift_down(int pos);
   std::vector<double> t_;
-  std::vector<int> heap_, pos_;
+  std::vector<Node> heap_;
+  std::vector<int> pos_;
 };
 
 class LinearQueue final : public EventQueue {

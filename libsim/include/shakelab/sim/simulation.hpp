@@ -60,8 +60,10 @@ struct SystemConfig {
   const ContactLaw& law(int s1, int s2) const { return pair_law[s1 == s2 ? s1 : 2]; }
 };
 
-// Field order keeps what the pair loop reads (r, v, t, count) in one cache line.
-struct Particle {
+// Field order keeps what the pair loop reads (r, v, t, count: 64 bytes) in one
+// cache line, and the alignment makes it start one (issue 14: a neighbour costs one
+// line fetch, not two).
+struct alignas(64) Particle {
   Vec3 r, v;                // at time t
   double t = 0;             // time of the stored state
   std::uint64_t count = 0;  // collision counter (stale-event detection)
