@@ -58,7 +58,7 @@ for bin in "$B/shakelab" $REF; do
   for th in 1 2; do
     best=999999
     for i in 1 2; do
-      s=$(date +%s%N); "$bin" piv "$T/mov_%04d.png" -o "$T/m.h5" -q --threads $th >/dev/null; e=$(date +%s%N)
+      s=$(date +%s%N); "$bin" piv "$T/mov_%04d.png" -o "$T/m.h5" -q --threads $th >/dev/null 2>&1; e=$(date +%s%N)
       t=$(( (e - s) / 1000000 )); [ "$t" -lt "$best" ] && best=$t
       rm -f "$T/m.h5"
     done
