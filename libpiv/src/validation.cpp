@@ -48,6 +48,22 @@ double median(std::vector<double>& v) {
   return 0.5 * (lo + hi);
 }
 
+// Median of |s_k - m| for s sorted ascending (m its median): merge of the two
+// ascending runs m - s_k (k < p, read backwards) and s_k - m (k >= p).
+double median_of_residuals(const std::vector<double>& s, double m) {
+  const std::size_t n = s.size(), want = n / 2;
+  std::size_t p = 0;
+  while (p < n && s[p] < m) ++p;
+  std::size_t l = p, r = p;  // next on the left: s[l - 1]; on the right: s[r]
+  double prev = 0, cur = 0;
+  for (std::size_t k = 0; k <= want; ++k) {
+    prev = cur;
+    const bool take_left = l > 0 && (r >= n || std::abs(s[l - 1] - m) <= std::abs(s[r] - m));
+    cur = take_left ? std::abs(s[--l] - m) : std::abs(s[r++] - m);
+  }
+  return n % 2 == 1 ? cur : 0.5 * (prev + cur);
+}
+
 // Median of the kValid neighbours within `radius` (self excluded); false if none.
 bool neighbour_median(const VectorField& f, int ix, int iy, int radius, double& mu, double& mv,
                       std::vector<double>& nu, std::vector<double>& nv) {
@@ -89,11 +105,21 @@ double median_residual(const VectorField& f, int ix, int iy, int radius, double 
   ru = nu;
   rv = nv;
   const double mu = median(ru), mv = median(rv);
-  for (std::size_t k = 0; k < nu.size(); ++k) {
-    ru[k] = std::abs(nu[k] - mu);
-    rv[k] = std::abs(nv[k] - mv);
+  double rmu, rmv;
+  if (nu.size() <= 32) {
+    // median() sorted ru and rv: the residuals |x - median| of a sorted list are two
+    // sorted runs (left of the median, read backwards, and right of it), so their
+    // median is found by merging, without a second sort. Same values as sorting.
+    rmu = median_of_residuals(ru, mu);
+    rmv = median_of_residuals(rv, mv);
+  } else {
+    for (std::size_t k = 0; k < nu.size(); ++k) {
+      ru[k] = std::abs(nu[k] - mu);
+      rv[k] = std::abs(nv[k] - mv);
+    }
+    rmu = median(ru);
+    rmv = median(rv);
   }
-  const double rmu = median(ru), rmv = median(rv);
   const std::size_t i = f.at(ix, iy);
   return std::max(std::abs(f.u[i] - mu) / (rmu + eps), std::abs(f.v[i] - mv) / (rmv + eps));
 }
