@@ -30,11 +30,38 @@ void ValidationOptions::validate() const {
 namespace {
 double median(std::vector<double>& v) {
   const std::size_t m = v.size() / 2;
+  if (v.size() <= 32) {
+    // Neighbourhoods hold at most 24 values: an insertion sort beats nth_element
+    // there (this runs several times per vector per pass). Same value either way.
+    for (std::size_t i = 1; i < v.size(); ++i) {
+      const double x = v[i];
+      std::size_t j = i;
+      for (; j > 0 && v[j - 1] > x; --j) v[j] = v[j - 1];
+      v[j] = x;
+    }
+    return v.size() % 2 == 1 ? v[m] : 0.5 * (v[m - 1] + v[m]);
+  }
   std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(m), v.end());
   double hi = v[m];
   if (v.size() % 2 == 1) return hi;
   const double lo = *std::max_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(m));
   return 0.5 * (lo + hi);
+}
+
+// Median of |s_k - m| for s sorted ascending (m its median): merge of the two
+// ascending runs m - s_k (k < p, read backwards) and s_k - m (k >= p).
+double median_of_residuals(const std::vector<double>& s, double m) {
+  const std::size_t n = s.size(), want = n / 2;
+  std::size_t p = 0;
+  while (p < n && s[p] < m) ++p;
+  std::size_t l = p, r = p;  // next on the left: s[l - 1]; on the right: s[r]
+  double prev = 0, cur = 0;
+  for (std::size_t k = 0; k <= want; ++k) {
+    prev = cur;
+    const bool take_left = l > 0 && (r >= n || std::abs(s[l - 1] - m) <= std::abs(s[r] - m));
+    cur = take_left ? std::abs(s[--l] - m) : std::abs(s[r++] - m);
+  }
+  return n % 2 == 1 ? cur : 0.5 * (prev + cur);
 }
 
 // Median of the kValid neighbours within `radius` (self excluded); false if none.
@@ -78,11 +105,21 @@ double median_residual(const VectorField& f, int ix, int iy, int radius, double 
   ru = nu;
   rv = nv;
   const double mu = median(ru), mv = median(rv);
-  for (std::size_t k = 0; k < nu.size(); ++k) {
-    ru[k] = std::abs(nu[k] - mu);
-    rv[k] = std::abs(nv[k] - mv);
+  double rmu, rmv;
+  if (nu.size() <= 32) {
+    // median() sorted ru and rv: the residuals |x - median| of a sorted list are two
+    // sorted runs (left of the median, read backwards, and right of it), so their
+    // median is found by merging, without a second sort. Same values as sorting.
+    rmu = median_of_residuals(ru, mu);
+    rmv = median_of_residuals(rv, mv);
+  } else {
+    for (std::size_t k = 0; k < nu.size(); ++k) {
+      ru[k] = std::abs(nu[k] - mu);
+      rv[k] = std::abs(nv[k] - mv);
+    }
+    rmu = median(ru);
+    rmv = median(rv);
   }
-  const double rmu = median(ru), rmv = median(rv);
   const std::size_t i = f.at(ix, iy);
   return std::max(std::abs(f.u[i] - mu) / (rmu + eps), std::abs(f.v[i] - mv) / (rmv + eps));
 }
@@ -200,7 +237,10 @@ inline void keys_weights(double t, double* c) {
 
 // n x n samples of img at pixel centres of the window centred at (xc, yc), shifted
 // by (sx, sy): one fractional offset for the whole window, so the 4x4 weights are
-// computed once.
+// computed once and the interpolation is separable: 4 taps along each row of the
+// n + 3 rows needed, then 4 down the columns (8 multiply-adds per sample instead of
+// 16; the sums are formed in the same order as the 4x4 loop, so the values are the
+// same).
 void sample_window(const vision::Image<float>& img, double xc, double yc, double sx, double sy, int n, double* out) {
   const double x0 = xc - 0.5 * n + 0.5 + sx - 0.5, y0 = yc - 0.5 * n + 0.5 + sy - 0.5;  // pixel-centre -> index
   const double fx = std::floor(x0), fy = std::floor(y0);
@@ -209,17 +249,28 @@ void sample_window(const vision::Image<float>& img, double xc, double yc, double
   keys_weights(y0 - fy, wy);
   const int ix0 = static_cast<int>(fx) - 1, iy0 = static_cast<int>(fy) - 1;
   const int w = img.width(), h = img.height();
-  for (int j = 0; j < n; ++j)
-    for (int i = 0; i < n; ++i) {
-      double acc = 0;
-      for (int q = 0; q < 4; ++q) {
-        const float* r = img.row(std::clamp(iy0 + j + q, 0, h - 1));
+  thread_local std::vector<double> rows;
+  rows.resize(static_cast<std::size_t>(n + 3) * static_cast<std::size_t>(n));
+  const bool inside_x = ix0 >= 0 && ix0 + n + 2 < w;
+  for (int j = 0; j < n + 3; ++j) {
+    const float* r = img.row(std::clamp(iy0 + j, 0, h - 1));
+    double* t = rows.data() + static_cast<std::ptrdiff_t>(j) * n;
+    if (inside_x) {
+      const float* s = r + ix0;
+      for (int i = 0; i < n; ++i) t[i] = wx[0] * s[i] + wx[1] * s[i + 1] + wx[2] * s[i + 2] + wx[3] * s[i + 3];
+    } else {
+      for (int i = 0; i < n; ++i) {
         double rs = 0;
         for (int p = 0; p < 4; ++p) rs += wx[p] * r[std::clamp(ix0 + i + p, 0, w - 1)];
-        acc += wy[q] * rs;
+        t[i] = rs;
       }
-      out[j * n + i] = acc;
     }
+  }
+  for (int j = 0; j < n; ++j) {
+    const double* t0 = rows.data() + static_cast<std::ptrdiff_t>(j) * n;
+    for (int i = 0; i < n; ++i)
+      out[j * n + i] = wy[0] * t0[i] + wy[1] * t0[i + n] + wy[2] * t0[i + 2 * n] + wy[3] * t0[i + 3 * n];
+  }
 }
 
 template <class Work>
@@ -237,7 +288,10 @@ void parallel(int threads, const Work& work) {
 
 double window_zncc(const vision::Image<float>& a, const vision::Image<float>& b, double x, double y, double u,
                    double v, int n) {
-  std::vector<double> wa(static_cast<std::size_t>(n) * n), wb(wa.size());
+  // Per-thread buffers: this runs for every vector of every pair.
+  thread_local std::vector<double> wa, wb;
+  wa.resize(static_cast<std::size_t>(n) * n);
+  wb.resize(wa.size());
   sample_window(a, x, y, -0.5 * u, -0.5 * v, n, wa.data());
   sample_window(b, x, y, +0.5 * u, +0.5 * v, n, wb.data());
   double ma = 0, mb = 0;

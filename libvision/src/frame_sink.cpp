@@ -2,10 +2,11 @@
 
 #include <cstdio>
 #include <filesystem>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/videoio.hpp>
+#include <opencv2/imgcodecs.hpp>  // flags only: the codecs load lazily (media.hpp)
+#include <opencv2/videoio.hpp>  // constants only
 
 #include "shakelab/vision/error.hpp"
+#include "shakelab/vision/media.hpp"
 #include "shakelab/vision/output_file.hpp"
 #include "shakelab/core/pattern.hpp"
 #include "shakelab/core/fs_error.hpp"
@@ -24,7 +25,7 @@ std::string lower_ext(const std::string& path) {
 class VideoSink : public FrameSink {
  public:
   VideoSink(const std::string& path, int w, int h, double fps) : out_(path), w_(w), h_(h) {
-    const int fourcc = cv::VideoWriter::fourcc('F', 'F', 'V', '1');
+    const int fourcc = media::VideoWriter::fourcc('F', 'F', 'V', '1');
     // A video container must store a rate; inventing one (25 frames/s) would make
     // every later analysis of the output trust a rate the input never had (issue 13).
     if (!(fps > 0))
@@ -60,8 +61,8 @@ class VideoSink : public FrameSink {
   void verify_written() {
     std::int64_t stored = -1;
     try {
-      cv::VideoCapture cap(out_.temp_path().string(), cv::CAP_FFMPEG);
-      if (cap.isOpened()) {
+      media::VideoCapture cap;
+      if (cap.open(out_.temp_path().string(), cv::CAP_FFMPEG)) {
         stored = 0;
         cv::Mat m;
         while (cap.read(m)) ++stored;
@@ -75,7 +76,7 @@ class VideoSink : public FrameSink {
                   core::space_note(out_.temp_path()) + "; output not committed");
   }
   OutputFile out_;
-  cv::VideoWriter writer_;
+  media::VideoWriter writer_;  // codecs loaded on first use
   int w_, h_;
   std::int64_t n_ = 0;
 };
@@ -148,7 +149,7 @@ class PngSink : public FrameSink {
     cv::Mat m(f.height(), f.width(), CV_8U, const_cast<std::uint8_t*>(f.data()), static_cast<std::size_t>(f.stride()));
     bool ok = false;
     try {
-      ok = cv::imwrite((tmp_ / name).string(), m);
+      ok = media::imwrite((tmp_ / name).string(), m);
     } catch (const cv::Exception& e) {
       throw Error("cannot write PNG '" + (tmp_ / name).string() + "': " + e.what());
     }
