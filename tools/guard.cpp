@@ -68,7 +68,7 @@ PathRole path_role(const std::string& command, const CLI::Option& opt) {
   // Positional arguments are the command's inputs (MOVIE, scene, FIELD, ...).
   if (opt.nonpositional() == false) return PathRole::kInput;
   static const std::set<std::string> outputs{"-o", "--output", "--plot", "--csv", "--spacetime", "--checkpoint",
-                                             "--thin-copy", "--piv-png", "--profiles"};
+                                             "--thin-copy", "--piv-png", "--profiles", "--h5"};
   static const std::set<std::string> inputs{"--resume", "--piv", "--mask"};
   for (const auto& n : opt.get_lnames())
     if (outputs.count("--" + n)) return PathRole::kOutput;
@@ -77,7 +77,9 @@ PathRole path_role(const std::string& command, const CLI::Option& opt) {
   for (const auto& n : opt.get_lnames())
     if (inputs.count("--" + n)) return PathRole::kInput;
   // profile --overlay names profile files to draw together (in compare it is a list of overlay kinds).
-  if (command == "profile" && name.find("overlay") != std::string::npos) return PathRole::kInput;
+  // phase-diagram --overlay is a CSV of boundaries to draw.
+  if ((command == "profile" || command == "phase-diagram") && name.find("overlay") != std::string::npos)
+    return PathRole::kInput;
   return PathRole::kNone;
 }
 
@@ -131,11 +133,16 @@ bool same(const Identity& a, const Identity& b) {
   return a.name == b.name;
 }
 
-void check_output_directory(const PathUse& u) {
+// Commands whose -o names a directory they create or continue (a sweep's tasks).
+bool output_is_directory(const std::string& command, const PathUse& u) {
+  return command == "sweep" && (u.flag == "-o" || u.flag == "--output");
+}
+
+void check_output_directory(const PathUse& u, bool is_directory) {
   fs::path p(u.path);
   // A PNG pattern "dir/f_%05d.png" or a directory "dir/" is created by the sink:
   // the nearest existing ancestor must be writable.
-  const bool creates_dir = u.path.back() == '/' || u.path.find('%') != std::string::npos;
+  const bool creates_dir = is_directory || u.path.back() == '/' || u.path.find('%') != std::string::npos;
   fs::path dir = p.has_parent_path() ? p.parent_path() : fs::path(".");
   if (u.path.back() == '/') dir = p.parent_path();
   if (dir.empty()) dir = ".";
@@ -164,7 +171,7 @@ void check_paths(const std::string& command, const std::vector<PathUse>& uses) {
   for (const auto& u : uses) {
     if (u.role == PathRole::kInput) inputs.push_back({&u, identify(u.path), false});
     if (u.role == PathRole::kOutput) {
-      check_output_directory(u);
+      check_output_directory(u, output_is_directory(command, u));
       outputs.push_back({&u, identify(u.path), false});
       // Its .partial name is written too (and renamed over the final name).
       outputs.push_back({&u, identify(core::partial_path(u.path).string()), true});
