@@ -27,15 +27,24 @@ std::vector<double> stats_vector(const Stats& s) {
 }
 
 Stats stats_from(const std::vector<double>& v) {
+  // Counters stored as doubles in a checkpoint: a damaged file may hold values no
+  // int64 can (found by fuzz_checkpoint: 6.6e19), and converting those is undefined.
+  const auto count = [&v](std::size_t i) {
+    const double x = v.at(i);
+    if (!(x >= 0 && x < 9.2e18))
+      throw Error("checkpoint statistics: counter " + std::to_string(i) + " = " + std::to_string(x) +
+                  " is not a count (expected 0 to 9.2e18)");
+    return static_cast<std::int64_t>(x);
+  };
   Stats s;
-  s.events = static_cast<std::int64_t>(v.at(0));
-  s.pair_collisions = static_cast<std::int64_t>(v.at(1));
-  s.wall_collisions = static_cast<std::int64_t>(v.at(2));
-  s.base_collisions = static_cast<std::int64_t>(v.at(3));
-  s.tc_collisions = static_cast<std::int64_t>(v.at(4));
-  s.cell_crossings = static_cast<std::int64_t>(v.at(5));
-  s.stale = static_cast<std::int64_t>(v.at(6));
-  s.segment_events = static_cast<std::int64_t>(v.at(7));
+  s.events = count(0);
+  s.pair_collisions = count(1);
+  s.wall_collisions = count(2);
+  s.base_collisions = count(3);
+  s.tc_collisions = count(4);
+  s.cell_crossings = count(5);
+  s.stale = count(6);
+  s.segment_events = count(7);
   s.pair_virial_J = v.at(8);
   if (v.size() >= 12) {  // energy budget (absent in checkpoints from before it existed)
     s.base_work_J = v[9];

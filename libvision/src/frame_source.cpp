@@ -386,6 +386,13 @@ class Hdf5Source : public IndexedSource {
                     "' is not 3-D (expected [frames, height, width])");
       hsize_t dims[3];
       space.getSimpleExtentDims(dims);
+      // A damaged file can declare any shape (found by fuzz_frames: a side that
+      // overflows int); no camera frame is larger than this.
+      constexpr hsize_t kMaxSidePx = 1 << 16;
+      if (dims[1] < 1 || dims[2] < 1 || dims[1] > kMaxSidePx || dims[2] > kMaxSidePx)
+        throw Error("dataset '" + name + "' in '" + path + "' declares frames of " + std::to_string(dims[2]) + " x " +
+                    std::to_string(dims[1]) + " px (expected 1 to " + std::to_string(kMaxSidePx) +
+                    " px per side): damaged, or not an image stack");
       const H5::DataType type = ds.getDataType();
       int bits = 0;
       if (type.getClass() == H5T_INTEGER) {

@@ -21,6 +21,10 @@ cmake --preset fuzz >/dev/null
 cmake --build --preset fuzz
 status=0
 export LSAN_OPTIONS="suppressions=$src/tests/fuzz/lsan.supp${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
+# A hostile size makes HDF5 ask malloc for terabytes; in production malloc returns
+# NULL and HDF5 reports an error, which is what ASan does with this option (instead of
+# calling the request itself a crash).
+export ASAN_OPTIONS="allocator_may_return_null=1${ASAN_OPTIONS:+:$ASAN_OPTIONS}"
 export OPENCV_LOG_LEVEL=SILENT OPENCV_FFMPEG_LOGLEVEL=-8
 for t in scene checkpoint frames; do
   work="$(mktemp -d)"
@@ -30,9 +34,24 @@ for t in scene checkpoint frames; do
   # blow-up beyond 2 GB is reported as a failure.
   if ! "build/fuzz/tests/fuzz/fuzz_$t" -max_total_time="$secs" -rss_limit_mb=2048 -timeout=20 \
        -artifact_prefix="build/fuzz/crash_${t}_" "$work" 2>"build/fuzz/fuzz_$t.log"; then
-    echo "fuzz_short: fuzz_$t FOUND A CRASH; see build/fuzz/fuzz_$t.log and build/fuzz/crash_${t}_*"
-    tail -40 "build/fuzz/fuzz_$t.log"
-    status=1
+    # A memory error whose faulting frame (#1, below the memcpy/malloc interceptor)
+    # is inside Debian 12's libhdf5 (1.10.8) is HDF5's own bug on a damaged file, which
+    # this project cannot fix (tests/fuzz/known/README.md): reported, not failed.
+    # Anything else (our code, OpenCV, UBSan, a leak) fails the run.
+    # The first stack frame of the report that is not the sanitizer, the allocator or
+    # libFuzzer itself: where the fault (or the oversized allocation) happened.
+    report="$(grep -m1 -A40 'ERROR: AddressSanitizer\|ERROR: libFuzzer' "build/fuzz/fuzz_$t.log" || true)"
+    culprit="$(echo "$report" | grep '^ *#[0-9]' |
+      grep -v 'sanitizer\|asan\|fuzzer::\|interceptor\|malloc\|calloc\|realloc\|operator new\|RunMallocHooks' | head -1 || true)"
+    if echo "$culprit" | grep -q 'libhdf5'; then
+      echo "fuzz_short: fuzz_$t: KNOWN THIRD-PARTY memory error inside libhdf5 (not ours; tests/fuzz/known/README.md):"
+      echo "$report" | head -1
+      echo "  at: $culprit"
+    else
+      echo "fuzz_short: fuzz_$t FOUND A CRASH; see build/fuzz/fuzz_$t.log and build/fuzz/crash_${t}_*"
+      tail -40 "build/fuzz/fuzz_$t.log"
+      status=1
+    fi
   fi
   rm -rf "$work"
 done

@@ -50,23 +50,32 @@ TEST_F(SlurmSweep, JobArrayGivesTheSameDiagramAsTheLocalPool) {
 }
 
 TEST_F(SlurmSweep, CancelledArrayTaskResumesToTheSameDiagram) {
-  const auto dir = test::scratch_dir();
-  const auto sweep = test::write_sweep(dir, "tiny.toml", test::kTinySweep);
-  test::write_scene(dir);
-  const auto out = dir / "out";
-  auto r = test::run_cli({"sweep", sweep, "-o", out.string(), "--executor", "slurm", "--no-wait"});
-  ASSERT_EQ(r.exit_code, 0) << r.output;
-  const auto p = r.output.find("job array ");
-  ASSERT_NE(p, std::string::npos) << r.output;
-  const std::string job = r.output.substr(p + 10, r.output.find_first_of(" \n", p + 10) - p - 10);
-  // Kill array task 1 (SIGKILL, as a node failure would) after its first station.
-  ASSERT_TRUE(wait_for(task_checkpoint(out, 1), 120));
-  const auto kr = std::system(("scancel --signal=KILL " + job + "_1").c_str());
-  EXPECT_EQ(kr, 0);
-  for (int i = 0; i < 600 && std::system(("squeue -h -j " + job + " | grep -q .").c_str()) == 0; ++i)
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  ASSERT_NE(task_state(out, 1), TaskState::kDone) << "task 1 finished before it was killed";
-  r = test::run_cli({"sweep", sweep, "-o", out.string(), "--executor", "slurm", "--poll-s", "0.5"});
+  // scancel races the task's last station (a fraction of a second in the tiny sweep):
+  // on a loaded machine the task may finish before the kill lands. That attempt tests
+  // nothing, so it is repeated in a fresh directory (at most 3 attempts).
+  std::filesystem::path dir, out, sweep;
+  bool killed = false;
+  for (int attempt = 0; attempt < 3 && !killed; ++attempt) {
+    dir = test::scratch_dir();
+    sweep = test::write_sweep(dir, "tiny.toml", test::kTinySweep);
+    test::write_scene(dir);
+    out = dir / "out";
+    auto r = test::run_cli({"sweep", sweep.string(), "-o", out.string(), "--executor", "slurm", "--no-wait"});
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    const auto p = r.output.find("job array ");
+    ASSERT_NE(p, std::string::npos) << r.output;
+    const std::string job = r.output.substr(p + 10, r.output.find_first_of(" \n", p + 10) - p - 10);
+    // Kill array task 1 (SIGKILL, as a node failure would) after its first station.
+    ASSERT_TRUE(wait_for(task_checkpoint(out, 1), 120));
+    const auto kr = std::system(("scancel --signal=KILL " + job + "_1").c_str());
+    EXPECT_EQ(kr, 0);
+    for (int i = 0; i < 600 && std::system(("squeue -h -j " + job + " | grep -q .").c_str()) == 0; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    killed = task_state(out, 1) != TaskState::kDone;
+    if (!killed) std::printf("attempt %d: task 1 finished before the kill landed; again\n", attempt + 1);
+  }
+  ASSERT_TRUE(killed) << "task 1 finished before it was killed, 3 times";
+  auto r = test::run_cli({"sweep", sweep.string(), "-o", out.string(), "--executor", "slurm", "--poll-s", "0.5"});
   ASSERT_EQ(r.exit_code, 0) << r.output;
   r = test::run_cli({"phase-diagram", out.string(), "-o", (dir / "diagram.png").string()});
   ASSERT_EQ(r.exit_code, 0) << r.output;

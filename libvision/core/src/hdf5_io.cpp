@@ -8,6 +8,8 @@
 #include <ctime>
 #include <vector>
 
+#include <unistd.h>
+
 #include "shakelab/core/error.hpp"
 #include "shakelab/core/fs_error.hpp"
 
@@ -411,6 +413,16 @@ std::vector<hsize_t> H5Reader::dims(const std::string& name) const {
 template <class T>
 std::vector<T> H5Reader::read(const std::string& name, std::vector<hsize_t>* dims_out) const {
   const auto d = dims(name);
+  // A damaged or hostile file can declare any shape (found by fuzz_checkpoint: an
+  // 81 GB particle array). A whole-dataset read must fit in this machine's memory;
+  // the product is taken in double so that it cannot wrap.
+  double bytes = sizeof(T);
+  for (auto x : d) bytes *= static_cast<double>(x);
+  const double memory = static_cast<double>(sysconf(_SC_PHYS_PAGES)) * static_cast<double>(sysconf(_SC_PAGE_SIZE));
+  if (memory > 0 && bytes > memory)
+    throw Error("cannot read dataset '" + name + "' of '" + path_ + "': its shape declares " +
+                std::to_string(static_cast<long long>(bytes / (1 << 20))) + " MiB, more than this machine's memory (" +
+                std::to_string(static_cast<long long>(memory / (1 << 20))) + " MiB); the file is damaged or not shakelab's");
   std::size_t n = 1;
   for (auto x : d) n *= static_cast<std::size_t>(x);
   std::vector<T> out(n);
