@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <optional>
 
 #include <cmath>
 #include <cstdlib>
@@ -157,56 +158,99 @@ namespace {
 // median of its valid 5x5 neighbours; a vector is "beaten" when one of them
 // matches the images (window_zncc) better by more than `margin` both in the n x n
 // window and in the concentric 2n x 2n one. (SHAKELAB_JUDGE_VERBOSE=1 lists them.)
-struct Judged {
-  std::size_t values = 0, beaten = 0;
+struct Point {
+  double x, y, u, v;
 };
-Judged judge(const sp::FloatImage& a, const sp::FloatImage& b, const sp::VectorField& f, double margin) {
-  Judged j;
-  // A maximum over the ~(2n)^2 displacements of the plain plane is biased upward in
-  // one n x n window (few particles align by chance somewhere: measured on Karman,
-  // 70 % of the candidates that beat a vector by 0.1 in n x n lie 5-16 px away in
-  // sparse regions); a clearly better match must also be better by the margin in the
-  // concentric 2n x 2n window.
-  const double confirm = margin;
-  const int n = f.window_px, m = 2 * n;
-  const auto plans = std::make_shared<const sp::FftPlans>(m);
-  sp::FftCorrelator corr(plans);
-  std::vector<float> wa(static_cast<std::size_t>(m) * m), wb(wa.size()), plane(wa.size());
-  const auto window = [&](const sp::FloatImage& img, int x0, int y0, std::vector<float>& w) {
+
+// The judge's own candidates at (x, y): zero and the three highest peaks of a plain
+// correlation (no deformation, no predictor) of 2n-px windows centred there.
+class PlainCandidates {
+ public:
+  explicit PlainCandidates(int n)
+      : m_(2 * n), plans_(std::make_shared<const sp::FftPlans>(2 * n)), corr_(plans_),
+        wa_(static_cast<std::size_t>(m_) * m_), wb_(wa_.size()), plane_(wa_.size()) {}
+  std::vector<std::pair<double, double>> at(const sp::FloatImage& a, const sp::FloatImage& b, double x, double y) {
+    std::vector<std::pair<double, double>> c{{0.0, 0.0}};
+    const int x0 = static_cast<int>(std::lround(x)) - m_ / 2, y0 = static_cast<int>(std::lround(y)) - m_ / 2;
+    const double ea = window(a, x0, y0, wa_), eb = window(b, x0, y0, wb_);
+    if (!(ea > 0 && eb > 0)) return c;
+    corr_.correlate(wa_.data(), wb_.data(), plane_.data());
+    for (auto& q : plane_) q = static_cast<float>(q / std::sqrt(ea * eb));
+    for (int k = 0; k < 3; ++k) {
+      const auto p = sp::find_peak(plane_.data(), m_, sp::SubpixelMethod::kGauss3);
+      if (!p.found) break;
+      c.emplace_back(p.dx, p.dy);
+      const int cx = static_cast<int>(std::lround(p.dx)), cy = static_cast<int>(std::lround(p.dy));
+      for (int dy = -2; dy <= 2; ++dy)
+        for (int dx = -2; dx <= 2; ++dx)
+          plane_[static_cast<std::size_t>((((cy + dy) % m_ + m_) % m_) * m_ + (((cx + dx) % m_ + m_) % m_))] = 0;
+    }
+    return c;
+  }
+
+ private:
+  double window(const sp::FloatImage& img, int x0, int y0, std::vector<float>& w) const {
     double mean = 0;
-    for (int y = 0; y < m; ++y)
-      for (int x = 0; x < m; ++x) {
+    for (int y = 0; y < m_; ++y)
+      for (int x = 0; x < m_; ++x) {
         const float v = img(std::clamp(x0 + x, 0, img.width() - 1), std::clamp(y0 + y, 0, img.height() - 1));
-        w[static_cast<std::size_t>(y * m + x)] = v;
+        w[static_cast<std::size_t>(y * m_ + x)] = v;
         mean += v;
       }
     mean /= static_cast<double>(w.size());
     double e = 0;
     for (auto& v : w) v = static_cast<float>(v - mean), e += v * v;
     return e;
-  };
+  }
+  int m_;
+  std::shared_ptr<const sp::FftPlans> plans_;
+  sp::FftCorrelator corr_;
+  std::vector<float> wa_, wb_, plane_;
+};
+
+// The candidate (>= 0.5 px from the value) that matches the images better by more than
+// `margin` both in the n x n window and in the concentric 2n x 2n one, if any. (A
+// maximum over the ~(2n)^2 displacements of the plain plane is biased upward in one
+// n x n window: measured on Karman, 70 % of the candidates that beat a vector by 0.1 in
+// n x n lie 5-16 px away in sparse regions; the 2n x 2n confirmation removes them.)
+std::optional<std::pair<double, double>> beaten_by(const sp::FloatImage& a, const sp::FloatImage& b, const Point& p,
+                                                   const std::vector<std::pair<double, double>>& candidates, int n,
+                                                   double margin) {
+  const double own = sp::window_zncc(a, b, p.x, p.y, p.u, p.v, n), own2 = sp::window_zncc(a, b, p.x, p.y, p.u, p.v, 2 * n);
+  for (const auto& c : candidates)
+    if (std::hypot(c.first - p.u, c.second - p.v) >= 0.5 &&
+        sp::window_zncc(a, b, p.x, p.y, c.first, c.second, n) > own + margin &&
+        sp::window_zncc(a, b, p.x, p.y, c.first, c.second, 2 * n) > own2 + margin)
+      return c;
+  return std::nullopt;
+}
+
+// The reported values (valid or replaced) of a field, as points.
+std::vector<Point> reported_points(const sp::VectorField& f) {
+  std::vector<Point> p;
+  for (int iy = 0; iy < f.ny; ++iy)
+    for (int ix = 0; ix < f.nx; ++ix) {
+      const auto i = f.at(ix, iy);
+      if (f.flag[i] == sp::Flag::kValid || f.flag[i] == sp::Flag::kReplaced)
+        p.push_back({f.x_px[static_cast<std::size_t>(ix)], f.y_px[static_cast<std::size_t>(iy)], f.u[i], f.v[i]});
+    }
+  return p;
+}
+
+struct Judged {
+  std::size_t values = 0, beaten = 0;
+};
+Judged judge(const sp::FloatImage& a, const sp::FloatImage& b, const sp::VectorField& f, double margin) {
+  Judged j;
+  const int n = f.window_px;
+  PlainCandidates plain(n);
   for (int iy = 0; iy < f.ny; ++iy)
     for (int ix = 0; ix < f.nx; ++ix) {
       const auto i = f.at(ix, iy);
       if (f.flag[i] != sp::Flag::kValid && f.flag[i] != sp::Flag::kReplaced) continue;
       ++j.values;
       const double x = f.x_px[static_cast<std::size_t>(ix)], y = f.y_px[static_cast<std::size_t>(iy)];
-      std::vector<std::pair<double, double>> c{{0.0, 0.0}};
-      const int x0 = static_cast<int>(std::lround(x)) - n, y0 = static_cast<int>(std::lround(y)) - n;
-      const double ea = window(a, x0, y0, wa), eb = window(b, x0, y0, wb);
-      if (ea > 0 && eb > 0) {
-        corr.correlate(wa.data(), wb.data(), plane.data());
-        for (auto& q : plane) q = static_cast<float>(q / std::sqrt(ea * eb));
-        for (int k = 0; k < 3; ++k) {
-          const auto p = sp::find_peak(plane.data(), m, sp::SubpixelMethod::kGauss3);
-          if (!p.found) break;
-          c.emplace_back(p.dx, p.dy);
-          const int cx = static_cast<int>(std::lround(p.dx)), cy = static_cast<int>(std::lround(p.dy));
-          for (int dy = -2; dy <= 2; ++dy)
-            for (int dx = -2; dx <= 2; ++dx)
-              plane[static_cast<std::size_t>((((cy + dy) % m + m) % m) * m + (((cx + dx) % m + m) % m))] = 0;
-        }
-      }
+      auto c = plain.at(a, b, x, y);
       std::vector<float> nu, nv;
       for (int dy = -2; dy <= 2; ++dy)
         for (int dx = -2; dx <= 2; ++dx) {
@@ -221,17 +265,14 @@ Judged judge(const sp::FloatImage& a, const sp::FloatImage& b, const sp::VectorF
         std::nth_element(nv.begin(), nv.begin() + static_cast<std::ptrdiff_t>(nv.size() / 2), nv.end());
         c.emplace_back(nu[nu.size() / 2], nv[nv.size() / 2]);
       }
-      const double own = sp::window_zncc(a, b, x, y, f.u[i], f.v[i], n);
-      for (const auto& [cu, cv] : c)
-        if (std::hypot(cu - f.u[i], cv - f.v[i]) >= 0.5 && sp::window_zncc(a, b, x, y, cu, cv, n) > own + margin &&
-            sp::window_zncc(a, b, x, y, cu, cv, m) > sp::window_zncc(a, b, x, y, f.u[i], f.v[i], m) + confirm) {
-          ++j.beaten;
-          if (std::getenv("SHAKELAB_JUDGE_VERBOSE"))
-            std::printf("beaten: (%d,%d) at (%.0f,%.0f) flag %d value (%.2f,%.2f) zncc %.3f by (%.2f,%.2f) zncc %.3f\n", ix,
-                        iy, x, y, static_cast<int>(f.flag[i]), f.u[i], f.v[i], own, cu, cv,
-                        sp::window_zncc(a, b, x, y, cu, cv, n));
-          break;
-        }
+      const auto by = beaten_by(a, b, {x, y, f.u[i], f.v[i]}, c, n, margin);
+      if (by) {
+        ++j.beaten;
+        if (std::getenv("SHAKELAB_JUDGE_VERBOSE"))
+          std::printf("beaten: (%d,%d) at (%.0f,%.0f) flag %d value (%.2f,%.2f) zncc %.3f by (%.2f,%.2f) zncc %.3f\n", ix,
+                      iy, x, y, static_cast<int>(f.flag[i]), f.u[i], f.v[i], sp::window_zncc(a, b, x, y, f.u[i], f.v[i], n),
+                      by->first, by->second, sp::window_zncc(a, b, x, y, by->first, by->second, n));
+      }
     }
   return j;
 }
@@ -316,56 +357,17 @@ TEST(RealPairs, UvmatKarman) {
 namespace {
 // The judge above for scattered vectors without neighbours (for a peer's field):
 // candidates are zero and the three highest peaks of a plain 2n-px correlation.
-struct Point {
-  double x, y, u, v;
-};
 std::size_t judge_points(const sp::FloatImage& a, const sp::FloatImage& b, const std::vector<Point>& pts, int n,
                          double margin) {
-  const int m = 2 * n;
-  const auto plans = std::make_shared<const sp::FftPlans>(m);
-  sp::FftCorrelator corr(plans);
-  std::vector<float> wa(static_cast<std::size_t>(m) * m), wb(wa.size()), plane(wa.size());
-  const auto window = [&](const sp::FloatImage& img, int x0, int y0, std::vector<float>& w) {
-    double mean = 0;
-    for (int y = 0; y < m; ++y)
-      for (int x = 0; x < m; ++x) {
-        const float v = img(std::clamp(x0 + x, 0, img.width() - 1), std::clamp(y0 + y, 0, img.height() - 1));
-        w[static_cast<std::size_t>(y * m + x)] = v;
-        mean += v;
-      }
-    mean /= static_cast<double>(w.size());
-    double e = 0;
-    for (auto& v : w) v = static_cast<float>(v - mean), e += v * v;
-    return e;
-  };
+  PlainCandidates plain(n);
   std::size_t beaten = 0;
   for (const auto& p : pts) {
-    std::vector<std::pair<double, double>> c{{0.0, 0.0}};
-    const int x0 = static_cast<int>(std::lround(p.x)) - n, y0 = static_cast<int>(std::lround(p.y)) - n;
-    const double ea = window(a, x0, y0, wa), eb = window(b, x0, y0, wb);
-    if (ea > 0 && eb > 0) {
-      corr.correlate(wa.data(), wb.data(), plane.data());
-      for (auto& q : plane) q = static_cast<float>(q / std::sqrt(ea * eb));
-      for (int k = 0; k < 3; ++k) {
-        const auto pk = sp::find_peak(plane.data(), m, sp::SubpixelMethod::kGauss3);
-        if (!pk.found) break;
-        c.emplace_back(pk.dx, pk.dy);
-        const int cx = static_cast<int>(std::lround(pk.dx)), cy = static_cast<int>(std::lround(pk.dy));
-        for (int dy = -2; dy <= 2; ++dy)
-          for (int dx = -2; dx <= 2; ++dx)
-            plane[static_cast<std::size_t>((((cy + dy) % m + m) % m) * m + (((cx + dx) % m + m) % m))] = 0;
-      }
-    }
-    const double own = sp::window_zncc(a, b, p.x, p.y, p.u, p.v, n), own2 = sp::window_zncc(a, b, p.x, p.y, p.u, p.v, m);
-    for (const auto& [cu, cv] : c)
-      if (std::hypot(cu - p.u, cv - p.v) >= 0.5 && sp::window_zncc(a, b, p.x, p.y, cu, cv, n) > own + margin &&
-          sp::window_zncc(a, b, p.x, p.y, cu, cv, m) > own2 + margin) {
-        ++beaten;
-        if (std::getenv("SHAKELAB_JUDGE_VERBOSE"))
-          std::printf("beaten point (%.1f, %.1f) value (%.2f, %.2f) zncc %.3f by (%.2f, %.2f)\n", p.x, p.y, p.u, p.v, own,
-                      cu, cv);
-        break;
-      }
+    const auto by = beaten_by(a, b, p, plain.at(a, b, p.x, p.y), n, margin);
+    if (!by) continue;
+    ++beaten;
+    if (std::getenv("SHAKELAB_JUDGE_VERBOSE"))
+      std::printf("beaten point (%.1f, %.1f) value (%.2f, %.2f) zncc %.3f by (%.2f, %.2f)\n", p.x, p.y, p.u, p.v,
+                  sp::window_zncc(a, b, p.x, p.y, p.u, p.v, n), by->first, by->second);
   }
   return beaten;
 }
@@ -387,14 +389,7 @@ TEST(RealPairs, KarmanAgainstUvmatCiv) {
   for (std::size_t i = 0; i < X.size(); ++i)
     if (F[i] == 0 && X[i] >= 0 && X[i] < a.width()) peer.push_back({X[i], a.height() - Y[i], U[i], -V[i]});
   const auto field = sp::PivAnalyzer(sp::PivOptions{}).analyze(a, b);
-  std::vector<Point> ours;
-  for (int iy = 0; iy < field.ny; ++iy)
-    for (int ix = 0; ix < field.nx; ++ix) {
-      const auto i = field.at(ix, iy);
-      if (field.flag[i] == sp::Flag::kValid || field.flag[i] == sp::Flag::kReplaced)
-        ours.push_back({field.x_px[static_cast<std::size_t>(ix)], field.y_px[static_cast<std::size_t>(iy)], field.u[i],
-                        field.v[i]});
-    }
+  const std::vector<Point> ours = reported_points(field);
   const double margin = sp::ValidationOptions{}.match_margin;
   const auto bp = judge_points(a, b, peer, 24, margin), bo = judge_points(a, b, ours, 24, margin);
   const double fp = 100.0 * bp / peer.size(), fo = 100.0 * bo / ours.size();
@@ -441,22 +436,12 @@ TEST(RealPairs, Exp1AgainstOpenPiv) {
   }
   ASSERT_GT(cxx.size(), 600u);
   ASSERT_GT(py.size(), 50u);
-  const auto values = [](const sp::VectorField& f) {
-    std::vector<Point> p;
-    for (int iy = 0; iy < f.ny; ++iy)
-      for (int ix = 0; ix < f.nx; ++ix) {
-        const auto i = f.at(ix, iy);
-        if (f.flag[i] == sp::Flag::kValid || f.flag[i] == sp::Flag::kReplaced)
-          p.push_back({f.x_px[static_cast<std::size_t>(ix)], f.y_px[static_cast<std::size_t>(iy)], f.u[i], f.v[i]});
-      }
-    return p;
-  };
   // Like for like: final 32 px windows as the peers (64 -> 32, step 16 as the C++
   // grid), and the default 64 -> 32 -> 16 field.
   sp::PivOptions o32;
   o32.windows_px = {64, 32};
   const auto f32 = sp::PivAnalyzer(o32).analyze(a, b), f16 = sp::PivAnalyzer(sp::PivOptions{}).analyze(a, b);
-  const auto ours32 = values(f32), ours16 = values(f16);
+  const auto ours32 = reported_points(f32), ours16 = reported_points(f16);
   // The peers' mean displacement agrees with ours: the conversions above are right.
   const auto mean_v = [](const std::vector<Point>& p) {
     double s = 0;
