@@ -5,6 +5,9 @@
 #include <cstring>
 #include <limits>
 #include <vector>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "shakelab/vision/error.hpp"
 
@@ -24,13 +27,19 @@ void DirectCorrelator::correlate(const float* a, const float* b, float* plane) {
 FftPlans::FftPlans(int n) : n_(n) {
   SHAKELAB_ASSERT(n >= 2);
   const std::size_t nc = static_cast<std::size_t>(n) * (n / 2 + 1);
-  // Scratch buffers for FFTW_MEASURE (it overwrites them); the plans are used with
-  // the new-array execute functions on each correlator's own buffers.
+  // FFTW_ESTIMATE, not FFTW_MEASURE (issue 14): MEASURE times candidate algorithms,
+  // so two runs of the same command could pick different plans and give results
+  // differing in the last bits (measured: 3 259 of 3 969 vectors of a 512^2 pair
+  // differed between two identical runs); and planning the 64, 32 and 16 px sizes
+  // took 0.25-0.4 s of a one-pair run. The estimated plans execute within 0-5 % of
+  // the measured ones for these sizes (docs/benchmarks.md). The buffers are only
+  // for the planner; the plans are used with the new-array execute functions on each
+  // correlator's own buffers (same fftwf_malloc alignment).
   core::RealBuffer r(static_cast<std::size_t>(n) * n);
   core::ComplexBuffer c(nc);
   try {
-    forward_ = core::FftwPlan::r2c_2d(n, n, r.data(), c.data(), FFTW_MEASURE);
-    inverse_ = core::FftwPlan::c2r_2d(n, n, c.data(), r.data(), FFTW_MEASURE);
+    forward_ = core::FftwPlan::r2c_2d(n, n, r.data(), c.data(), FFTW_ESTIMATE);
+    inverse_ = core::FftwPlan::c2r_2d(n, n, c.data(), r.data(), FFTW_ESTIMATE);
   } catch (const Error&) {
     throw Error("FFTW could not make a plan for " + std::to_string(n) + " px windows");
   }
@@ -125,11 +134,11 @@ bool gauss3(double l, double c, double r, double& out) {
 }
 }  // namespace
 
-void subpixel_offset(const float* plane, int n, int ix, int iy, SubpixelMethod method, double& ox,
-                     double& oy) {
-  double v[3][3];  // v[j][i]: row offset j-1, column offset i-1
-  for (int j = 0; j < 3; ++j)
-    for (int i = 0; i < 3; ++i) v[j][i] = plane[wrap(iy + j - 1, n) * n + wrap(ix + i - 1, n)];
+namespace {
+// Sub-pixel offset from the 3x3 values around an integer maximum, v[j][i]: row
+// offset j - 1, column offset i - 1. Shared by subpixel_offset and the scaled peak
+// search, so both give the same numbers.
+void offset_3x3(const double (&v)[3][3], SubpixelMethod method, double& ox, double& oy) {
   ox = oy = 0;
   const auto parab = [&] {
     ox = parabolic3(v[1][0], v[1][1], v[1][2]);
@@ -190,6 +199,15 @@ void subpixel_offset(const float* plane, int n, int ix, int iy, SubpixelMethod m
   ox = std::clamp(ox, -1.0, 1.0);
   oy = std::clamp(oy, -1.0, 1.0);
 }
+}  // namespace
+
+void subpixel_offset(const float* plane, int n, int ix, int iy, SubpixelMethod method, double& ox,
+                     double& oy) {
+  double v[3][3];  // v[j][i]: row offset j-1, column offset i-1
+  for (int j = 0; j < 3; ++j)
+    for (int i = 0; i < 3; ++i) v[j][i] = plane[wrap(iy + j - 1, n) * n + wrap(ix + i - 1, n)];
+  offset_3x3(v, method, ox, oy);
+}
 
 Peak find_peak(float* plane, int n, SubpixelMethod method) {
   Peak p;
@@ -248,6 +266,24 @@ Peak find_peak(float* plane, int n, SubpixelMethod method) {
 namespace shakelab::piv {
 namespace {
 
+// First index k in [0, nn) with plane[k] == value (nn - 1 if none), four at a
+// time with SSE2 (part of baseline x86-64): the maximum's index is searched after
+// the maximum, and a scalar walk over half a 64^2 plane on average cost as much as
+// the maximum itself.
+int find_first(const float* plane, int nn, float value) {
+  int k = 0;
+#if defined(__SSE2__)
+  const __m128 v = _mm_set1_ps(value);
+  for (; k + 4 <= nn; k += 4) {
+    const int m = _mm_movemask_ps(_mm_cmpeq_ps(_mm_loadu_ps(plane + k), v));
+    if (m) return k + __builtin_ctz(static_cast<unsigned>(m));
+  }
+#endif
+  for (; k < nn - 1 && plane[k] != value; ++k) {
+  }
+  return std::min(k, nn - 1);
+}
+
 // Maximum of the plane (eight partial maxima: vectorisable without relaxed
 // floating-point flags), starting from `init`, and the first index holding it.
 float plane_max(const float* plane, int nn, float init, int& index) {
@@ -260,50 +296,68 @@ float plane_max(const float* plane, int nn, float init, int& index) {
   float top = init;
   for (; k < nn; ++k) top = std::max(top, plane[k]);
   for (float q : lane) top = std::max(top, q);
-  index = 0;
-  while (index < nn - 1 && plane[index] != top) ++index;
+  index = find_first(plane, nn, top);
   return top;
 }
 
-// Sets the (wrapped) box of half-width `reach` around (cx, cy) to `value`, saving
-// what was there (duplicates, for boxes wider than the plane, saved once).
-void blank_box(float* plane, int n, int cx, int cy, int reach, float value, std::vector<int>& where,
-               std::vector<float>& saved) {
-  const std::size_t first = where.size();
-  const bool may_repeat = 2 * reach + 1 > n;  // only a box wider than the plane wraps onto itself
-  for (int dy = -reach; dy <= reach; ++dy)
-    for (int dx = -reach; dx <= reach; ++dx) {
-      const int k = wrap(cy + dy, n) * n + wrap(cx + dx, n);
-      bool dup = false;
-      if (may_repeat)
-        for (std::size_t q = first; q < where.size(); ++q) dup = dup || where[q] == k;
-      if (dup) continue;
-      where.push_back(k);
-      saved.push_back(plane[k]);
+// The wrapped box of half-width `reach` around (cx, cy): the distinct rows and the
+// distinct columns it covers (a box wider than the plane wraps onto itself; its
+// cells are then the product of the distinct rows and columns, each counted once).
+struct Box {
+  int rows[5] = {}, cols[5] = {};
+  int nr = 0, nc = 0;
+  Box(int n, int cx, int cy, int reach) {
+    reach = std::min(reach, 2);  // the arrays hold 5
+    for (int d = -reach; d <= reach; ++d) {
+      const int r = wrap(cy + d, n), c = wrap(cx + d, n);
+      bool dr = false, dc = false;
+      for (int q = 0; q < nr && q < 5; ++q) dr = dr || rows[q] == r;
+      for (int q = 0; q < nc && q < 5; ++q) dc = dc || cols[q] == c;
+      if (!dr) rows[nr++] = r;
+      if (!dc) cols[nc++] = c;
     }
-  for (std::size_t q = first; q < where.size(); ++q) plane[where[q]] = value;
-}
+  }
+};
 
-void restore(float* plane, std::vector<int>& where, std::vector<float>& saved) {
-  for (std::size_t q = where.size(); q-- > 0;) plane[where[q]] = saved[q];  // last saved first
-  where.clear();
-  saved.clear();
-}
+// Saved plane values under blanked boxes (at most two 5x5 boxes at a time), restored
+// last saved first, so that overlapping boxes give the original values back.
+struct Blanked {
+  int where[50];
+  float saved[50];
+  int count = 0;
+  void blank(float* plane, int n, const Box& b, float value) {
+    for (int i = 0; i < b.nr; ++i)
+      for (int j = 0; j < b.nc; ++j) {
+        const int k = b.rows[i] * n + b.cols[j];
+        where[count] = k;
+        saved[count++] = plane[k];
+        plane[k] = value;
+      }
+  }
+  void restore(float* plane) {
+    while (count > 0) {
+      --count;
+      plane[where[count]] = saved[count];
+    }
+  }
+};
 
-// Sub-pixel offset at (ix, iy) of the plane times scale.
+// Sub-pixel offset at (ix, iy) of the plane times scale (products in float, as the
+// normalised plane would hold them).
 void offset_scaled(const float* plane, int n, float scale, int ix, int iy, SubpixelMethod method, double& ox,
                    double& oy) {
-  float v[9];
+  // (ix, iy) lies in the plane: its neighbours wrap by one step at most.
+  const int rows[3] = {iy > 0 ? iy - 1 : n - 1, iy, iy + 1 < n ? iy + 1 : 0};
+  const int cols[3] = {ix > 0 ? ix - 1 : n - 1, ix, ix + 1 < n ? ix + 1 : 0};
+  double v[3][3];
   for (int j = 0; j < 3; ++j)
-    for (int i = 0; i < 3; ++i) v[j * 3 + i] = plane[wrap(iy + j - 1, n) * n + wrap(ix + i - 1, n)] * scale;
-  subpixel_offset(v, 3, 1, 1, method, ox, oy);
+    for (int i = 0; i < 3; ++i) v[j][i] = plane[rows[j] * n + cols[i]] * scale;
+  offset_3x3(v, method, ox, oy);
 }
 
 }  // namespace
 
 Peak find_peak_scaled(float* raw, int n, float scale, SubpixelMethod method, Peak* alternatives) {
-  thread_local std::vector<int> where;
-  thread_local std::vector<float> saved;
   const int nn = n * n;
   Peak p;
   if (alternatives) alternatives[0] = alternatives[1] = Peak{};
@@ -313,26 +367,46 @@ Peak find_peak_scaled(float* raw, int n, float scale, SubpixelMethod method, Pea
   const float top = plane_max(raw, nn, raw[0], best) * scale;
   if (!(top > 0) || !std::isfinite(top)) return p;
   const int ix = best % n, iy = best / n;
-  // Second peak: highest value outside the 5x5 box around the first, as find_peak.
-  blank_box(raw, n, ix, iy, std::min(2, (n - 1) / 2), -std::numeric_limits<float>::infinity(), where, saved);
-  int unused;
-  const float second = plane_max(raw, nn, 0.0f, unused) * scale;
-  restore(raw, where, saved);
-  p.found = true;
-  p.height = top;
-  p.peak_ratio = second > 0 ? std::min(1000.0, static_cast<double>(top) / second) : 1000.0;
   double ox, oy;
   offset_scaled(raw, n, scale, ix, iy, method, ox, oy);
+  p.found = true;
+  p.height = top;
   p.dx = signed_shift(ix, n) + ox;
   p.dy = signed_shift(iy, n) + oy;
+  // Second peak: highest value outside the 5x5 box around the first, as find_peak
+  // (the box blanked to -inf, the maximum taken from 0). The first candidate of the
+  // image-matching check is the maximum with a 5x5 box around the rounded sub-pixel
+  // peak zeroed; when that box is the same one (the sub-pixel peak rounds to the
+  // integer one: most windows), the maximum outside it serves both, blanked to 0:
+  // max(0, values outside) either way, and the first index holding a positive
+  // maximum is outside the box.
+  const Box first(n, ix, iy, std::min(2, (n - 1) / 2));
+  const Box around_p(n, static_cast<int>(std::lround(p.dx)), static_cast<int>(std::lround(p.dy)), 2);
+  const bool same_box = alternatives && n >= 5 && around_p.rows[0] == first.rows[0] && around_p.cols[0] == first.cols[0];
+  Blanked blanked;
+  float second_raw;
+  int at = 0;
+  if (same_box) {
+    blanked.blank(raw, n, first, 0.0f);
+    second_raw = plane_max(raw, nn, 0.0f, at);
+  } else {
+    blanked.blank(raw, n, first, -std::numeric_limits<float>::infinity());
+    int unused;
+    second_raw = plane_max(raw, nn, 0.0f, unused);
+    blanked.restore(raw);
+  }
+  const float second = second_raw * scale;
+  p.peak_ratio = second > 0 ? std::min(1000.0, static_cast<double>(top) / second) : 1000.0;
   if (!alternatives) return p;
-  // Candidates: zero a 5x5 box around the last peak's rounded position, search again.
-  Peak prev = p;
+  // Candidates: zero a 5x5 box around the last peak's rounded position, search again
+  // (sub-pixel fits on the plane as zeroed, as the search sees it).
+  if (!same_box) {
+    blanked.blank(raw, n, around_p, 0.0f);
+    second_raw = plane_max(raw, nn, raw[0], at);
+  }
+  float m_raw = second_raw;  // maximum of the plane with the box zeroed
   for (int k = 0; k < 2; ++k) {
-    blank_box(raw, n, static_cast<int>(std::lround(prev.dx)), static_cast<int>(std::lround(prev.dy)), 2, 0.0f, where,
-              saved);
-    int at;
-    const float m = plane_max(raw, nn, raw[0], at) * scale;
+    const float m = m_raw * scale;
     if (!(m > 0) || !std::isfinite(m)) break;
     Peak& a = alternatives[k];
     a.found = true;
@@ -341,9 +415,12 @@ Peak find_peak_scaled(float* raw, int n, float scale, SubpixelMethod method, Pea
     offset_scaled(raw, n, scale, ax, ay, method, ox, oy);
     a.dx = signed_shift(ax, n) + ox;
     a.dy = signed_shift(ay, n) + oy;
-    prev = a;
+    if (k == 1) break;
+    const Box around_a(n, static_cast<int>(std::lround(a.dx)), static_cast<int>(std::lround(a.dy)), 2);
+    blanked.blank(raw, n, around_a, 0.0f);
+    m_raw = plane_max(raw, nn, raw[0], at);
   }
-  restore(raw, where, saved);
+  blanked.restore(raw);
   return p;
 }
 

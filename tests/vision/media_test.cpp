@@ -1,6 +1,7 @@
 // Tests of libvision/src/media.cpp: image and video codecs behind the lazily
-// loaded module (issue 14). The module must round-trip exactly what cv::imread /
-// cv::imwrite would, and be loaded only when a codec is first needed.
+// loaded modules (issue 14). Both the codec module and the light PNG/TIFF module
+// must give exactly what cv::imread / cv::imwrite would, and the codec module must
+// be loaded only when a codec is first needed that the light module declines.
 #include "shakelab/vision/media.hpp"
 
 #include <gtest/gtest.h>
@@ -8,29 +9,124 @@
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
+#include <random>
 
 #include "test_support.hpp"
 
 namespace media = shakelab::vision::media;
 
-TEST(Media, PngRoundTripThroughTheModule) {
-  const std::string path = std::string(SHAKELAB_TEST_TMP_DIR) + "/media_roundtrip.png";
+namespace {
+std::string tmp(const std::string& name) { return std::string(SHAKELAB_TEST_TMP_DIR) + "/" + name; }
+
+// Random pixels over the full range of the depth (every bit matters for 16-bit).
+cv::Mat random_image(int rows, int cols, int type, std::uint64_t seed) {
+  cv::Mat m(rows, cols, type);
+  cv::RNG rng(seed);
+  rng.fill(m, cv::RNG::UNIFORM, 0, CV_MAT_DEPTH(type) == CV_16U ? 65536 : 256);
+  return m;
+}
+
+void expect_same(const cv::Mat& got, const cv::Mat& want, const std::string& what) {
+  SCOPED_TRACE(what);
+  ASSERT_EQ(got.empty(), want.empty());
+  if (want.empty()) return;
+  ASSERT_EQ(got.type(), want.type());
+  ASSERT_EQ(got.size(), want.size());
+  cv::Mat diff;
+  cv::absdiff(got.reshape(1), want.reshape(1), diff);
+  EXPECT_EQ(cv::countNonZero(diff), 0);  // lossless formats: bit-identical
+}
+}  // namespace
+
+TEST(Media, PngRoundTrip) {
+  const std::string path = tmp("media_roundtrip.png");
   cv::Mat img(37, 53, CV_16U);
   for (int y = 0; y < img.rows; ++y)
     for (int x = 0; x < img.cols; ++x) img.at<std::uint16_t>(y, x) = static_cast<std::uint16_t>(x * 1000 + y * 7);
   ASSERT_TRUE(media::imwrite(path, img));
-  EXPECT_TRUE(media::loaded());
   const cv::Mat back = media::imread(path, cv::IMREAD_UNCHANGED);
-  ASSERT_EQ(back.type(), CV_16U);
-  ASSERT_EQ(back.size(), img.size());
-  EXPECT_EQ(cv::countNonZero(back != img), 0);  // lossless: bit-identical
+  expect_same(back, img, "media::imread of media::imwrite");
+  // What the light writer wrote, OpenCV reads the same.
+  expect_same(cv::imread(path, cv::IMREAD_UNCHANGED), img, "cv::imread of media::imwrite");
   std::filesystem::remove(path);
 }
 
+// Every depth / channel / format / flag combination the tools use, and some they do
+// not: the light path (or the fallback to the codec module) gives what OpenCV gives.
+TEST(Media, ReadsAsOpenCvForEveryFormatAndFlag) {
+  const int types[] = {CV_8UC1, CV_16UC1, CV_8UC3, CV_16UC3, CV_8UC4};
+  const char* exts[] = {".png", ".tif"};
+  const int flags[] = {cv::IMREAD_UNCHANGED, cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR, cv::IMREAD_GRAYSCALE,
+                       cv::IMREAD_COLOR, cv::IMREAD_ANYDEPTH, cv::IMREAD_GRAYSCALE | cv::IMREAD_IGNORE_ORIENTATION};
+  int case_no = 0;
+  for (int type : types)
+    for (const char* ext : exts) {
+      const std::string path = tmp("media_case_" + std::to_string(case_no++) + ext);
+      const cv::Mat img = random_image(29, 41, type, 1000 + static_cast<std::uint64_t>(case_no));
+      ASSERT_TRUE(cv::imwrite(path, img)) << path;
+      for (int f : flags)
+        expect_same(media::imread(path, f), cv::imread(path, f),
+                    path + " flags " + std::to_string(f) + " type " + std::to_string(type));
+      std::filesystem::remove(path);
+    }
+  // Interlaced and compressed variants OpenCV can write: PNG at level 9, TIFF
+  // uncompressed.
+  const cv::Mat grey16 = random_image(31, 17, CV_16UC1, 77);
+  const std::string p9 = tmp("media_level9.png"), traw = tmp("media_raw.tif");
+  ASSERT_TRUE(cv::imwrite(p9, grey16, {cv::IMWRITE_PNG_COMPRESSION, 9}));
+  ASSERT_TRUE(cv::imwrite(traw, grey16, {cv::IMWRITE_TIFF_COMPRESSION, 1}));
+  for (const auto& p : {p9, traw}) {
+    expect_same(media::imread(p, cv::IMREAD_UNCHANGED), grey16, p);
+    std::filesystem::remove(p);
+  }
+}
+
+TEST(Media, WritesPngAsOpenCvReadsIt) {
+  const int types[] = {CV_8UC1, CV_16UC1, CV_8UC3, CV_8UC4, CV_16UC3};
+  int k = 0;
+  for (int type : types) {
+    const cv::Mat img = random_image(23, 19, type, 500 + static_cast<std::uint64_t>(k));
+    for (const auto& params : {std::vector<int>{}, std::vector<int>{cv::IMWRITE_PNG_COMPRESSION, 6}}) {
+      const std::string path = tmp("media_write_" + std::to_string(k++) + ".png");
+      ASSERT_TRUE(media::imwrite(path, img, params));
+      expect_same(cv::imread(path, cv::IMREAD_UNCHANGED), img, path);
+      std::filesystem::remove(path);
+    }
+  }
+}
+
+// A grey PNG pair, as `shakelab piv a.png b.png` reads and writes, never loads the
+// ~190 libraries of the codec module. Meaningful in a fresh process (ctest runs each
+// test alone); skipped when an earlier test in the same process loaded the module.
+TEST(Media, GreyPngNeedsNoCodecModule) {
+  if (!media::imageio_available()) GTEST_SKIP() << "libshakelab_imageio.so not found";
+  if (media::loaded()) GTEST_SKIP() << "codec module already loaded by an earlier test in this process";
+  const std::string path = tmp("media_lazy.png");
+  const cv::Mat img = random_image(16, 24, CV_8UC1, 9);
+  ASSERT_TRUE(media::imwrite(path, img));
+  expect_same(media::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR), img, "grey 8-bit");
+  const cv::Mat colour = random_image(16, 24, CV_8UC3, 10);
+  ASSERT_TRUE(media::imwrite(tmp("media_lazy_colour.png"), colour));  // the field pictures
+  EXPECT_FALSE(media::loaded());
+  // A colour file read as grey is the codec module's job (OpenCV's own conversion).
+  const cv::Mat grey = media::imread(tmp("media_lazy_colour.png"), cv::IMREAD_GRAYSCALE);
+  EXPECT_TRUE(media::loaded());
+  expect_same(grey, cv::imread(tmp("media_lazy_colour.png"), cv::IMREAD_GRAYSCALE), "colour as grey");
+  std::filesystem::remove(path);
+  std::filesystem::remove(tmp("media_lazy_colour.png"));
+}
+
 TEST(Media, UnreadableFilesGiveEmptyResultsAsOpenCv) {
-  EXPECT_TRUE(media::imread(std::string(SHAKELAB_TEST_TMP_DIR) + "/no_such_image.png", cv::IMREAD_UNCHANGED).empty());
+  EXPECT_TRUE(media::imread(tmp("no_such_image.png"), cv::IMREAD_UNCHANGED).empty());
+  // A truncated PNG: declined by the light reader, reported empty by OpenCV.
+  const std::string cut = tmp("media_truncated.png");
+  ASSERT_TRUE(cv::imwrite(cut, random_image(64, 64, CV_16UC1, 3)));
+  std::filesystem::resize_file(cut, 200);
+  expect_same(media::imread(cut, cv::IMREAD_UNCHANGED), cv::imread(cut, cv::IMREAD_UNCHANGED), "truncated");
+  std::filesystem::remove(cut);
+  EXPECT_FALSE(media::imwrite(tmp("no_such_dir/x.png"), random_image(4, 4, CV_8UC1, 1)));
   media::VideoCapture cap;
-  EXPECT_FALSE(cap.open(std::string(SHAKELAB_TEST_TMP_DIR) + "/no_such_movie.mkv", cv::CAP_FFMPEG));
+  EXPECT_FALSE(cap.open(tmp("no_such_movie.mkv"), cv::CAP_FFMPEG));
   EXPECT_FALSE(cap.isOpened());
   EXPECT_EQ(media::VideoWriter::fourcc('F', 'F', 'V', '1'), cv::VideoWriter::fourcc('F', 'F', 'V', '1'));
 }

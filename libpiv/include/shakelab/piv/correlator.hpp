@@ -41,7 +41,8 @@ class DirectCorrelator final : public Correlator {
   int n_;
 };
 
-// FFTW plans for one window size, made once (FFTW_MEASURE) and shared read-only.
+// FFTW plans for one window size, made once (FFTW_ESTIMATE: the same plans in every
+// run, so results are reproducible run to run; see correlator.cpp) and shared read-only.
 // Thread-safety: construction and destruction take the process-wide FFTW planner
 // lock (core::FftwPlan), because FFTW's planner is not thread-safe; once made, a plan set may be used from any
 // number of threads at once (FFTW's new-array execute functions are thread-safe),

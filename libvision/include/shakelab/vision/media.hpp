@@ -8,6 +8,14 @@
 // with dlopen the first time an image or video file is read or written. HDF5
 // stacks, simulations and the analyses never load it.
 //
+// Grey PNG and TIFF files (8/16-bit, the frames of PIV and of image sequences)
+// are read, and PNG files written, by a second, light module,
+// libshakelab_imageio.so (libpng and libtiff only: a few ms to load), whenever the
+// result is the same as OpenCV's; anything else (colour read as grey, palettes,
+// transparency, EXIF orientation, other formats) goes to the codec module. It is
+// looked for as the codec module is ($SHAKELAB_IMAGEIO_MODULE first);
+// SHAKELAB_NO_IMAGEIO=1 sends everything to the codec module.
+//
 // The module is looked for in this order: $SHAKELAB_MEDIA_MODULE (a path to the
 // .so), beside the running executable, ../lib/shakelab/ beside the executable, and
 // the build tree it was built in. If none loads, the first call throws Error naming
@@ -61,6 +69,8 @@ inline constexpr int kApiVersion = 1;
 const Api& api();
 // Whether the module has been loaded in this process (for tests of laziness).
 bool loaded();
+// Whether the light PNG/TIFF module is in use (found, and not disabled).
+bool imageio_available();
 
 // As cv::imread / cv::imwrite: an empty Mat / false when the file cannot be read /
 // written (the module itself missing throws Error).

@@ -1,0 +1,243 @@
+// libshakelab_imageio.so: grey PNG / TIFF reading and PNG writing on libpng and
+// libtiff alone (see imageio_api.hpp for the contract and why it exists). Every
+// function mirrors what OpenCV 4.6's PNG and TIFF codecs (Debian 12) do for the
+// cases it accepts, and declines the rest.
+#include <png.h>
+#include <tiffio.h>
+
+#include <algorithm>
+#include <cctype>
+#include <csetjmp>
+#include <cstdio>
+#include <mutex>
+#include <opencv2/imgcodecs.hpp>  // the cv::IMREAD_* / IMWRITE_* constants only (header, no library)
+
+#include "imageio_api.hpp"
+
+namespace {
+namespace d = shakelab::vision::media::detail;
+
+// Which of cv::imread's flags a grey image of `bits` bits can be read under with
+// no conversion: IMREAD_UNCHANGED, or any combination of ANYDEPTH, ANYCOLOR and
+// IGNORE_ORIENTATION (IMREAD_GRAYSCALE = 0 included), where 16-bit data needs
+// ANYDEPTH (without it OpenCV scales to 8 bits).
+bool flags_allow(int flags, int bits) {
+  if (flags == cv::IMREAD_UNCHANGED) return true;
+  if (flags < 0 || (flags & ~(cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR | cv::IMREAD_IGNORE_ORIENTATION)) != 0) return false;
+  return bits == 8 || (flags & cv::IMREAD_ANYDEPTH) != 0;
+}
+
+bool little_endian() {
+  const std::uint16_t one = 1;
+  return *reinterpret_cast<const std::uint8_t*>(&one) == 1;
+}
+
+struct File {
+  std::FILE* f = nullptr;
+  explicit File(const std::string& path, const char* mode) : f(std::fopen(path.c_str(), mode)) {}
+  ~File() {
+    if (f) std::fclose(f);
+  }
+};
+
+// libpng reports through these: silent (a file it cannot read is declined, and OpenCV
+// then reports it), and back to the setjmp point on errors.
+[[noreturn]] void png_fail(png_structp png, png_const_charp) { png_longjmp(png, 1); }
+void png_quiet(png_structp, png_const_charp) {}
+
+// ---- PNG reading ----------------------------------------------------------------
+
+// Runs inside setjmp: no objects with destructors may be created between setjmp and
+// the libpng calls that can longjmp, so the pixels go into a Mat made before.
+int read_png(std::FILE* f, int flags, cv::Mat& out) {
+  png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, nullptr, &png_fail, &png_quiet);
+  if (!png) return d::kNotHandled;
+  png_infop info = png_create_info_struct(png);
+  if (!info) {
+    png_destroy_read_struct(&png, nullptr, nullptr);
+    return d::kNotHandled;
+  }
+  cv::Mat img;
+  std::vector<png_bytep> rows;
+  // volatile: read after a longjmp.
+  volatile int status = d::kNotHandled;
+  if (setjmp(png_jmpbuf(png)) == 0) {
+    png_init_io(png, f);
+    png_read_info(png, info);
+    png_uint_32 w = 0, h = 0;
+    int bits = 0, colour = 0, interlace = 0;
+    png_get_IHDR(png, info, &w, &h, &bits, &colour, &interlace, nullptr, nullptr);
+    const bool plain_grey = colour == PNG_COLOR_TYPE_GRAY && (bits == 8 || bits == 16) &&
+                            !png_get_valid(png, info, PNG_INFO_tRNS) && w > 0 && h > 0 &&
+                            w <= 0x7fffffffu && h <= 0x7fffffffu;
+#ifdef PNG_eXIf_SUPPORTED
+    // OpenCV applies an EXIF orientation (unless told not to): leave such files to it.
+    const bool exif = png_get_valid(png, info, PNG_INFO_eXIf) != 0;
+#else
+    const bool exif = false;
+#endif
+    if (plain_grey && !exif && flags_allow(flags, bits)) {
+      if (bits == 16 && little_endian()) png_set_swap(png);
+      png_set_interlace_handling(png);
+      png_read_update_info(png, info);
+      img.create(static_cast<int>(h), static_cast<int>(w), bits == 16 ? CV_16UC1 : CV_8UC1);
+      rows.resize(h);
+      for (png_uint_32 y = 0; y < h; ++y) rows[y] = img.ptr<png_byte>(static_cast<int>(y));
+      png_read_image(png, rows.data());
+      png_read_end(png, nullptr);
+      status = d::kDone;
+    }
+  }
+  png_destroy_read_struct(&png, &info, nullptr);
+  if (status == d::kDone) out = img;
+  return status;
+}
+
+// ---- TIFF reading ---------------------------------------------------------------
+
+void tiff_quiet(const char*, const char*, va_list) {}
+
+int read_tiff(const std::string& path, int flags, cv::Mat& out) {
+  // libtiff prints warnings (unknown tags, ...) and errors to stderr by default;
+  // anything that fails here is declined and OpenCV reports it.
+  static std::once_flag quiet;
+  std::call_once(quiet, [] {
+    TIFFSetWarningHandler(&tiff_quiet);
+    TIFFSetErrorHandler(&tiff_quiet);
+  });
+  TIFF* t = TIFFOpen(path.c_str(), "r");
+  if (!t) return d::kNotHandled;
+  int status = d::kNotHandled;
+  std::uint32_t w = 0, h = 0;
+  std::uint16_t spp = 1, bits = 1, format = SAMPLEFORMAT_UINT, photometric = 0, orientation = ORIENTATION_TOPLEFT,
+                compression = COMPRESSION_NONE;
+  const bool ok = TIFFGetField(t, TIFFTAG_IMAGEWIDTH, &w) == 1 && TIFFGetField(t, TIFFTAG_IMAGELENGTH, &h) == 1 &&
+                  TIFFGetField(t, TIFFTAG_PHOTOMETRIC, &photometric) == 1;
+  TIFFGetFieldDefaulted(t, TIFFTAG_SAMPLESPERPIXEL, &spp);
+  TIFFGetFieldDefaulted(t, TIFFTAG_BITSPERSAMPLE, &bits);
+  TIFFGetFieldDefaulted(t, TIFFTAG_SAMPLEFORMAT, &format);
+  TIFFGetFieldDefaulted(t, TIFFTAG_COMPRESSION, &compression);
+  const bool has_orientation = TIFFGetField(t, TIFFTAG_ORIENTATION, &orientation) == 1;
+  const bool plain_grey = ok && w > 0 && h > 0 && w <= 0x7fffffffu && h <= 0x7fffffffu && spp == 1 &&
+                          (bits == 8 || bits == 16) && format == SAMPLEFORMAT_UINT &&
+                          photometric == PHOTOMETRIC_MINISBLACK && !TIFFIsTiled(t) &&
+                          (!has_orientation || orientation == ORIENTATION_TOPLEFT) &&
+                          TIFFIsCODECConfigured(compression) &&
+                          TIFFScanlineSize(t) == static_cast<tmsize_t>(w) * (bits / 8);
+  if (plain_grey && flags_allow(flags, bits)) {
+    cv::Mat img(static_cast<int>(h), static_cast<int>(w), bits == 16 ? CV_16UC1 : CV_8UC1);
+    bool read_all = true;
+    for (std::uint32_t y = 0; y < h && read_all; ++y)
+      read_all = TIFFReadScanline(t, img.ptr(static_cast<int>(y)), y, 0) == 1;  // samples in host byte order
+    if (read_all) {
+      out = img;
+      status = d::kDone;
+    }
+  }
+  TIFFClose(t);
+  return status;
+}
+
+bool has_extension(const std::string& path, std::initializer_list<const char*> exts) {
+  const auto dot = path.rfind('.');
+  if (dot == std::string::npos) return false;
+  std::string e = path.substr(dot + 1);
+  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  for (const char* x : exts)
+    if (e == x) return true;
+  return false;
+}
+
+int imread(const std::string& path, int flags, cv::Mat& out) {
+  // Decided by content, not by name, as OpenCV does; the name only picks which
+  // signature to look for first.
+  unsigned char sig[8] = {};
+  std::size_t got = 0;
+  {
+    File f(path, "rb");
+    if (!f.f) return d::kNotHandled;
+    got = std::fread(sig, 1, sizeof sig, f.f);
+    if (got == 8 && png_sig_cmp(sig, 0, 8) == 0) {
+      std::rewind(f.f);
+      return read_png(f.f, flags, out);
+    }
+  }
+  const bool tiff_sig = got >= 4 && ((sig[0] == 'I' && sig[1] == 'I' && sig[2] == 42 && sig[3] == 0) ||
+                                     (sig[0] == 'M' && sig[1] == 'M' && sig[2] == 0 && sig[3] == 42));
+  if (tiff_sig) return read_tiff(path, flags, out);
+  return d::kNotHandled;
+}
+
+// ---- PNG writing ----------------------------------------------------------------
+
+// OpenCV 4.6 PngEncoder::write: without IMWRITE_PNG_COMPRESSION the SUB filter,
+// zlib level 1 and the RLE strategy; with it that level and the default strategy;
+// IMWRITE_PNG_STRATEGY overrides the strategy. Rows in BGR(A) order, 16-bit
+// samples swapped to PNG's big-endian order.
+int write_png_file(std::FILE* f, const cv::Mat& image, int level, int strategy) {
+  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, &png_fail, &png_quiet);
+  if (!png) return d::kNotHandled;
+  png_infop info = png_create_info_struct(png);
+  if (!info) {
+    png_destroy_write_struct(&png, nullptr);
+    return d::kNotHandled;
+  }
+  std::vector<png_bytep> rows(static_cast<std::size_t>(image.rows));
+  for (int y = 0; y < image.rows; ++y) rows[static_cast<std::size_t>(y)] = const_cast<png_bytep>(image.ptr<png_byte>(y));
+  volatile int status = d::kNotHandled;
+  if (setjmp(png_jmpbuf(png)) == 0) {
+    png_init_io(png, f);
+    if (level >= 0) {
+      png_set_compression_level(png, level);
+    } else {
+      png_set_filter(png, PNG_FILTER_TYPE_BASE, PNG_FILTER_SUB);
+      png_set_compression_level(png, 1);  // Z_BEST_SPEED
+    }
+    png_set_compression_strategy(png, strategy);
+    const int ch = image.channels();
+    png_set_IHDR(png, info, static_cast<png_uint_32>(image.cols), static_cast<png_uint_32>(image.rows),
+                 image.depth() == CV_8U ? 8 : 16,
+                 ch == 1 ? PNG_COLOR_TYPE_GRAY : ch == 3 ? PNG_COLOR_TYPE_RGB : PNG_COLOR_TYPE_RGBA, PNG_INTERLACE_NONE,
+                 PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+    png_write_info(png, info);
+    png_set_bgr(png);
+    if (little_endian()) png_set_swap(png);
+    png_write_image(png, rows.data());
+    png_write_end(png, info);
+    status = d::kDone;
+  }
+  png_destroy_write_struct(&png, &info);
+  return status;
+}
+
+int imwrite_png(const std::string& path, const cv::Mat& image, const std::vector<int>& params) {
+  if (!has_extension(path, {"png"}) || image.empty() || image.dims != 2) return d::kNotHandled;
+  if (image.depth() != CV_8U && image.depth() != CV_16U) return d::kNotHandled;
+  if (image.channels() != 1 && image.channels() != 3 && image.channels() != 4) return d::kNotHandled;
+  if (params.size() % 2 != 0) return d::kNotHandled;
+  int level = -1, strategy = cv::IMWRITE_PNG_STRATEGY_RLE;
+  for (std::size_t i = 0; i < params.size(); i += 2) {
+    if (params[i] == cv::IMWRITE_PNG_COMPRESSION) {
+      strategy = cv::IMWRITE_PNG_STRATEGY_DEFAULT;
+      level = std::clamp(params[i + 1], 0, 9);
+    } else if (params[i] == cv::IMWRITE_PNG_STRATEGY) {
+      strategy = std::clamp(params[i + 1], 0, static_cast<int>(cv::IMWRITE_PNG_STRATEGY_FIXED));
+    } else {
+      return d::kNotHandled;  // bilevel, or a parameter of another format
+    }
+  }
+  int status = d::kNotHandled;
+  {
+    File f(path, "wb");
+    if (!f.f) return d::kNotHandled;  // OpenCV then fails the same way and reports it
+    status = write_png_file(f.f, image, level, strategy);
+    if (status == d::kDone && (std::fflush(f.f) != 0 || std::ferror(f.f))) status = d::kNotHandled;
+  }
+  if (status != d::kDone) std::remove(path.c_str());
+  return status;
+}
+
+const d::ImageIoApi kApi{d::kImageIoApiVersion, &imread, &imwrite_png};
+}  // namespace
+
+extern "C" __attribute__((visibility("default"))) const d::ImageIoApi* shakelab_imageio_api_v1() { return &kApi; }
