@@ -28,35 +28,49 @@ void ValidationOptions::validate() const {
 }
 
 namespace {
-double median(std::vector<double>& v) {
-  const std::size_t m = v.size() / 2;
-  if (v.size() <= 32) {
-    // Neighbourhoods hold at most 24 values: an insertion sort beats nth_element
-    // there (this runs several times per vector per pass). Same value either way.
-    for (std::size_t i = 1; i < v.size(); ++i) {
-      const double x = v[i];
-      std::size_t j = i;
-      for (; j > 0 && v[j - 1] > x; --j) v[j] = v[j - 1];
-      v[j] = x;
+// Neighbourhoods hold at most (2 * 5 + 1)^2 - 1 = 120 values (cluster_radius <= 5).
+constexpr int kMaxNeighbours = 120;
+
+// Sorts v[0..n) ascending. Medians run several times per vector per pass on
+// neighbourhoods of 8 (3x3) and 24 (5x5) values: the 8 of an interior 3x3
+// neighbourhood go through Batcher's 19-comparator network (branch-free min/max),
+// the rest through an insertion sort (faster than std::sort at these sizes). The
+// sorted values, hence every median, are the same as with any other sort.
+void sort_small(float* v, int n) {
+  if (n == 8) {
+    static constexpr int kNet[19][2] = {{0, 2}, {1, 3}, {4, 6}, {5, 7}, {0, 4}, {1, 5}, {2, 6}, {3, 7}, {0, 1}, {2, 3},
+                                        {4, 5}, {6, 7}, {2, 4}, {3, 5}, {1, 4}, {3, 6}, {1, 2}, {3, 4}, {5, 6}};
+    for (const auto& c : kNet) {
+      const float a = v[c[0]], b = v[c[1]];
+      v[c[0]] = std::min(a, b);
+      v[c[1]] = std::max(a, b);
     }
-    return v.size() % 2 == 1 ? v[m] : 0.5 * (v[m - 1] + v[m]);
+    return;
   }
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(m), v.end());
-  double hi = v[m];
-  if (v.size() % 2 == 1) return hi;
-  const double lo = *std::max_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(m));
-  return 0.5 * (lo + hi);
+  for (int i = 1; i < n; ++i) {
+    const float x = v[i];
+    int j = i;
+    for (; j > 0 && v[j - 1] > x; --j) v[j] = v[j - 1];
+    v[j] = x;
+  }
+}
+
+// Median of v[0..n) sorted ascending (n >= 1), the mean of the middle two in double.
+double median_sorted(const float* v, int n) {
+  const int m = n / 2;
+  return n % 2 == 1 ? v[m] : 0.5 * (static_cast<double>(v[m - 1]) + static_cast<double>(v[m]));
 }
 
 // Median of |s_k - m| for s sorted ascending (m its median): merge of the two
-// ascending runs m - s_k (k < p, read backwards) and s_k - m (k >= p).
-double median_of_residuals(const std::vector<double>& s, double m) {
-  const std::size_t n = s.size(), want = n / 2;
-  std::size_t p = 0;
+// ascending runs m - s_k (k < p, read backwards) and s_k - m (k >= p). Same value
+// as sorting the residuals.
+double median_of_residuals(const float* s, int n, double m) {
+  const int want = n / 2;
+  int p = 0;
   while (p < n && s[p] < m) ++p;
-  std::size_t l = p, r = p;  // next on the left: s[l - 1]; on the right: s[r]
+  int l = p, r = p;  // next on the left: s[l - 1]; on the right: s[r]
   double prev = 0, cur = 0;
-  for (std::size_t k = 0; k <= want; ++k) {
+  for (int k = 0; k <= want; ++k) {
     prev = cur;
     const bool take_left = l > 0 && (r >= n || std::abs(s[l - 1] - m) <= std::abs(s[r] - m));
     cur = take_left ? std::abs(s[--l] - m) : std::abs(s[r++] - m);
@@ -64,62 +78,48 @@ double median_of_residuals(const std::vector<double>& s, double m) {
   return n % 2 == 1 ? cur : 0.5 * (prev + cur);
 }
 
-// Median of the kValid neighbours within `radius` (self excluded); false if none.
-bool neighbour_median(const VectorField& f, int ix, int iy, int radius, double& mu, double& mv,
-                      std::vector<double>& nu, std::vector<double>& nv) {
-  nu.clear();
-  nv.clear();
-  for (int dy = -radius; dy <= radius; ++dy)
-    for (int dx = -radius; dx <= radius; ++dx) {
-      const int jx = ix + dx, jy = iy + dy;
-      if ((!dx && !dy) || jx < 0 || jy < 0 || jx >= f.nx || jy >= f.ny) continue;
+// The u and v of the kValid neighbours within `radius` (self excluded) into nu, nv
+// (kMaxNeighbours each); returns how many.
+int gather_valid(const VectorField& f, int ix, int iy, int radius, float* nu, float* nv) {
+  int n = 0;
+  const int y0 = std::max(0, iy - radius), y1 = std::min(f.ny - 1, iy + radius);
+  const int x0 = std::max(0, ix - radius), x1 = std::min(f.nx - 1, ix + radius);
+  for (int jy = y0; jy <= y1; ++jy)
+    for (int jx = x0; jx <= x1; ++jx) {
+      if (jx == ix && jy == iy) continue;
       const std::size_t j = f.at(jx, jy);
       if (f.flag[j] != Flag::kValid) continue;
-      nu.push_back(f.u[j]);
-      nv.push_back(f.v[j]);
+      nu[n] = f.u[j];
+      nv[n++] = f.v[j];
     }
-  if (nu.empty()) return false;
-  mu = median(nu);
-  mv = median(nv);
+  return n;
+}
+
+// Median of the kValid neighbours within `radius` (self excluded); false if none.
+bool neighbour_median(const VectorField& f, int ix, int iy, int radius, double& mu, double& mv) {
+  float nu[kMaxNeighbours], nv[kMaxNeighbours];
+  const int n = gather_valid(f, ix, iy, radius, nu, nv);
+  if (n == 0) return false;
+  sort_small(nu, n);
+  sort_small(nv, n);
+  mu = median_sorted(nu, n);
+  mv = median_sorted(nv, n);
   return true;
 }
 
 // Normalised median residual of vector (ix, iy) against its kValid neighbours within
 // `radius`: max over u and v of |u - u_med| / (r_med + eps). Negative when fewer than
 // two neighbours (nothing to compare with).
-double median_residual(const VectorField& f, int ix, int iy, int radius, double eps, std::vector<double>& nu,
-                       std::vector<double>& nv, std::vector<double>& ru, std::vector<double>& rv) {
-  nu.clear();
-  nv.clear();
-  for (int dy = -radius; dy <= radius; ++dy)
-    for (int dx = -radius; dx <= radius; ++dx) {
-      if (!dx && !dy) continue;
-      const int jx = ix + dx, jy = iy + dy;
-      if (jx < 0 || jy < 0 || jx >= f.nx || jy >= f.ny) continue;
-      const std::size_t j = f.at(jx, jy);
-      if (f.flag[j] != Flag::kValid) continue;
-      nu.push_back(f.u[j]);
-      nv.push_back(f.v[j]);
-    }
-  if (nu.size() < 2) return -1;
-  ru = nu;
-  rv = nv;
-  const double mu = median(ru), mv = median(rv);
-  double rmu, rmv;
-  if (nu.size() <= 32) {
-    // median() sorted ru and rv: the residuals |x - median| of a sorted list are two
-    // sorted runs (left of the median, read backwards, and right of it), so their
-    // median is found by merging, without a second sort. Same values as sorting.
-    rmu = median_of_residuals(ru, mu);
-    rmv = median_of_residuals(rv, mv);
-  } else {
-    for (std::size_t k = 0; k < nu.size(); ++k) {
-      ru[k] = std::abs(nu[k] - mu);
-      rv[k] = std::abs(nv[k] - mv);
-    }
-    rmu = median(ru);
-    rmv = median(rv);
-  }
+double median_residual(const VectorField& f, int ix, int iy, int radius, double eps) {
+  float nu[kMaxNeighbours], nv[kMaxNeighbours];
+  const int n = gather_valid(f, ix, iy, radius, nu, nv);
+  if (n < 2) return -1;
+  sort_small(nu, n);
+  sort_small(nv, n);
+  const double mu = median_sorted(nu, n), mv = median_sorted(nv, n);
+  // The residuals |x - median| of a sorted list are two sorted runs: their median by
+  // merging, without a second sort.
+  const double rmu = median_of_residuals(nu, n, mu), rmv = median_of_residuals(nv, n, mv);
   const std::size_t i = f.at(ix, iy);
   return std::max(std::abs(f.u[i] - mu) / (rmu + eps), std::abs(f.v[i] - mv) / (rmv + eps));
 }
@@ -139,7 +139,7 @@ void reject(VectorField& f, std::size_t i) {
 // vectors in a cascade; measured: shear 0.1 px/px, RMS 0.024 -> 0.6 px). One sweep
 // otherwise. Returns the number rejected.
 std::size_t median_pass(VectorField& f, int radius, double threshold, double eps, bool iterative) {
-  std::vector<double> res(f.size(), -1.0), nu, nv, ru, rv;
+  std::vector<double> res(f.size(), -1.0);
   std::vector<std::uint8_t> suspect(f.size(), 0);
   for (std::size_t i = 0; i < f.size(); ++i) suspect[i] = f.flag[i] == Flag::kValid;
   std::size_t rejected = 0;
@@ -150,7 +150,7 @@ std::size_t median_pass(VectorField& f, int radius, double threshold, double eps
     for (int iy = 0; iy < f.ny; ++iy)
       for (int ix = 0; ix < f.nx; ++ix) {
         const std::size_t i = f.at(ix, iy);
-        res[i] = (suspect[i] && f.flag[i] == Flag::kValid) ? median_residual(f, ix, iy, radius, eps, nu, nv, ru, rv)
+        res[i] = (suspect[i] && f.flag[i] == Flag::kValid) ? median_residual(f, ix, iy, radius, eps)
                                                             : -1.0;
         suspect[i] = res[i] > threshold;
         any = any || suspect[i];
@@ -208,7 +208,6 @@ std::size_t detect_outliers(VectorField& f, const ValidationOptions& opt) {
 }
 
 void replace_outliers(VectorField& f, const ValidationOptions&) {
-  std::vector<double> nu, nv;
   std::vector<Flag> flags = f.flag;
   std::vector<float> u = f.u, v = f.v;
   for (int iy = 0; iy < f.ny; ++iy)
@@ -216,7 +215,7 @@ void replace_outliers(VectorField& f, const ValidationOptions&) {
       const std::size_t i = f.at(ix, iy);
       if (f.flag[i] != Flag::kInvalid) continue;
       double mu, mv;
-      if (!neighbour_median(f, ix, iy, 1, mu, mv, nu, nv)) continue;
+      if (!neighbour_median(f, ix, iy, 1, mu, mv)) continue;
       u[i] = static_cast<float>(mu);
       v[i] = static_cast<float>(mv);
       flags[i] = Flag::kReplaced;
@@ -315,7 +314,7 @@ MatchSummary image_match_check(const vision::Image<float>& a, const vision::Imag
   if (!(opt.match_margin > 0) || f.size() == 0) return sum;
   const int n = f.window_px;
   // Whether some candidate beats vector i's current value by more than the margin.
-  const auto beaten = [&](std::size_t i, std::vector<double>& nu, std::vector<double>& nv) {
+  const auto beaten = [&](std::size_t i) {
     const int ix = static_cast<int>(i % static_cast<std::size_t>(f.nx)), iy = static_cast<int>(i / static_cast<std::size_t>(f.nx));
     const double u0 = f.u[i], v0 = f.v[i];
     const double xc = f.x_px[static_cast<std::size_t>(ix)], yc = f.y_px[static_cast<std::size_t>(iy)];
@@ -329,8 +328,8 @@ MatchSummary image_match_check(const vision::Image<float>& a, const vision::Imag
       if (q < cand.u.size() && std::isfinite(cand.u[q]) && std::isfinite(cand.v[q])) c.emplace_back(cand.u[q], cand.v[q]);
     }
     double mu, mv;
-    if (neighbour_median(f, ix, iy, 1, mu, mv, nu, nv)) c.emplace_back(mu, mv);
-    if (neighbour_median(f, ix, iy, 2, mu, mv, nu, nv)) c.emplace_back(mu, mv);
+    if (neighbour_median(f, ix, iy, 1, mu, mv)) c.emplace_back(mu, mv);
+    if (neighbour_median(f, ix, iy, 2, mu, mv)) c.emplace_back(mu, mv);
     c.emplace_back(0.0, 0.0);
     for (const auto& [cu, cv] : c) {
       if (std::hypot(cu - u0, cv - v0) < 0.5) continue;
@@ -343,9 +342,8 @@ MatchSummary image_match_check(const vision::Image<float>& a, const vision::Imag
     out.assign(f.size(), 0);
     std::atomic<std::size_t> next{0};
     parallel(std::max(1, threads), [&] {
-      std::vector<double> nu, nv;
       for (std::size_t i; (i = next.fetch_add(1)) < f.size();)
-        if (f.flag[i] == which) out[i] = beaten(i, nu, nv) ? 1 : 0;
+        if (f.flag[i] == which) out[i] = beaten(i) ? 1 : 0;
     });
   };
   sum.checked = f.count(Flag::kValid) + f.count(Flag::kReplaced);
