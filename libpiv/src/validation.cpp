@@ -7,6 +7,10 @@
 #include <cmath>
 #include <string>
 #include <thread>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+#include <limits>
 
 #include "shakelab/vision/error.hpp"
 
@@ -31,28 +35,61 @@ namespace {
 // Neighbourhoods hold at most (2 * 5 + 1)^2 - 1 = 120 values (cluster_radius <= 5).
 constexpr int kMaxNeighbours = 120;
 
-// Sorts v[0..n) ascending. Medians run several times per vector per pass on
-// neighbourhoods of 8 (3x3) and 24 (5x5) values: the 8 of an interior 3x3
-// neighbourhood go through Batcher's 19-comparator network (branch-free min/max),
-// the rest through an insertion sort (faster than std::sort at these sizes). The
-// sorted values, hence every median, are the same as with any other sort.
-void sort_small(float* v, int n) {
-  if (n == 8) {
-    static constexpr int kNet[19][2] = {{0, 2}, {1, 3}, {4, 6}, {5, 7}, {0, 4}, {1, 5}, {2, 6}, {3, 7}, {0, 1}, {2, 3},
-                                        {4, 5}, {6, 7}, {2, 4}, {3, 5}, {1, 4}, {3, 6}, {1, 2}, {3, 4}, {5, 6}};
-    for (const auto& c : kNet) {
-      const float a = v[c[0]], b = v[c[1]];
-      v[c[0]] = std::min(a, b);
-      v[c[1]] = std::max(a, b);
+// Batcher's odd-even merge sort network for 2^k inputs (Knuth, TAOCP 3, 5.3.4):
+// 19 comparators for 8, 191 for 32.
+struct Network {
+  int count = 0;
+  std::uint8_t a[191], b[191];
+  explicit Network(int n) {
+    for (int p = 1; p < n; p <<= 1)
+      for (int k = p; k >= 1; k >>= 1)
+        for (int j = k % p; j + k < n; j += 2 * k)
+          for (int i = 0; i < k && i + j + k < n; ++i)
+            if ((i + j) / (2 * p) == (i + j + k) / (2 * p)) {
+              a[count] = static_cast<std::uint8_t>(i + j);
+              b[count++] = static_cast<std::uint8_t>(i + j + k);
+            }
+  }
+};
+
+// Sorts u[0..n) and v[0..n) ascending, each on its own. Medians run several times
+// per vector per pass on neighbourhoods of 8 (3x3) and 24 (5x5) values; an
+// insertion sort there spends its time on mispredicted branches. Up to 32 values
+// are padded with +inf to 8 or 32 and sorted by a branch-free network, u and v in
+// two lanes of one SSE register (min/max per lane). The values are finite (valid
+// vectors only), so the first n sorted values, hence every median, are exactly
+// what any other sort gives. Larger neighbourhoods (cluster_radius >= 3) use an
+// insertion sort.
+void sort_pair(float* u, float* v, int n) {
+#if defined(__SSE2__)
+  if (n <= 32) {
+    static const Network net8(8), net32(32);
+    const Network& net = n <= 8 ? net8 : net32;
+    const int m = n <= 8 ? 8 : 32;
+    constexpr float kInf = std::numeric_limits<float>::infinity();
+    __m128 x[32];
+    for (int i = 0; i < m; ++i) x[i] = i < n ? _mm_setr_ps(u[i], v[i], 0.0f, 0.0f) : _mm_set1_ps(kInf);
+    for (int c = 0; c < net.count; ++c) {
+      const __m128 p = x[net.a[c]], q = x[net.b[c]];
+      x[net.a[c]] = _mm_min_ps(p, q);
+      x[net.b[c]] = _mm_max_ps(p, q);
+    }
+    alignas(16) float lanes[4];
+    for (int i = 0; i < n; ++i) {
+      _mm_store_ps(lanes, x[i]);
+      u[i] = lanes[0];
+      v[i] = lanes[1];
     }
     return;
   }
-  for (int i = 1; i < n; ++i) {
-    const float x = v[i];
-    int j = i;
-    for (; j > 0 && v[j - 1] > x; --j) v[j] = v[j - 1];
-    v[j] = x;
-  }
+#endif
+  for (float* w : {u, v})
+    for (int i = 1; i < n; ++i) {
+      const float t = w[i];
+      int j = i;
+      for (; j > 0 && w[j - 1] > t; --j) w[j] = w[j - 1];
+      w[j] = t;
+    }
 }
 
 // Median of v[0..n) sorted ascending (n >= 1), the mean of the middle two in double.
@@ -100,8 +137,7 @@ bool neighbour_median(const VectorField& f, int ix, int iy, int radius, double& 
   float nu[kMaxNeighbours], nv[kMaxNeighbours];
   const int n = gather_valid(f, ix, iy, radius, nu, nv);
   if (n == 0) return false;
-  sort_small(nu, n);
-  sort_small(nv, n);
+  sort_pair(nu, nv, n);
   mu = median_sorted(nu, n);
   mv = median_sorted(nv, n);
   return true;
@@ -114,8 +150,7 @@ double median_residual(const VectorField& f, int ix, int iy, int radius, double 
   float nu[kMaxNeighbours], nv[kMaxNeighbours];
   const int n = gather_valid(f, ix, iy, radius, nu, nv);
   if (n < 2) return -1;
-  sort_small(nu, n);
-  sort_small(nv, n);
+  sort_pair(nu, nv, n);
   const double mu = median_sorted(nu, n), mv = median_sorted(nv, n);
   // The residuals |x - median| of a sorted list are two sorted runs: their median by
   // merging, without a second sort.
