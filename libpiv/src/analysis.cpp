@@ -321,16 +321,27 @@ namespace {
 constexpr float kPole = -0.26794919243f;  // sqrt(3) - 2
 constexpr int kInitTerms = 13;            // |z|^13 < 1e-7: the truncated causal sum is exact in float
 
-void prefilter_line(float* c, int n) {
+// The filter along rows (gain (1 - z)(1 - 1/z) = 6, causal initial value from the
+// first kInitTerms samples, causal recursion, mirror end, anticausal recursion) on
+// up to 8 rows at once, the same operations per row in the same order: the two
+// recursions are chains of dependent multiply-adds, and interleaving
+// independent rows hides their latency (one row at a time ran at one element per
+// add latency).
+void prefilter_rows(float* const* r, int count, int n) {
   if (n < 2) return;
   const float z = kPole;
-  for (int k = 0; k < n; ++k) c[k] *= 6.0f;  // gain (1 - z)(1 - 1/z)
-  float sum = c[0], zk = z;
-  for (int k = 1; k < std::min(n, kInitTerms); ++k, zk *= z) sum += zk * c[k];
-  c[0] = sum;
-  for (int k = 1; k < n; ++k) c[k] += z * c[k - 1];
-  c[n - 1] = z / (z * z - 1) * (c[n - 1] + z * c[n - 2]);
-  for (int k = n - 2; k >= 0; --k) c[k] = z * (c[k + 1] - c[k]);
+  for (int j = 0; j < count; ++j) {
+    float* c = r[j];
+    for (int k = 0; k < n; ++k) c[k] *= 6.0f;
+    float sum = c[0], zk = z;
+    for (int k = 1; k < std::min(n, kInitTerms); ++k, zk *= z) sum += zk * c[k];
+    c[0] = sum;
+  }
+  for (int k = 1; k < n; ++k)
+    for (int j = 0; j < count; ++j) r[j][k] += z * r[j][k - 1];
+  for (int j = 0; j < count; ++j) r[j][n - 1] = z / (z * z - 1) * (r[j][n - 1] + z * r[j][n - 2]);
+  for (int k = n - 2; k >= 0; --k)
+    for (int j = 0; j < count; ++j) r[j][k] = z * (r[j][k + 1] - r[j][k]);
 }
 
 void prefilter_columns(FloatImage& c) {
@@ -370,7 +381,13 @@ void prefilter_columns(FloatImage& c) {
 void bspline_prefilter(const FloatImage& img, FloatImage& coeffs) {
   coeffs.resize(img.width(), img.height());  // reuses the allocation
   std::copy(img.data(), img.data() + img.size(), coeffs.data());
-  for (int y = 0; y < coeffs.height(); ++y) prefilter_line(coeffs.row(y), coeffs.width());
+  constexpr int kRows = 8;
+  for (int y = 0; y < coeffs.height(); y += kRows) {
+    float* rows[kRows];
+    const int count = std::min(kRows, coeffs.height() - y);
+    for (int j = 0; j < count; ++j) rows[j] = coeffs.row(y + j);
+    prefilter_rows(rows, count, coeffs.width());
+  }
   prefilter_columns(coeffs);
 }
 
