@@ -98,19 +98,24 @@ double median_sorted(const float* v, int n) {
   return n % 2 == 1 ? v[m] : 0.5 * (static_cast<double>(v[m - 1]) + static_cast<double>(v[m]));
 }
 
-// Median of |s_k - m| for s sorted ascending (m its median): merge of the two
+// Median of |s_k - m| for s[0..n) sorted ascending (m its median): merge of the two
 // ascending runs m - s_k (k < p, read backwards) and s_k - m (k >= p). Same value
-// as sorting the residuals.
+// as sorting the residuals. s[-1] = -inf and s[n] = +inf must be there as
+// sentinels (residual +inf: never taken while the other run has values), so the
+// walk has no bounds tests and its one data-dependent choice needs no branch.
 double median_of_residuals(const float* s, int n, double m) {
   const int want = n / 2;
   int p = 0;
-  while (p < n && s[p] < m) ++p;
-  int l = p, r = p;  // next on the left: s[l - 1]; on the right: s[r]
+  for (int k = 0; k < n; ++k) p += s[k] < m;  // s is sorted: the first p lie below m
+  int l = p - 1, r = p;                       // next on the left: s[l]; on the right: s[r]
   double prev = 0, cur = 0;
   for (int k = 0; k <= want; ++k) {
     prev = cur;
-    const bool take_left = l > 0 && (r >= n || std::abs(s[l - 1] - m) <= std::abs(s[r] - m));
-    cur = take_left ? std::abs(s[--l] - m) : std::abs(s[r++] - m);
+    const double left = std::abs(s[l] - m), right = std::abs(s[r] - m);
+    const bool take_left = left <= right;
+    cur = take_left ? left : right;
+    l -= take_left;
+    r += !take_left;
   }
   return n % 2 == 1 ? cur : 0.5 * (prev + cur);
 }
@@ -147,10 +152,15 @@ bool neighbour_median(const VectorField& f, int ix, int iy, int radius, double& 
 // `radius`: max over u and v of |u - u_med| / (r_med + eps). Negative when fewer than
 // two neighbours (nothing to compare with).
 double median_residual(const VectorField& f, int ix, int iy, int radius, double eps) {
-  float nu[kMaxNeighbours], nv[kMaxNeighbours];
+  // Values in [1, n], sentinels at 0 and n + 1 (median_of_residuals).
+  float su[kMaxNeighbours + 2], sv[kMaxNeighbours + 2];
+  float* const nu = su + 1;
+  float* const nv = sv + 1;
   const int n = gather_valid(f, ix, iy, radius, nu, nv);
   if (n < 2) return -1;
   sort_pair(nu, nv, n);
+  su[0] = sv[0] = -std::numeric_limits<float>::infinity();
+  nu[n] = nv[n] = std::numeric_limits<float>::infinity();
   const double mu = median_sorted(nu, n), mv = median_sorted(nv, n);
   // The residuals |x - median| of a sorted list are two sorted runs: their median by
   // merging, without a second sort.
@@ -275,6 +285,12 @@ inline void keys_weights(double t, double* c) {
 // n + 3 rows needed, then 4 down the columns (8 multiply-adds per sample instead of
 // 16; the sums are formed in the same order as the 4x4 loop, so the values are the
 // same).
+// Built twice, for AVX2 (four doubles per operation instead of two) and for baseline
+// x86-64, chosen at load time (GCC function multi-versioning). AVX2 without FMA:
+// the same multiplies and adds in the same order, so the same values either way.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+__attribute__((target_clones("avx2", "default")))
+#endif
 void sample_window(const vision::Image<float>& img, double xc, double yc, double sx, double sy, int n, double* out) {
   const double x0 = xc - 0.5 * n + 0.5 + sx - 0.5, y0 = yc - 0.5 * n + 0.5 + sy - 0.5;  // pixel-centre -> index
   const double fx = std::floor(x0), fy = std::floor(y0);
