@@ -117,16 +117,30 @@ double extract(const FloatImage& img, int x0, int y0, int n, float* w) {
   constexpr int kLanes = 8;
   float s[kLanes] = {};
   const int nn = n * n;
-  for (int y = 0; y < n; ++y) {
-    const float* r = img.row(y0 + y) + x0;
-    float* o = w + static_cast<std::ptrdiff_t>(y) * n;
-    for (int x = 0; x < n; ++x) o[x] = r[x];
-  }
   int k = 0;
-  for (; k + kLanes <= nn; k += kLanes)
-    for (int l = 0; l < kLanes; ++l) s[l] += w[k + l];
   float tail = 0;
-  for (; k < nn; ++k) tail += w[k];
+  if (n % kLanes == 0) {
+    // Copy and sum in one walk: with whole lanes per row, element y * n + x goes to
+    // lane x % 8 in the same order as in the flat walk below (same sums).
+    for (int y = 0; y < n; ++y) {
+      const float* r = img.row(y0 + y) + x0;
+      float* o = w + static_cast<std::ptrdiff_t>(y) * n;
+      for (int x = 0; x < n; x += kLanes)
+        for (int l = 0; l < kLanes; ++l) {
+          o[x + l] = r[x + l];
+          s[l] += r[x + l];
+        }
+    }
+  } else {
+    for (int y = 0; y < n; ++y) {
+      const float* r = img.row(y0 + y) + x0;
+      float* o = w + static_cast<std::ptrdiff_t>(y) * n;
+      for (int x = 0; x < n; ++x) o[x] = r[x];
+    }
+    for (; k + kLanes <= nn; k += kLanes)
+      for (int l = 0; l < kLanes; ++l) s[l] += w[k + l];
+    for (; k < nn; ++k) tail += w[k];
+  }
   double sum = tail;
   for (float q : s) sum += q;
   const float mean = static_cast<float>(sum / nn);
