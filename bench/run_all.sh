@@ -21,7 +21,7 @@ echo "load at start: $(uptime | sed 's/.*load average: //')"
 # Wall time of the best of 7 runs of a command, ms (start-up is a few ms: the
 # minimum is the undisturbed cost on a shared machine).
 best_ms() {
-  best=999999
+  best=999999999
   for i in 1 2 3 4 5 6 7; do
     s=$(date +%s%N); "$@" >/dev/null 2>&1 || true; e=$(date +%s%N)
     t=$(( (e - s) / 1000 ))
@@ -34,20 +34,24 @@ echo
 echo "### start-up (best of 7, wall ms)"
 "$B/shakelab" piv-synth -o "$T/small" --width 128 --height 128 --flow uniform >/dev/null
 "$B/shakelab" piv-synth -o "$T/mov" --width 1024 --height 1024 --flow rolls --frames 21 --noise 0.01 >/dev/null
-echo "| binary | shared libraries | /bin/true | --help | --help - true | one 128^2 pair piv |"
-echo "|---|---|---|---|---|---|"
+echo "| binary | shared libraries | /bin/true | --help | --help - true | one 128^2 pair piv | same, --no-pictures |"
+echo "|---|---|---|---|---|---|---|"
 for bin in "$B/shakelab" $REF; do
   libs=$(ldd "$bin" | wc -l)
   t0=$(best_ms /bin/true)
   th=$(best_ms "$bin" --help)
   tp=$(best_ms "$bin" piv "$T/small_a.png" "$T/small_b.png" -o "$T/p.h5" -q --threads 1)
-  echo "| $bin | $libs | $t0 | $th | $(echo "$th $t0" | awk '{printf "%.1f", $1 - $2}') | $tp |"
+  tn=$(best_ms "$bin" piv "$T/small_a.png" "$T/small_b.png" -o "$T/p.h5" -q --threads 1 --no-pictures)
+  echo "| $bin | $libs | $t0 | $th | $(echo "$th $t0" | awk '{printf "%.1f", $1 - $2}') | $tp | $tn |"
 done
 
-for d in "$B" $R; do
-  echo
-  echo "### PIV speed: $d"
-  "$d/bench/piv_bench" --speed-only --reps 5
+# Twice, alternating builds: on a shared machine one sample can be disturbed.
+for round in 1 2; do
+  for d in "$B" $R; do
+    echo
+    echo "### PIV speed (round $round): $d"
+    "$d/bench/piv_bench" --speed-only --reps 5
+  done
 done
 
 echo
