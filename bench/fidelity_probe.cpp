@@ -2,6 +2,7 @@
 //
 //   fidelity_probe SCENE.toml [--set KEY=VALUE]... [--periods P] [--window W] [--phases N]
 //                  [--profile OUT.csv] [--snapshots OUT.csv] [--series OUT.csv] [--png PREFIX]
+//                  [--checkpoint OUT.ckpt.h5]  (end state, for `shakelab simulate --resume` with frames)
 //
 // Runs the scene's protocol for P periods (libsim Runner, as `shakelab simulate` does)
 // and, over the last W periods, samples N phases per period (frames at N f) to measure:
@@ -60,7 +61,7 @@ int main(int argc, char** argv) try {
                          "       [--profile OUT.csv] [--snapshots OUT.csv] [--series OUT.csv]\n");
     return 2;
   }
-  std::string scene_path = argv[1], profile_csv, snap_csv, series_csv, png_prefix;
+  std::string scene_path = argv[1], profile_csv, snap_csv, series_csv, png_prefix, ckpt_path;
   std::vector<std::string> sets;
   std::int64_t periods = -1, window = 20;
   int nph = 20;
@@ -78,6 +79,7 @@ int main(int argc, char** argv) try {
     else if (a == "--snapshots") snap_csv = next();
     else if (a == "--series") series_csv = next();
     else if (a == "--png") png_prefix = next();
+    else if (a == "--checkpoint") ckpt_path = next();
     else throw Error("unknown option '" + a + "'");
   }
   if (periods >= 0) sets.push_back("run.periods=" + std::to_string(periods));
@@ -151,6 +153,9 @@ int main(int argc, char** argv) try {
     }
   };
   run.run(P, cb);
+  // The probe only observes, so this end state is the one `shakelab simulate` reaches with the
+  // same scene; resuming it with --frames-fps renders the window the probe judged.
+  if (!ckpt_path.empty()) run.write_checkpoint(ckpt_path);
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   const Stats& st = run.sim().stats();
   const auto& rows = run.period_rows();

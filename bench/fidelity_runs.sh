@@ -11,5 +11,5 @@ probe="$root/build/release/bench/fidelity_probe"
 {
   echo "# $(date -u +%FT%TZ) fidelity_probe $scene --periods $periods --window ${WINDOW:-20} $*"
   /usr/bin/time -f "# wall %e s, cpu %U s" nice -n 10 "$probe" "$root/$scene" --periods "$periods" --window "${WINDOW:-20}" \
-    --profile "$out/$name.profile.csv" --snapshots "$out/$name.snap.csv" --series "$out/$name.series.csv" --png "$out/$name" "$@" 2>&1
+    --profile "$out/$name.profile.csv" --snapshots "$out/$name.snap.csv" --series "$out/$name.series.csv" --png "$out/$name" --checkpoint "$out/$name.ckpt.h5" "$@" 2>&1
 } > "$out/$name.txt"

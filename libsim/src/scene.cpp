@@ -50,6 +50,10 @@ const std::vector<Key>& schema() {
       {"collisions.wall.e_n", T::kDouble, "0.95"},
       {"collisions.wall.e_t", T::kDouble, "0.95"},
       {"collisions.wall.mu", T::kDouble, "0.1"},
+      // Default: collisions.wall's value (parse_scene copies it when the key is not given).
+      {"collisions.front_back.e_n", T::kDouble, "0.95"},
+      {"collisions.front_back.e_t", T::kDouble, "0.95"},
+      {"collisions.front_back.mu", T::kDouble, "0.1"},
       {"fill.glass_layers", T::kDouble, "1.5"},
       {"fill.steel_layers", T::kDouble, "1.5"},
       {"fill.packing_fraction", T::kDouble, "0.6"},
@@ -211,6 +215,7 @@ SystemConfig Scene::system() const {
   auto law = [](const PairParams& p) { return ContactLaw{p.e_n, p.e_t, p.mu}; };
   c.pair_law = {law(glass_glass), law(steel_steel), law(steel_glass)};
   c.wall_law = law(wall);
+  c.front_back_law = law(front_back);
   c.tc_s = tc_s;
   c.drive.amplitude_m = amplitude_m();
   c.drive.shake_hz = shake_hz();
@@ -240,11 +245,13 @@ Scene parse_scene(const std::string& toml_text, const std::string& source,
   for (const auto& k : schema()) set_path(tbl, k.name, *toml::parse(std::string("v = ") + k.def).get("v"));
   std::vector<std::pair<std::string, const toml::node*>> given;
   leaves(user, "", given);
+  std::vector<std::string> explicit_keys;  // given in the file or by --set
   for (const auto& [name, node] : given) {
     const Key* k = find_key(name);
     if (!k) throw Error(where + ": unknown key '" + name + "'" + suggestion(name));
     check_type(*node, *k, where);
     set_path(tbl, name, *node);
+    explicit_keys.push_back(name);
   }
   for (const auto& o : overrides) {
     const auto eq = o.find('=');
@@ -272,6 +279,14 @@ Scene parse_scene(const std::string& toml_text, const std::string& source,
     }
     check_type(*v.get("v"), *find_key(name), "--set " + o);
     set_path(tbl, name, *v.get("v"));
+    explicit_keys.push_back(name);
+  }
+  // The front/back walls follow collisions.wall unless told otherwise (the study
+  // states one law for all walls); the canonical scene then holds the values used.
+  for (const char* leaf : {"e_n", "e_t", "mu"}) {
+    const std::string fb = std::string("collisions.front_back.") + leaf;
+    if (std::find(explicit_keys.begin(), explicit_keys.end(), fb) == explicit_keys.end())
+      set_path(tbl, fb, *tbl.at_path(std::string("collisions.wall.") + leaf).node());
   }
   Scene s;
   s.seed = get_i(tbl, "seed");
@@ -316,6 +331,7 @@ Scene parse_scene(const std::string& toml_text, const std::string& source,
   pair("steel_steel", s.steel_steel);
   pair("steel_glass", s.steel_glass);
   pair("wall", s.wall);
+  pair("front_back", s.front_back);
   s.glass_layers = get_d(tbl, "fill.glass_layers");
   s.steel_layers = get_d(tbl, "fill.steel_layers");
   s.packing_fraction = get_d(tbl, "fill.packing_fraction");
@@ -442,7 +458,14 @@ std::string scene_difference(const std::string& a, const std::string& b) {
   for (const auto& k : schema()) {
     const std::string name = k.name;
     if (name == "run.periods" || name.rfind("output.", 0) == 0) continue;
-    const auto na = ta.at_path(name), nb = tb.at_path(name);
+    // A scene stored before collisions.front_back existed used collisions.wall there.
+    const auto at = [&name](const toml::table& t) {
+      auto n = t.at_path(name);
+      if (!n.node() && name.rfind("collisions.front_back.", 0) == 0)
+        n = t.at_path("collisions.wall." + name.substr(std::string("collisions.front_back.").size()));
+      return n;
+    };
+    const auto na = at(ta), nb = at(tb);
     const std::string ra = na.node() ? render(*na.node()) : "(absent)";
     const std::string rb = nb.node() ? render(*nb.node()) : "(absent)";
     if (ra != rb) return name + ": " + ra + " vs " + rb;

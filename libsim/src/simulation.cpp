@@ -52,6 +52,7 @@ void SystemConfig::validate() const {
   check_law(pair_law[1], "pair_law[1-1]");
   check_law(pair_law[2], "pair_law[0-1]");
   check_law(wall_law, "wall_law");
+  if (front_back_law) check_law(*front_back_law, "front_back_law");
   if (!(tc_s >= 0)) throw Error("tc_s = " + num(tc_s) + ": must be >= 0");
   if (!(drive.amplitude_m >= 0)) throw Error("drive.amplitude_m = " + num(drive.amplitude_m) + ": must be >= 0");
   if (!(drive.shake_hz >= 0)) throw Error("drive.shake_hz = " + num(drive.shake_hz) + ": must be >= 0");
@@ -437,7 +438,9 @@ void Simulation::collide_wall(int i, int wall) {
   const double ke_before = kinetic_energy(a);
   const CollisionOutcome out =
       collide({&a.v, &a.w, 1.0 / cfg_.mass_kg[static_cast<std::size_t>(a.species)], radius_},
-              {nullptr, &dummy_w, 0.0, 0.0}, normals[wall], cfg_.wall_law, cfg_.inertia_factor, tc,
+              {nullptr, &dummy_w, 0.0, 0.0}, normals[wall],
+              (wall == kWallY0 || wall == kWallY1) && cfg_.front_back_law ? *cfg_.front_back_law : cfg_.wall_law,
+              cfg_.inertia_factor, tc,
               floor_speed, {0, 0, vb});
   // The whole box moves with (0, 0, v_box): its force does work J . v_wall on the
   // particle (side walls too, through friction); what is lost is the kinetic energy

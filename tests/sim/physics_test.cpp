@@ -4,6 +4,8 @@
 
 #include <cmath>
 #include <cstdio>
+#include <optional>
+#include <utility>
 
 #include "shakelab/sim/sim.hpp"
 #include "sim_test_util.hpp"
@@ -183,6 +185,63 @@ TEST(Physics, EnergyBudgetCloses) {
     // Sums of ~1e6 terms of ~1e-9 J each with relative round-off 1e-16, plus the
     // potential energy's m g z at z ~ 1e-3 m: 1e-9 of the work is generous.
     EXPECT_NEAR(e1 - e0, work - loss, 1e-9 * work);
+  }
+}
+
+// The front/back walls (y = 0, D) have their own contact law when one is set
+// (scene keys collisions.front_back.*), and the other walls keep wall_law; unset,
+// every wall uses wall_law. Hand values: a sphere at rest in spin hits a wall head-on
+// at speed 2 with a tangential speed 1 (no gravity, no drive).
+TEST(Physics, FrontBackWallsHaveTheirOwnLaw) {
+  const ContactLaw side{0.9, 0.95, 0.1}, front_back{0.5, 0.95, 0.3};
+  // One collision of one sphere moving with velocity v from the box centre; returns
+  // the velocity after the first wall collision and which wall it was.
+  const auto first_wall_hit = [](const std::optional<ContactLaw>& fb, const ContactLaw& wall, Vec3 v) {
+    SystemConfig c;
+    c.gravity_m_s2 = 0;
+    c.wall_law = wall;
+    c.front_back_law = fb;
+    Simulation sim(c);
+    sim.add_particle({c.length_m / 2, c.depth_m / 2, c.height_m / 2}, v, {0, 0, 0}, 0);
+    int which = 0;
+    sim.on_collision = [&](const CollisionRecord& r) { which = r.j; };
+    sim.start(0.0);
+    while (sim.stats().wall_collisions == 0) sim.step();
+    return std::pair{sim.particle(0).v, -1 - which};
+  };
+  // Front wall y = 0 (normal +y), g_n = -2, g_t = (1, 0, 0): J_n = m (1 + e) 2.
+  // Sticking would need J_t = m q (1 + beta0) / (1 + q) |g_t| = 0.557 m; mu J_n =
+  // 0.3 * 1.5 * 2 m = 0.9 m > 0.557 m, so it sticks: v_x' = 1 - 0.557 = 0.443.
+  // With the side law (e = 0.9, mu = 0.1): mu J_n = 0.38 m < 0.557 m, so it slides: v_x' = 0.62.
+  const double q = 0.4, stick = q * (1 + 0.95) / (1 + q);
+  {
+    const auto [v, wall] = first_wall_hit(front_back, side, {1, -2, 0});
+    EXPECT_EQ(wall, kWallY0);
+    EXPECT_NEAR(v.y, 0.5 * 2, 1e-12);
+    EXPECT_NEAR(v.x, 1 - stick, 1e-12);
+  }
+  {  // Unset: the front wall follows wall_law.
+    const auto [v, wall] = first_wall_hit(std::nullopt, side, {1, -2, 0});
+    EXPECT_EQ(wall, kWallY0);
+    EXPECT_NEAR(v.y, 0.9 * 2, 1e-12);
+    EXPECT_NEAR(v.x, 1 - 0.1 * 1.9 * 2, 1e-12);
+  }
+  {  // Back wall y = D as the front one.
+    const auto [v, wall] = first_wall_hit(front_back, side, {1, 2, 0});
+    EXPECT_EQ(wall, kWallY1);
+    EXPECT_NEAR(v.y, -0.5 * 2, 1e-12);
+  }
+  {  // A side wall (x = 0) keeps wall_law although a front/back law is set: e = 0.9,
+     // sliding with mu = 0.1 on g_t = (0, 0, 1) (|J_t| 0.38 m < 0.557 m).
+    const auto [v, wall] = first_wall_hit(front_back, side, {-2, 0, 1});
+    EXPECT_EQ(wall, kWallX0);
+    EXPECT_NEAR(v.x, 0.9 * 2, 1e-12);
+    EXPECT_NEAR(v.z, 1 - 0.1 * 1.9 * 2, 1e-12);
+  }
+  {  // The base too (no drive: a fixed plane at z = 0).
+    const auto [v, wall] = first_wall_hit(front_back, side, {0, 0, -2});
+    EXPECT_EQ(wall, kBase);
+    EXPECT_NEAR(v.z, 0.9 * 2, 1e-12);
   }
 }
 

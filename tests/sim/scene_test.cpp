@@ -50,5 +50,37 @@ TEST(Scene, UnknownKeyIsAnErrorNamingIt) {
   }
 }
 
+// collisions.front_back.* follow collisions.wall unless given (the study states one
+// law for every wall); given, they apply to the front/back walls only, and scenes
+// stored before the keys existed still match their resumed runs.
+TEST(Scene, FrontBackWallsFollowTheWallUnlessGiven) {
+  std::string a, b;
+  const Scene s = parse_scene("[collisions.wall]\nmu = 0.3\ne_n = 0.8\n", "a.toml", {}, &a);
+  EXPECT_EQ(s.front_back.mu, 0.3);
+  EXPECT_EQ(s.front_back.e_n, 0.8);
+  EXPECT_EQ(s.front_back.e_t, 0.95);
+  ASSERT_TRUE(s.system().front_back_law.has_value());
+  EXPECT_EQ(s.system().front_back_law->mu, 0.3);
+  const Scene t = parse_scene("[collisions.wall]\nmu = 0.3\ne_n = 0.8\n", "b.toml", {"collisions.front_back.mu=0.5"}, &b);
+  EXPECT_EQ(t.front_back.mu, 0.5);
+  EXPECT_EQ(t.front_back.e_n, 0.8);  // not given: still the wall's
+  EXPECT_EQ(t.wall.mu, 0.3);
+  EXPECT_EQ(scene_difference(a, b), "collisions.front_back.mu: 0.3 vs 0.5");
+  // A --set of the wall moves the front/back walls with it.
+  const Scene u = parse_scene("", "c.toml", {"collisions.wall.mu=0.2"});
+  EXPECT_EQ(u.front_back.mu, 0.2);
+  // A canonical scene without the front_back table (written before it existed)
+  // describes the same physics as today's with the wall's values there.
+  std::string old_canon = a;
+  const auto at = old_canon.find("[collisions.front_back]");
+  ASSERT_NE(at, std::string::npos) << a;
+  const auto end = old_canon.find("\n\n", at);
+  old_canon.erase(at, end == std::string::npos ? std::string::npos : end - at);
+  EXPECT_EQ(old_canon.find("front_back"), std::string::npos) << old_canon;
+  EXPECT_EQ(scene_difference(old_canon, a), "");
+  EXPECT_NE(scene_difference(old_canon, b), "");
+  EXPECT_THROW(parse_scene("", "d.toml", {"collisions.front_back.mu=-1"}), Error);
+}
+
 }  // namespace
 }  // namespace shakelab::sim

@@ -37,6 +37,9 @@ struct Scene {
   // [collisions]
   PairParams glass_glass{0.95, 0.95, 0.1}, steel_steel{0.85, 0.85, 0.1}, steel_glass{0.9, 0.9, 0.1},
       wall{0.95, 0.95, 0.1};
+  // Front/back walls (y = 0, D): each key not given in the scene or by --set takes
+  // collisions.wall's value, so a scene without them behaves as before.
+  PairParams front_back{0.95, 0.95, 0.1};
   double tc_s = 1e-5;
   // [fill]
   double glass_layers = 1.5, steel_layers = 1.5;

@@ -29,6 +29,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -52,6 +53,9 @@ struct SystemConfig {
   double inertia_factor = 0.4;             // I / (m R^2): 2/5 for solid spheres
   std::array<ContactLaw, 3> pair_law{};    // 0: species 0-0, 1: 1-1, 2: 0-1
   ContactLaw wall_law{};                   // side walls, base and lid
+  // Front/back walls (y = 0, y = D), the glass plates a camera looks through; unset:
+  // wall_law. Separate so that their friction can differ from the base's (issue 10).
+  std::optional<ContactLaw> front_back_law;
   double tc_s = 0.0;                       // TC model duration; 0 = off
   QueueKind queue = QueueKind::kHeap;
   NeighborSearch search = NeighborSearch::kCells;
