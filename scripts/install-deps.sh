@@ -2,7 +2,7 @@
 # Installs the Debian 12 packages shakelab builds against (only those missing).
 set -euo pipefail
 pkgs=(build-essential cmake ninja-build pkg-config
-      libopencv-dev libeigen3-dev libfftw3-dev libhdf5-dev
+      libopencv-dev libeigen3-dev libfftw3-dev libhdf5-dev zlib1g-dev
       libgtest-dev libbenchmark-dev libcli11-dev libtomlplusplus-dev
       slurm-wlm munge  # the one-node cluster of the sweep tests (scripts/slurm-local.sh)
       clang)           # the libFuzzer targets (tests/fuzz, issue 15)

@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "common.hpp"
+#include "guard.hpp"
 #include "frame_loop.hpp"
 #include "piv_picture.hpp"
 #include "shakelab/piv/analysis.hpp"
@@ -276,7 +277,7 @@ std::string write_piv_summary(const CompareOpts& o, const Panel& pe, const Panel
                "compare: mean PIV fields (px per output frame, y down), median over valid vectors: "
                "experiment u = %.3f v = %.3f; simulation u = %.3f v = %.3f\n",
                ue, ve, us, vs);
-  const std::string png = !o.piv_png.empty() ? o.piv_png : (o.no_pictures ? "" : sibling(o.output, "_piv.png"));
+  const std::string png = !o.piv_png.empty() ? o.piv_png : (o.no_pictures ? "" : side_output_path("compare", "--piv-png", o.output));
   if (png.empty()) return png;
   // One arrow scale for both (auto from each field would make equal speeds look
   // different): that of the faster of the two.
@@ -298,7 +299,7 @@ std::string write_piv_summary(const CompareOpts& o, const Panel& pe, const Panel
 std::string write_profiles_png(const CompareOpts& o, const vision::ProfileStatistics& stat_e,
                                const vision::ProfileStatistics& stat_s, double d_e, const sim::Camera& cam,
                                std::int64_t n) {
-  const std::string png = !o.profiles_png.empty() ? o.profiles_png : (o.no_pictures ? "" : sibling(o.output, "_profiles.png"));
+  const std::string png = !o.profiles_png.empty() ? o.profiles_png : (o.no_pictures ? "" : side_output_path("compare", "--profiles", o.output));
   if (png.empty()) return png;
   LinePlot p;
   p.title = "Time-averaged strip profiles, " + fmt("%.3g", o.strip_center_d) + " d above the base, " +

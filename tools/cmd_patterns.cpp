@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "common.hpp"
+#include "guard.hpp"
 #include "frame_loop.hpp"
 #include "shakelab/piv/field_io.hpp"
 #include "shakelab/sim/sim_file.hpp"
@@ -273,7 +274,7 @@ void run_patterns(PatternsOpts o) {
     vision::write_patterns(h5, r, prof, o.a.patterns, summary);
     h5.close();
   }
-  const std::string plot = !o.plot.empty() ? o.plot : (o.no_pictures ? "" : sibling(o.output, ".png"));
+  const std::string plot = !o.plot.empty() ? o.plot : (o.no_pictures ? "" : side_output_path("patterns", "--plot", o.output));
   if (!plot.empty()) {
     cv::Mat mean8;
     sum.convertTo(mean8, CV_8U, 255.0 / (max_level * an.frames()));

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "common.hpp"
+#include "guard.hpp"
 #include "shakelab/sim/sweep.hpp"
 #include "shakelab/tools/plot.hpp"
 #include "shakelab/vision/error.hpp"
@@ -257,7 +258,6 @@ void run_phase_diagram(const DiagramOpts& o) {
     yi = static_cast<int>(it - d.axis_keys.begin());
   }
   const std::string y_label = yi >= 0 ? d.axis_keys[static_cast<std::size_t>(yi)] : "(no axis)";
-  const std::string base = o.output.substr(0, o.output.size() - (o.output.size() > 4 && o.output.ends_with(".png") ? 4 : 0));
   std::vector<cv::Mat> panels{pattern_panel(d, yi, y_label, o.overlay),
                               value_panel(d, yi, y_label, "Segregation delta_z", &sim::StationResult::delta_z),
                               value_panel(d, yi, y_label, "Energy ratio E_s/E_g", &sim::StationResult::energy_ratio)};
@@ -267,8 +267,8 @@ void run_phase_diagram(const DiagramOpts& o) {
   cv::Mat all;
   cv::hconcat(panels, all);
   // Drawn first: bad input (an overlay) leaves no output at all.
-  sim::write_diagram_h5(d, o.h5.empty() ? base + ".h5" : o.h5, command_line());
-  sim::write_diagram_csv(d, o.csv.empty() ? base + ".csv" : o.csv);
+  sim::write_diagram_h5(d, o.h5.empty() ? side_output_path("phase-diagram", "--h5", o.output) : o.h5, command_line());
+  sim::write_diagram_csv(d, o.csv.empty() ? side_output_path("phase-diagram", "--csv", o.output) : o.csv);
   write_png(o.output, all);
   std::printf("phase-diagram: %zu stations of '%s' -> %s (+ .h5, .csv)\n", d.points.size(), d.name.c_str(),
               o.output.c_str());

@@ -9,6 +9,7 @@
 
 #include "cli_names.hpp"
 #include "common.hpp"
+#include "guard.hpp"
 #include "frame_loop.hpp"
 #include "piv_auto_mask.hpp"
 #include "piv_picture.hpp"
@@ -346,11 +347,11 @@ void run_piv(PivCliOpts& o) {
   const bool single = writer.pairs() == 1;
   const piv::VectorField shown = single ? writer.mean().last() : writer.mean().mean();
   std::string csv = o.csv;
-  if (csv.empty() && single && !o.no_pictures) csv = sibling(o.output, ".csv");
+  if (csv.empty() && single && !o.no_pictures) csv = side_output_path("piv", "single-csv", o.output);
   if (!csv.empty()) piv::write_csv(csv, shown, "shakelab piv: " + command_line());
   std::string png;
   if (!o.no_pictures) {
-    png = sibling(o.output, single ? ".png" : "_mean.png");
+    png = side_output_path("piv", single ? "single-picture" : "mean-picture", o.output);
     const std::string title = single ? (o.ensemble ? "ensemble field" : "PIV field")
                                      : "mean of " + std::to_string(writer.pairs()) + " pairs";
     write_png(png, render_field(run.last_a, shown, title, o.arrow_scale));

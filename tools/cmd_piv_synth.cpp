@@ -5,6 +5,7 @@
 #include <opencv2/core.hpp>
 
 #include "common.hpp"
+#include "guard.hpp"
 #include "shakelab/piv/field_io.hpp"
 #include "shakelab/piv/synthetic_flow.hpp"
 #include "shakelab/vision/output_file.hpp"
@@ -39,10 +40,17 @@ void run_synth(SynthOpts& o) {
   o.f.validate();
   o.p.validate();
   if (o.truth_step_px < 1) throw Error("--truth-step-px: expected >= 1 px");
+  // All frames are rendered in memory (float accumulation + 16-bit image: 6 bytes
+  // per pixel and frame) before the PNGs are written.
+  const std::string size = "--width " + std::to_string(o.p.width_px) + " --height " + std::to_string(o.p.height_px) +
+                           " --frames " + std::to_string(o.frames);
+  const double px = static_cast<double>(o.p.width_px) * static_cast<double>(o.p.height_px);
+  require_memory(size, 6.0 * px * o.frames);
+  require_disk(size, o.output, movie_bytes_lower_bound(o.p.width_px, o.p.height_px, o.frames, o.p.bit_depth > 8 ? 2 : 1));
   const auto frames = piv::render_frames(o.f, o.p, o.frames);
   std::vector<std::string> written;
   if (o.frames == 2) {
-    written = {o.output + "_a.png", o.output + "_b.png"};
+    written = {side_output_path("piv-synth", "frame-a", o.output), side_output_path("piv-synth", "frame-b", o.output)};
   } else {
     for (int k = 0; k < o.frames; ++k) {
       char buf[32];
@@ -52,7 +60,7 @@ void run_synth(SynthOpts& o) {
   }
   for (std::size_t k = 0; k < frames.size(); ++k) write_png(written[k], to_mat(frames[k], o.p.bit_depth));
   const auto truth = piv::truth_field(o.f, o.p.width_px, o.p.height_px, o.truth_step_px);
-  const std::string h5path = o.output + "_truth.h5";
+  const std::string h5path = side_output_path("piv-synth", "truth", o.output);
   vision::OutputFile out(h5path);
   {
     vision::H5Writer h5(out.temp_path().string());

@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "common.hpp"
+#include "guard.hpp"
 #include "frame_loop.hpp"
 #include "shakelab/vision/base_io.hpp"
 #include "shakelab/vision/binarize.hpp"
@@ -209,9 +210,9 @@ void run_profile(ProfileOpts o) {
   commit_or_keep(out, r, "profile", "frames");
 
   // Pictures and CSV next to the HDF5 file unless named or switched off.
-  const std::string csv = !o.csv.empty() ? o.csv : (o.no_pictures ? "" : sibling(o.output, "_mean.csv"));
-  const std::string plot = !o.plot.empty() ? o.plot : (o.no_pictures ? "" : sibling(o.output, "_mean.png"));
-  const std::string spacetime = !o.spacetime.empty() ? o.spacetime : (o.no_pictures ? "" : sibling(o.output, "_spacetime.png"));
+  const std::string csv = !o.csv.empty() ? o.csv : (o.no_pictures ? "" : side_output_path("profile", "--csv", o.output));
+  const std::string plot = !o.plot.empty() ? o.plot : (o.no_pictures ? "" : side_output_path("profile", "--plot", o.output));
+  const std::string spacetime = !o.spacetime.empty() ? o.spacetime : (o.no_pictures ? "" : side_output_path("profile", "--spacetime", o.output));
   const auto mean = pw.statistics().mean(), sd = pw.statistics().std_dev();
   const auto x_px = pw.x_px();
   if (!csv.empty()) vision::write_profile_csv(csv, x_px, d_px, mean, sd, command_line());

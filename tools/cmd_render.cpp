@@ -4,6 +4,7 @@
 #include <fstream>
 
 #include "common.hpp"
+#include "guard.hpp"
 #include "frame_loop.hpp"
 #include "shakelab/sim/render.hpp"
 #include "shakelab/sim/sim_file.hpp"
@@ -69,6 +70,9 @@ void add_render_command(CLI::App& app) {
     const sim::SimHeader header = rendered->renderer().file().header();
     auto src = vision::prefetch(std::move(rendered));
     const int w = src->width(), h = src->height();
+    require_disk("--render-width/--render-height/--frames: " + std::to_string(w) + " x " + std::to_string(h) +
+                     " px x " + std::to_string(src->selected_count()) + " frames",
+                 o->output, movie_bytes_lower_bound(w, h, static_cast<double>(src->selected_count()), 1));
     auto sink = vision::open_frame_sink(o->output, w, h, src->fps(), provenance_for(*src));
     vision::Image<std::uint8_t> img(w, h);
     const LoopResult r = for_each_frame(*src, {"render", src->selected_count(), "frames", o->in.quiet},
@@ -99,7 +103,7 @@ void add_render_command(CLI::App& app) {
       std::fprintf(stderr, "render: thin copy of frames %lld:%lld -> %s\n", static_cast<long long>(range.first),
                    static_cast<long long>(range.last < 0 ? file.frame_count() : range.last), o->thin.c_str());
     }
-    const std::string sidecar = o->no_sidecar ? "" : sibling(o->output, "_camera.txt");
+    const std::string sidecar = o->no_sidecar ? "" : side_output_path("render", "camera", o->output);
     if (!sidecar.empty()) write_camera_sidecar(sidecar, o->in.path, camera, src->fps(), header, n);
     std::fprintf(stderr, "render: %lld frames %dx%d at %.6g frames/s, %.4g px/d, base row %.2f -> %s%s%s\n",
                  static_cast<long long>(n), w, h, src->fps(), camera.diameter_px, camera.base_row_px,

@@ -7,6 +7,7 @@
 #include <cstdio>
 
 #include "common.hpp"
+#include "guard.hpp"
 #include "shakelab/sim/run_file.hpp"
 #include "shakelab/sim/sim.hpp"
 #include "shakelab/vision/error.hpp"
@@ -47,14 +48,18 @@ std::unique_ptr<sim::Runner> start_runner(const SimulateOpts& o, const sim::Scen
   if (!o.quiet)
     std::fprintf(stderr, "simulate: filling %d glass + %d steel spheres, settling %.3g s\n", scene.n_glass(),
                  scene.n_steel(), scene.settle_s);
-  return std::make_unique<sim::Runner>(scene, canonical, sim::fill_and_settle(scene));
+  // Settling polls the interrupt flag too (issue 15): Ctrl-C during a long settle
+  // exits 130 at once; nothing has been written yet (the output and checkpoint are
+  // made only after settling).
+  return std::make_unique<sim::Runner>(scene, canonical,
+                                       sim::fill_and_settle(scene, [] { return interrupt_requested(); }));
 }
 
 void run_simulate(const SimulateOpts& o) {
   std::string canonical;
   const sim::Scene scene = sim::load_scene(o.scene, scene_overrides(o), &canonical);
   vision::OutputFile out(o.output);
-  const std::string ckpt = o.checkpoint.empty() ? sibling(o.output, ".ckpt.h5") : o.checkpoint;
+  const std::string ckpt = o.checkpoint.empty() ? side_output_path("simulate", "--checkpoint", o.output) : o.checkpoint;
   const std::unique_ptr<sim::Runner> runner = start_runner(o, scene, canonical);
   sim::Simulation& s = runner->sim();
   const double f = scene.shake_hz();

@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "common.hpp"
+#include "guard.hpp"
 #include "frame_loop.hpp"
 #include "shakelab/sim/particle_symmetry.hpp"
 #include "shakelab/vision/base_io.hpp"
@@ -327,7 +328,7 @@ void run_symmetry(const SymmetryOpts& o) {
     truth_line = write_truth(h5, o, sim_in, run);
     h5.close();
   }
-  const std::string plot = !o.plot.empty() ? o.plot : (o.no_pictures ? "" : sibling(o.output, ".png"));
+  const std::string plot = !o.plot.empty() ? o.plot : (o.no_pictures ? "" : side_output_path("symmetry", "--plot", o.output));
   if (run.complete && !plot.empty()) write_picture(plot, r, run.analyzer->signals(), run.source->width(), d_px, summary);
   commit_or_keep(out, {run.analyzer->frames(), run.complete}, "symmetry", "frames");
   for (const auto& w : r.warnings) std::fprintf(stderr, "symmetry: warning: %s\n", w.c_str());

@@ -3,6 +3,7 @@
 #include <cstdio>
 
 #include "common.hpp"
+#include "guard.hpp"
 #include "shakelab/vision/frame_sink.hpp"
 #include "shakelab/tools/interrupt.hpp"
 #include "shakelab/tools/progress.hpp"
@@ -43,6 +44,10 @@ void add_synth_bed_command(CLI::App& app) {
       throw Error("--base-row " + std::to_string(o->bed.base_rest_row) + " with --amplitude-px " +
                   std::to_string(o->bed.amplitude_px) + ": the base leaves the " + std::to_string(o->bed.height_px) +
                   " px frame");
+    // Before the bed is built (seconds for a large frame).
+    require_disk("--width " + std::to_string(o->bed.width_px) + " --height " + std::to_string(o->bed.height_px) +
+                     " --frames " + std::to_string(o->frames),
+                 o->output, movie_bytes_lower_bound(o->bed.width_px, o->bed.height_px, static_cast<double>(o->frames), 1));
     vision::SyntheticBed bed(o->bed);
     auto sink = vision::open_frame_sink(o->output, o->bed.width_px, o->bed.height_px, o->bed.fps,
                                         {command_line(), "", o->bed.fps});

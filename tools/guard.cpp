@@ -1,12 +1,17 @@
 #include "guard.hpp"
 
 #include <sys/stat.h>
+#include <sys/statvfs.h>
+#include <unistd.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <set>
+#include <stdexcept>
 
+#include "common.hpp"
 #include "shakelab/core/output_file.hpp"
 #include "shakelab/vision/error.hpp"
 
@@ -83,6 +88,38 @@ PathRole path_role(const std::string& command, const CLI::Option& opt) {
   return PathRole::kNone;
 }
 
+const std::vector<SideOutput>& side_outputs() {
+  static const std::vector<SideOutput> table{
+      {"profile", "--csv", "_mean.csv", "--csv", "--no-pictures"},
+      {"profile", "--plot", "_mean.png", "--plot", "--no-pictures"},
+      {"profile", "--spacetime", "_spacetime.png", "--spacetime", "--no-pictures"},
+      // piv: the field of a single pair as CSV and PNG, or the mean of many as PNG
+      // (which one is known only after the run: both are checked).
+      {"piv", "single-csv", ".csv", "--csv", "--no-pictures"},
+      {"piv", "single-picture", ".png", "", "--no-pictures"},
+      {"piv", "mean-picture", "_mean.png", "", "--no-pictures"},
+      {"symmetry", "--plot", ".png", "--plot", "--no-pictures"},
+      {"patterns", "--plot", ".png", "--plot", "--no-pictures"},
+      {"render", "camera", "_camera.txt", "", "--no-sidecar"},
+      {"compare", "--piv-png", "_piv.png", "--piv-png", "--no-pictures"},
+      {"compare", "--profiles", "_profiles.png", "--profiles", "--no-pictures"},
+      {"simulate", "--checkpoint", ".ckpt.h5", "--checkpoint", ""},
+      {"phase-diagram", "--h5", ".h5", "--h5", ""},
+      {"phase-diagram", "--csv", ".csv", "--csv", ""},
+      // piv-synth: -o NAME is a prefix (NAME_a.png, NAME_b.png; NAME_%04d.png for a movie).
+      {"piv-synth", "frame-a", "_a.png", "", "", true},
+      {"piv-synth", "frame-b", "_b.png", "", "", true},
+      {"piv-synth", "truth", "_truth.h5", "", "", true},
+  };
+  return table;
+}
+
+std::string side_output_path(const std::string& command, const std::string& key, const std::string& output) {
+  for (const auto& s : side_outputs())
+    if (command == s.command && key == s.key) return s.prefix ? output + s.suffix : sibling(output, s.suffix);
+  throw std::logic_error("side output '" + key + "' of '" + command + "' is not in side_outputs()");
+}
+
 std::vector<PathUse> collect_paths(const std::string& command, CLI::App& cmd) {
   std::vector<PathUse> uses;
   const auto add_from = [&](CLI::App& a, auto& self) -> void {
@@ -97,6 +134,22 @@ std::vector<PathUse> collect_paths(const std::string& command, CLI::App& cmd) {
     for (CLI::App* g : a.get_subcommands([](CLI::App* s) { return s->get_name().empty(); })) self(*g, self);
   };
   add_from(cmd, add_from);
+  // The default side outputs: derived from -o unless named or turned off.
+  const auto given = [&cmd](const char* flag) {
+    if (*flag == '\0') return false;
+    const CLI::Option* opt = cmd.get_option_no_throw(flag);
+    return opt != nullptr && opt->count() > 0;
+  };
+  std::string output;
+  for (const auto& u : uses)
+    if (u.role == PathRole::kOutput && (u.flag == "-o" || u.flag == "--output")) output = u.path;
+  if (!output.empty())
+    for (const auto& s : side_outputs()) {
+      if (command != s.command || given(s.named_by) || given(s.disabled_by)) continue;
+      const std::string flag = *s.named_by != '\0' ? std::string(s.named_by) + " (default from -o)"
+                                                   : "the default " + std::string(s.key) + " output";
+      uses.push_back({flag, side_output_path(command, s.key, output), PathRole::kOutput, true});
+    }
   return uses;
 }
 
@@ -142,7 +195,9 @@ void check_output_directory(const PathUse& u, bool is_directory) {
   fs::path p(u.path);
   // A PNG pattern "dir/f_%05d.png" or a directory "dir/" is created by the sink:
   // the nearest existing ancestor must be writable.
-  const bool creates_dir = is_directory || u.path.back() == '/' || u.path.find('%') != std::string::npos;
+  // A derived side output lies beside -o, in a directory a PNG-sequence -o may create.
+  const bool creates_dir =
+      is_directory || u.derived || u.path.back() == '/' || u.path.find('%') != std::string::npos;
   fs::path dir = p.has_parent_path() ? p.parent_path() : fs::path(".");
   if (u.path.back() == '/') dir = p.parent_path();
   if (dir.empty()) dir = ".";
@@ -156,7 +211,7 @@ void check_output_directory(const PathUse& u, bool is_directory) {
     }
   core::require_writable_directory(dir, u.flag, p);
   std::error_code ec;
-  if (!creates_dir && fs::is_directory(p, ec))
+  if ((!creates_dir || u.derived) && fs::is_directory(p, ec))
     throw Error(u.flag + " '" + u.path + "' is a directory, expected a file name");
 }
 }  // namespace
@@ -184,7 +239,7 @@ void check_paths(const std::string& command, const std::vector<PathUse>& uses) {
     for (const auto& in : inputs) {
       // simulate rewrites the checkpoint it resumed from, by design (it is read
       // completely first): --checkpoint X --resume X continues a run in place.
-      if (command == "simulate" && outputs[i].use->flag == "--checkpoint" && in.use->flag == "--resume" &&
+      if (command == "simulate" && outputs[i].use->flag.starts_with("--checkpoint") && in.use->flag == "--resume" &&
           !outputs[i].partial)
         continue;
       if (same(outputs[i].id, in.id))
@@ -196,6 +251,39 @@ void check_paths(const std::string& command, const std::vector<PathUse>& uses) {
         throw Error("outputs " + describe(outputs[i]) + " and " + describe(outputs[j]) +
                     " are the same file; give them different names");
   }
+}
+
+namespace {
+std::string gib(double bytes) {
+  char buf[48];
+  std::snprintf(buf, sizeof buf, "%.3g GiB", bytes / (1024.0 * 1024.0 * 1024.0));
+  return buf;
+}
+}  // namespace
+
+void require_memory(const std::string& what, double bytes) {
+  const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
+  if (pages <= 0 || page <= 0) return;  // unknown: nothing to compare with
+  const double phys = static_cast<double>(pages) * static_cast<double>(page);
+  if (bytes > phys)
+    throw Error(what + ": needs about " + gib(bytes) + " of memory at once, more than this machine's " + gib(phys) +
+                "; choose smaller sizes or fewer frames");
+}
+
+void require_disk(const std::string& what, const std::string& output, double bytes) {
+  fs::path dir = fs::path(output).has_parent_path() ? fs::path(output).parent_path() : fs::path(".");
+  while (!dir.empty() && !fs::exists(dir) && dir.has_parent_path() && dir.parent_path() != dir) dir = dir.parent_path();
+  struct statvfs st {};
+  if (::statvfs(dir.empty() ? "." : dir.c_str(), &st) != 0) return;  // the writer reports its own errors
+  const double free_bytes = static_cast<double>(st.f_bavail) * static_cast<double>(st.f_frsize);
+  if (bytes > free_bytes)
+    throw Error(what + ": the output '" + output + "' needs at least " + gib(bytes) + " (raw size / " +
+                std::to_string(static_cast<int>(kBestFrameCompression)) + ", the best compression assumed) but '" +
+                dir.string() + "' has " + gib(free_bytes) + " free");
+}
+
+double movie_bytes_lower_bound(double width, double height, double frames, double bytes_per_px) {
+  return width * height * frames * bytes_per_px / kBestFrameCompression;
 }
 
 }  // namespace shakelab::tools

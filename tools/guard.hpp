@@ -33,11 +33,48 @@ PathRole path_role(const std::string& command, const CLI::Option& opt);
 struct PathUse {
   std::string flag, path;
   PathRole role;
+  bool derived = false;  // a default side output derived from -o (side_outputs())
 };
-// The paths given to the parsed subcommand `cmd`.
+
+// Side outputs a command writes beside its main output -o when the user names none
+// (profile's OUTPUT_mean.csv, simulate's OUTPUT.ckpt.h5, ...). One table, read by
+// the commands (side_output_path) and by collect_paths, so that a default side
+// output is checked up front exactly like a named one: it must not be an input or
+// another output, and its directory must be writable.
+struct SideOutput {
+  const char* command;
+  const char* key;          // what the command asks for: the option naming it, or a word
+  const char* suffix;       // appended to -o's stem (see sibling() in common.hpp)
+  const char* named_by;     // the option that replaces the default when given ("" if none)
+  const char* disabled_by;  // the flag that turns the default off ("" if none)
+  bool prefix = false;      // -o is a name prefix: the suffix is appended to it as is
+};
+const std::vector<SideOutput>& side_outputs();
+// The default path of side output `key` of `command` for main output `output`;
+// throws std::logic_error for a pair missing from side_outputs() (a programming error).
+std::string side_output_path(const std::string& command, const std::string& key, const std::string& output);
+// The paths given to the parsed subcommand `cmd`, and the default side outputs it
+// will derive from -o.
 std::vector<PathUse> collect_paths(const std::string& command, CLI::App& cmd);
 // Throws shakelab::Error naming both flags when an output coincides with an input or
 // another output, or an output directory is missing or not writable.
 void check_paths(const std::string& command, const std::vector<PathUse>& uses);
+
+// Sizes x frames against the machine (issue 15), checked before the work starts:
+// throws shakelab::Error naming `what` (the options and values that set the size),
+// the estimate and what is available, when
+//  * require_memory: `bytes` held in memory at once exceed the physical memory;
+//  * require_disk: an output of at least `bytes` (a lower bound: raw size divided
+//    by the best compression the format reaches on such frames) exceeds the free
+//    space of the file system of `output`.
+void require_memory(const std::string& what, double bytes);
+void require_disk(const std::string& what, const std::string& output, double bytes);
+// The best lossless compression we assume for frames written as PNG/FFV1 video or a
+// deflated HDF5 stack: an output is refused only when even this ratio cannot make
+// it fit (rendered and synthetic frames compress by 2-10x in practice).
+inline constexpr double kBestFrameCompression = 20.0;
+// Lower bound of the bytes a movie of `frames` frames of width x height pixels of
+// `bytes_per_px` takes on disk (raw size / kBestFrameCompression).
+double movie_bytes_lower_bound(double width, double height, double frames, double bytes_per_px);
 
 }  // namespace shakelab::tools

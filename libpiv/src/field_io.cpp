@@ -158,6 +158,8 @@ struct PivFileWriter::Appenders {
   std::unique_ptr<F> u, v, pr, um, vm, ud, vd;
   std::unique_ptr<vision::H5Appender<std::uint8_t>> flag;
   std::vector<std::unique_ptr<F>> derived;
+  // Streamed too (issue 15): after kill -9 the partial says which frames each pair is.
+  std::unique_ptr<vision::H5Appender<std::int64_t>> frame_a, frame_b;
 };
 
 PivFileWriter::PivFileWriter(vision::H5Writer& h5, const PivUnits& units, std::vector<DerivedQuantity> derived)
@@ -193,6 +195,11 @@ void PivFileWriter::append(const VectorField& f, std::int64_t frame_a, std::int6
                                  at("d/tau", "u fps / (d_px shake_hz): diameters per drive period"));
       a.vd = std::make_unique<F>(h5_, "/piv/v_d_per_tau", rec, at("d/tau", "as u_d_per_tau, down"));
     }
+    const vision::Attrs frame_units{{"units", std::string("frame number in source")}};
+    a.frame_a = std::make_unique<vision::H5Appender<std::int64_t>>(h5_, "/piv/frame_a", std::vector<hsize_t>{},
+                                                                   frame_units, 1024);
+    a.frame_b = std::make_unique<vision::H5Appender<std::int64_t>>(h5_, "/piv/frame_b", std::vector<hsize_t>{},
+                                                                   frame_units, 1024);
     for (const auto d : derived_) {
       if (d == DerivedQuantity::kVorticity)
         a.derived.push_back(std::make_unique<F>(h5_, "/piv/vorticity", rec,
@@ -231,6 +238,8 @@ void PivFileWriter::append(const VectorField& f, std::int64_t frame_a, std::int6
                                                                  : speed(f);
     a.derived[d]->append(q.data());
   }
+  a.frame_a->append(&frame_a);
+  a.frame_b->append(&frame_b);
   mean_.add(f);
   frame_a_.push_back(frame_a);
   frame_b_.push_back(frame_b);
@@ -259,8 +268,7 @@ void PivFileWriter::finish() {
   vision::Attrs ac = kGridAxes;
   ac.push_back({"units", std::string("pairs")});
   h5_.write("/piv/mean_count", c.data(), dims, ac);
-  h5_.write("/piv/frame_a", frame_a_, {{"units", std::string("frame number in source")}});
-  h5_.write("/piv/frame_b", frame_b_, {{"units", std::string("frame number in source")}});
+  // /piv/frame_a and /piv/frame_b were streamed by append().
   if (units_.fps > 0) {
     std::vector<double> t;
     for (std::size_t k = 0; k < frame_a_.size(); ++k)

@@ -450,7 +450,7 @@ std::string scene_difference(const std::string& a, const std::string& b) {
   return "";
 }
 
-FillResult fill_and_settle(const Scene& scene) {
+FillResult fill_and_settle(const Scene& scene, const std::function<bool()>& stop) {
   SystemConfig cfg = scene.system();
   cfg.drive = DriveConfig{};  // static box while settling
   const double d = scene.diameter_m, s = 1.05 * d;
@@ -482,7 +482,9 @@ FillResult fill_and_settle(const Scene& scene) {
     sim.add_particle(sites[static_cast<std::size_t>(i)], v, {}, species[static_cast<std::size_t>(i)]);
   }
   sim.start(0.0);
-  if (scene.settle_s > 0) sim.run_until(scene.settle_s);
+  if (scene.settle_s > 0)
+    while (!sim.run_until(scene.settle_s, 20000))
+      if (stop && stop()) throw Interrupted();
   FillResult out;
   const double t = sim.time();
   double zsum = 0;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <map>
 #include <numbers>
@@ -12,6 +13,7 @@
 #include <cerrno>
 
 #include "shakelab/core/fs_error.hpp"
+#include "shakelab/core/hdf5_chunks.hpp"
 #include "shakelab/core/hdf5_io.hpp"
 
 namespace shakelab::sim {
@@ -67,6 +69,13 @@ double toml_number(const std::string& toml, const std::string& key) {
   return std::nan("");
 }
 
+// A value for a message: %g (never 309 digits), nan and inf by name.
+std::string value_text(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
 double positive_attr(const vision::H5Reader& r, const char* name) {
   const double v = r.attr_double("/sim", name);
   if (!(v > 0) || !std::isfinite(v))
@@ -120,8 +129,8 @@ SimFile::SimFile(const std::string& path) : path_(path) {
   if (!r.has_attr("/sim/snapshots", "fps"))
     throw Error("simulation file '" + path + "': /sim/snapshots has no attribute fps (frames/s)");
   fps_ = r.attr_double("/sim/snapshots", "fps");
-  if (!(fps_ > 0))
-    throw Error("simulation file '" + path + "': /sim/snapshots fps = " + std::to_string(fps_) + ", expected > 0");
+  if (!(fps_ > 0) || !std::isfinite(fps_))
+    throw Error("simulation file '" + path + "': /sim/snapshots fps = " + std::to_string(fps_) + ", expected a finite value > 0");
   const auto pd = r.dims("/sim/snapshots/position_m");
   if (pd.size() != 3 || pd[1] != species_.size() || pd[2] != 3)
     throw Error("simulation file '" + path + "': /sim/snapshots/position_m should be [frames, " +
@@ -134,6 +143,17 @@ SimFile::SimFile(const std::string& path) : path_(path) {
     throw Error("simulation file '" + path + "': /sim/snapshots time_s, box_z_m and position_m disagree on the "
                 "number of frames (" + std::to_string(time_s_.size()) + ", " + std::to_string(box_z_m_.size()) +
                 ", " + std::to_string(frame_count_) + ")");
+  // Finite times in order and finite base heights (issue 15): a damaged file is
+  // refused here, naming the dataset, the frame and the value, rather than giving
+  // NaN pictures or a phase pairing that never matches.
+  for (std::size_t k = 0; k < time_s_.size(); ++k) {
+    if (!std::isfinite(time_s_[k]) || (k > 0 && time_s_[k] < time_s_[k - 1]))
+      throw Error("simulation file '" + path + "': /sim/snapshots/time_s[" + std::to_string(k) + "] = " +
+                  value_text(time_s_[k]) + ", expected finite times in increasing order");
+    if (!std::isfinite(box_z_m_[k]))
+      throw Error("simulation file '" + path + "': /sim/snapshots/box_z_m[" + std::to_string(k) + "] = " +
+                  value_text(box_z_m_[k]) + ", expected a finite height");
+  }
   try {
     positions_ = reader_->file().openDataSet("/sim/snapshots/position_m");
   } catch (const H5::Exception& e) {
@@ -191,10 +211,27 @@ void SimFile::read_frame(const H5::DataSet& ds, const std::string& name, std::in
     H5::DataSpace fspace = ds.getSpace();
     fspace.selectHyperslab(H5S_SELECT_SET, count, offset);
     H5::DataSpace mspace(3, count);
+    // Damaged deflate chunks are refused before libhdf5 decodes them (hdf5_chunks.hpp).
+    core::ChunkCheck(ds, "dataset /sim/snapshots/" + name + " of '" + path_ + "'").check(offset, count);
     ds.read(out.data(), H5::PredType::NATIVE_FLOAT, mspace, fspace);
   } catch (const H5::Exception& e) {
     throw Error("cannot read " + name + " of snapshot " + std::to_string(frame) + " in '" + path_ + "': " +
                 e.getDetailMsg());
+  }
+  // Every value finite; positions within a box size of the box (they lie inside it:
+  // the margin only spares files from runs with a periodic y axis or a moving base
+  // far from z = 0 being refused for no reason).
+  const double reach_m = 2 * (header_.box_length_m + header_.box_depth_m + header_.box_height_m) +
+                         (frame < static_cast<std::int64_t>(box_z_m_.size())
+                              ? std::fabs(box_z_m_[static_cast<std::size_t>(frame)])
+                              : 0.0);
+  const bool is_position = name == "position_m";
+  for (std::size_t k = 0; k < out.size(); ++k) {
+    const double v = out[k];
+    if (std::isfinite(v) && (!is_position || std::fabs(v) <= reach_m)) continue;
+    throw Error("simulation file '" + path_ + "': /sim/snapshots/" + name + " of snapshot " + std::to_string(frame) +
+                ", particle " + std::to_string(k / 3) + ", " + "xyz"[k % 3] + " = " + value_text(v) +
+                (is_position ? ", expected a finite position inside the box" : ", expected a finite value"));
   }
 }
 

@@ -4,6 +4,7 @@
 add_library(shakelab_core
   src/fft.cpp
   src/hdf5_io.cpp
+  src/hdf5_chunks.cpp
   src/output_file.cpp
   src/pattern.cpp
   src/fs_error.cpp
@@ -14,4 +15,5 @@ target_compile_features(shakelab_core PUBLIC cxx_std_20)
 target_compile_options(shakelab_core PRIVATE ${SHAKELAB_WARNINGS})
 target_compile_definitions(shakelab_core PRIVATE SHAKELAB_VERSION="${PROJECT_VERSION}")
 # FFTW is public: fft.hpp hands out fftwf_plan and fftwf_complex.
-target_link_libraries(shakelab_core PUBLIC shakelab_hdf5 PkgConfig::FFTW3F PRIVATE Threads::Threads)
+# zlib: hdf5_chunks.cpp inflates chunks itself to check them before libhdf5 does.
+target_link_libraries(shakelab_core PUBLIC shakelab_hdf5 PkgConfig::FFTW3F PRIVATE Threads::Threads ZLIB::ZLIB)

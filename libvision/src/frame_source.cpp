@@ -1,6 +1,7 @@
 #include "shakelab/vision/frame_source.hpp"
 
 #include "shakelab/vision/hdf5_io.hpp"
+#include "shakelab/core/hdf5_chunks.hpp"
 #include "shakelab/core/pattern.hpp"
 #include "shakelab/vision/media.hpp"
 
@@ -436,6 +437,7 @@ class Hdf5Source : public IndexedSource {
       fspace.selectHyperslab(H5S_SELECT_SET, count, offset);
       H5::DataSpace mspace(3, count);
       full_.resize(info_.width, info_.height);
+      chunks_.check(offset, count);  // damaged deflate chunks refused before libhdf5 decodes them
       ds_.read(full_.data(), H5::PredType::NATIVE_UINT16, mspace, fspace);
     } catch (const H5::Exception& e) {
       throw Error("cannot read frame " + std::to_string(index) + " of '" + info_.path +
@@ -454,6 +456,7 @@ class Hdf5Source : public IndexedSource {
  private:
   H5::H5File file_;
   H5::DataSet ds_;
+  core::ChunkCheck chunks_{ds_, "the image stack in '" + info_.path + "'"};
   Image<std::uint16_t> full_;
 };
 

@@ -195,6 +195,40 @@ TEST(Signals, InterruptTakesEffectWithinASecondEvenInsideALongPeriod) {
   EXPECT_FALSE(fs::exists(out));
 }
 
+// Settling polls the interrupt flag too: a scene whose settle never ends (an elastic
+// gas, e_n = e_t = 1 and mu = 0, started fast: it never cools, so events go on at a
+// steady rate for the 1000 s asked) stops on SIGINT with exit 130 and no output.
+TEST(Signals, InterruptTakesEffectWithinASecondWhileSettling) {
+  const auto dir = test::scratch_dir();
+  const auto scene = dir / "gas.toml";
+  std::ofstream(scene) << "[box]\nlength_d = 12\n[fill]\nglass_layers = 1.0\nsteel_layers = 1.0\nsettle_s = 1000\n"
+                          "initial_speed_m_s = 1.0\n[collisions]\n"
+                          "glass_glass = { e_n = 1.0, e_t = 1.0, mu = 0.0 }\n"
+                          "steel_steel = { e_n = 1.0, e_t = 1.0, mu = 0.0 }\n"
+                          "steel_glass = { e_n = 1.0, e_t = 1.0, mu = 0.0 }\n"
+                          "wall = { e_n = 1.0, e_t = 1.0, mu = 0.0 }\n[run]\nperiods = 10\n";
+  const auto out = dir / "r.h5";
+  const pid_t pid = spawn({"simulate", scene.string(), "-q", "-o", out.string()});
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, WNOHANG), 0) << "simulate ended before the signal (exit "
+                                                << (WIFEXITED(status) ? WEXITSTATUS(status) : -1) << ")";
+  const auto t0 = std::chrono::steady_clock::now();
+  kill(pid, SIGINT);
+  ASSERT_TRUE(wait_for([&] { return waitpid(pid, &status, WNOHANG) == pid; }, 10)) << "SIGINT ignored while settling";
+  const double took_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  // The bound; settling polls every 2e4 events (ms), ASan builds are slower.
+  EXPECT_LT(took_s, 1.0 * (test::test_scale() < 1 ? 3 : 1));
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 130);
+  // Nothing was written before the first period: no output that looks complete,
+  // no partial, no checkpoint, and the lock is released.
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_FALSE(fs::exists(dir / "r.partial.h5"));
+  EXPECT_FALSE(fs::exists(dir / "r.ckpt.h5"));
+  EXPECT_FALSE(fs::exists(dir / ".r.h5.lock"));
+}
+
 TEST(KillNine, SimulatePartialIsReadableAndTheRunResumes) {
   const auto dir = test::scratch_dir();
   const auto scene = dir / "s.toml";

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <limits>
 
 #include "make_sim_file.hpp"
 #include "shakelab/sim/observables.hpp"
@@ -120,6 +121,71 @@ TEST(SimFile, ReadSeriesNamesTheProblem) {
   }
   EXPECT_THROW(read_series(bare, "period"), Error);
   EXPECT_FALSE(SimFile(bare).has_snapshots());
+}
+
+// Damaged snapshots are refused when read, naming the dataset, the snapshot, the
+// particle and the value (issue 15): a file with NaN or far-away positions, NaN or
+// backward times, or infinite velocities never reaches the renderer as pixels.
+TEST(SimFile, NonFiniteOrImpossibleSnapshotsAreRefusedNamingTheValue) {
+  const auto dir = test::scratch_dir();
+  struct Damage {
+    const char* name;
+    int frame, index;  // in [frames, 4 particles, 3]
+    float value;
+    bool velocity;
+  };
+  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+  const auto write = [&](const std::string& name, const std::vector<double>& times, const Damage* d) {
+    const std::string path = (dir / name).string();
+    SimFileWriter w(path, {"test", "scene.toml", 1000.0});
+    w.write_header(header(), {0, 1, 1, 0}, {{"complete", std::int64_t{1}}});
+    w.begin_snapshots(4, 1000.0, 0, {true, false});
+    for (int f = 0; f < static_cast<int>(times.size()); ++f) {
+      std::vector<float> pos(12), vel(12, 0.1f);
+      for (int i = 0; i < 12; ++i) pos[static_cast<std::size_t>(i)] = static_cast<float>(0.01 + 0.001 * i);
+      if (d && d->frame == f) (d->velocity ? vel : pos)[static_cast<std::size_t>(d->index)] = d->value;
+      w.append_snapshot(times[static_cast<std::size_t>(f)], 0.0, pos.data(), vel.data(), nullptr);
+    }
+    w.close();
+    return path;
+  };
+  const std::vector<double> ok_times{0, 1e-3, 2e-3};
+  {  // the undamaged file reads
+    const SimFile f(write("ok.h5", ok_times, nullptr));
+    std::vector<float> xyz;
+    for (int k = 0; k < 3; ++k) EXPECT_NO_THROW(f.read_positions(k, xyz));
+  }
+  for (const Damage& d : {Damage{"nan_z.h5", 1, 5, nan, false}, Damage{"far_x.h5", 2, 3, 1e6f, false},
+                          Damage{"inf_v.h5", 1, 7, inf, true}}) {
+    const SimFile f(write(d.name, ok_times, &d));
+    std::vector<float> xyz;
+    EXPECT_NO_THROW(f.read_positions(0, xyz)) << d.name;  // other snapshots still read
+    try {
+      if (d.velocity)
+        f.read_snapshot("velocity_m_s", d.frame, xyz);
+      else
+        f.read_positions(d.frame, xyz);
+      ADD_FAILURE() << d.name << " accepted";
+    } catch (const Error& e) {
+      const std::string m = e.what();
+      EXPECT_NE(m.find(d.velocity ? "/sim/snapshots/velocity_m_s" : "/sim/snapshots/position_m"), std::string::npos) << m;
+      EXPECT_NE(m.find("snapshot " + std::to_string(d.frame)), std::string::npos) << m;
+      EXPECT_NE(m.find("particle " + std::to_string(d.index / 3)), std::string::npos) << m;
+      EXPECT_NE(m.find(d.value == 1e6f ? "1e+06" : (std::isnan(d.value) ? "nan" : "inf")), std::string::npos) << m;
+    }
+  }
+  for (const auto& [name, times] : std::vector<std::pair<std::string, std::vector<double>>>{
+           {"nan_t.h5", {0, std::nan(""), 2e-3}}, {"back_t.h5", {0, 2e-3, 1e-3}}}) {
+    const std::string path = write(name, times, nullptr);
+    try {
+      const SimFile f(path);
+      ADD_FAILURE() << name << " accepted";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("/sim/snapshots/time_s[" + std::string(name == "nan_t.h5" ? "1" : "2") + "]"),
+                std::string::npos)
+          << e.what();
+    }
+  }
 }
 
 TEST(SimFile, ThinCopyKeepsTheFramesAndNumbersThem) {

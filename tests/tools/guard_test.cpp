@@ -9,8 +9,10 @@
 #include <csignal>
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <set>
 
 #include "shakelab/core/output_file.hpp"
 #include "shakelab/vision/hdf5_io.hpp"
@@ -91,6 +93,110 @@ TEST(Guard, OutputsThatAreAnInputOrEachOtherAreRefusedBeforeAnyWork) {
   EXPECT_EQ(r.exit_code, 1) << r.output;
   EXPECT_NE(r.output.find("no_such_dir"), std::string::npos) << r.output;
   EXPECT_EQ(r.output.find("simulate:"), std::string::npos) << "the run started: " << r.output;
+}
+
+// The side outputs a command derives from -o when none is named (OUTPUT_mean.csv,
+// OUTPUT.ckpt.h5, pictures, ...) are checked up front like named ones: one case
+// per command of side_outputs(), each an input or a named output lying exactly where
+// a default side output would go. The input is a copy of the movie under that name
+// (only its existence matters: the check runs before anything is opened).
+TEST(Guard, DefaultSideOutputsAreCheckedUpFront) {
+  const auto dir = test::scratch_dir();
+  const auto movie = scratch_movie(dir);
+  const auto as_input = [&](const std::string& name) {
+    fs::copy_file(movie, dir / name, fs::copy_options::overwrite_existing);
+    return (dir / name).string();
+  };
+  const auto d = [&](const std::string& name) { return (dir / name).string(); };
+  fs::create_directory(dir / "sweep");
+  const auto scene = dir / "s.toml";
+  std::ofstream(scene) << "[box]\nlength_d = 10\n[fill]\nglass_layers = 0.5\nsteel_layers = 0.5\n[run]\nperiods = 1\n";
+  std::ofstream(dir / "r.ckpt.h5") << "[box]\nlength_d = 10\n[fill]\nglass_layers = 0.5\n";  // a scene under that name
+  struct Case {
+    std::vector<std::string> args;
+    std::string default_name;  // the derived output that collides
+  };
+  const std::vector<Case> cases{
+      {{"profile", as_input("p_mean.csv"), "--strip-y", "10:20", "-q", "-o", d("p.h5")}, "p_mean.csv"},
+      {{"profile", movie.string(), "--strip-y", "10:20", "-q", "-o", d("p.h5"), "--csv", d("p_mean.png")}, "p_mean.png"},
+      {{"profile", as_input("p_spacetime.png"), "--strip-y", "10:20", "-q", "-o", d("p.h5")}, "p_spacetime.png"},
+      {{"piv", as_input("v.csv"), "-q", "-o", d("v.h5")}, "v.csv"},
+      {{"piv", as_input("v_mean.png"), "-q", "-o", d("v.h5")}, "v_mean.png"},
+      {{"piv", movie.string(), "-q", "-o", d("v.h5"), "--csv", d("v.png")}, "v.png"},
+      {{"symmetry", as_input("y.png"), "-q", "-o", d("y.h5")}, "y.png"},
+      {{"patterns", as_input("t.png"), "-q", "-o", d("t.h5"), "--particle-diameter-px", "10"}, "t.png"},
+      {{"render", as_input("r_camera.txt"), "-q", "-o", d("r.mkv")}, "r_camera.txt"},
+      {{"compare", as_input("c_piv.png"), movie.string(), "-q", "-o", d("c.mkv")}, "c_piv.png"},
+      {{"compare", movie.string(), as_input("c_profiles.png"), "-q", "-o", d("c.mkv")}, "c_profiles.png"},
+      {{"simulate", d("r.ckpt.h5"), "-q", "-o", d("r.h5")}, "r.ckpt.h5"},
+      {{"phase-diagram", d("sweep"), "-o", d("pd.png"), "--csv", d("pd.h5")}, "pd.h5"},
+      {{"phase-diagram", d("sweep"), "-o", d("pd.png"), "--h5", d("pd.csv")}, "pd.csv"},
+  };
+  std::set<std::string> commands;
+  for (const auto& c : cases) {
+    commands.insert(c.args[0]);
+    const auto r = test::run_cli(c.args);
+    EXPECT_EQ(r.exit_code, 1) << c.args[0] << " " << c.default_name << ": " << r.output;
+    EXPECT_TRUE(r.output.find("refusing to overwrite an input") != std::string::npos ||
+                r.output.find("are the same file") != std::string::npos)
+        << c.args[0] << " " << c.default_name << ": " << r.output;
+    EXPECT_NE(r.output.find(c.default_name), std::string::npos) << r.output;
+  }
+  // piv-synth (no inputs; -o NAME is a prefix of NAME_a.png, NAME_b.png and
+  // NAME_truth.h5): a directory in the way of NAME_truth.h5 is named before any PNG.
+  fs::create_directory(dir / "x_truth.h5");
+  {
+    const auto r = test::run_cli({"piv-synth", "--width", "64", "--height", "64", "-o", (dir / "x").string()});
+    EXPECT_EQ(r.exit_code, 1) << r.output;
+    EXPECT_NE(r.output.find("x_truth.h5' is a directory"), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(dir / "x_a.png"));
+    commands.insert("piv-synth");
+  }
+  // Every command with a default side output has a case here.
+  for (const auto& s : side_outputs()) EXPECT_TRUE(commands.count(s.command)) << s.command << " has no case";
+  EXPECT_FALSE(fs::exists(dir / "p.h5"));
+  EXPECT_FALSE(fs::exists(dir / "r.h5"));
+  // Turned off or named elsewhere, the default is not checked: these pass the guard
+  // (and then fail or succeed for their own reasons, never "refusing").
+  for (const auto& args : std::vector<std::vector<std::string>>{
+           {"profile", d("p_mean.csv"), "--strip-y", "10:20", "-q", "-o", d("p.h5"), "--no-pictures"},
+           {"render", d("r_camera.txt"), "-q", "-o", d("r.mkv"), "--no-sidecar"},
+           {"simulate", d("r.ckpt.h5"), "-q", "-o", d("r.h5"), "--checkpoint", d("other.ckpt.h5")},
+           // resuming from the default checkpoint continues it in place, by design
+           {"simulate", scene.string(), "-q", "-o", d("r.h5"), "--resume", d("r.ckpt.h5")}}) {
+    const auto r = test::run_cli(args);
+    EXPECT_EQ(r.output.find("refusing"), std::string::npos) << args[0] << ": " << r.output;
+    EXPECT_EQ(r.output.find("are the same file"), std::string::npos) << args[0] << ": " << r.output;
+  }
+  // A default side output whose name is taken by a directory is named before any work.
+  fs::create_directory(dir / "q_mean.csv");
+  const auto r = test::run_cli({"profile", movie.string(), "--strip-y", "10:20", "-q", "-o", d("q.h5")});
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("q_mean.csv' is a directory"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(dir / "q.h5"));
+}
+
+// Sizes x frames that clearly cannot fit are refused before any work, naming the
+// options, the estimate and what is available: piv-synth renders every frame in
+// memory (16384^2 px x 1000 frames x 6 bytes = 1.6 TB, more than any CI machine),
+// and synth-bed's 8192^2 px x 10^6 frames stays above 3 PB even compressed 20:1.
+TEST(Guard, OutputsLargerThanMemoryOrDiskAreRefusedUpFront) {
+  const auto dir = test::scratch_dir();
+  auto r = test::run_cli({"piv-synth", "--width", "16384", "--height", "16384", "--frames", "1000", "-o",
+                          (dir / "big").string()});
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("--frames 1000"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("of memory"), std::string::npos) << r.output;
+  r = test::run_cli({"synth-bed", "--width", "8192", "--height", "8192", "--frames", "1000000", "-q", "-o",
+                     (dir / "big.mkv").string()});
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("--frames 1000000"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("free"), std::string::npos) << r.output;
+  EXPECT_TRUE(test::list_dir(dir).empty()) << "something was written";
+  // Ordinary sizes pass the same checks.
+  r = test::run_cli({"piv-synth", "--width", "64", "--height", "64", "-o", (dir / "small").string()});
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(fs::exists(dir / "small_truth.h5"));
 }
 
 TEST(Guard, SecondRunWithTheSameOutputRefusesAndKeepsTheFirstRunsPartial) {
@@ -192,6 +298,94 @@ TEST(KillNine, ProfilePartialIsReadable) {
                                 (dir / "p.h5").string(), "-q", "--no-pictures"});
   EXPECT_EQ(r.exit_code, 0) << r.output;
   EXPECT_TRUE(fs::exists(dir / "p.partial.1.h5")) << r.output;
+}
+
+// kill -9 during piv: the .partial.h5 opens and holds the pairs flushed so far
+// (SHAKELAB_FLUSH_S=0: the file is flushed after every record, so at most the pair
+// being written is lost: per-pair datasets differ by at most one record), and a rerun
+// with the same -o works, moving the killed run's partial aside.
+TEST(KillNine, PivPartialIsReadableAndARerunWorks) {
+  const auto dir = test::scratch_dir();
+  const int frames = 4000, side = 64;
+  {  // a random dot pattern moving 2 px right per frame (periodic), as an HDF5 stack
+    std::vector<std::uint8_t> base(static_cast<std::size_t>(side) * side);
+    std::uint32_t x = 12345;
+    for (auto& p : base) p = (x = x * 1664525u + 1013904223u) >> 24 > 200 ? 255 : 0;
+    std::vector<std::uint8_t> px(static_cast<std::size_t>(frames) * side * side);
+    for (int f = 0; f < frames; ++f)
+      for (int r = 0; r < side; ++r)
+        for (int c = 0; c < side; ++c)
+          px[(static_cast<std::size_t>(f) * side + r) * side + c] = base[static_cast<std::size_t>(r) * side + (c - 2 * f % side + side) % side];
+    vision::H5Writer w((dir / "long.h5").string());
+    w.write("/frames", px.data(), {static_cast<hsize_t>(frames), static_cast<hsize_t>(side), static_cast<hsize_t>(side)});
+  }
+  const auto partial = dir / "v.partial.h5";
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    const std::string in = (dir / "long.h5").string(), o = (dir / "v.h5").string();
+    ::setenv("SHAKELAB_FLUSH_S", "0", 1);
+    execl(SHAKELAB_CLI, SHAKELAB_CLI, "piv", in.c_str(), "-o", o.c_str(), "-q", "--no-pictures",
+          static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  for (int i = 0; i < 4000 && !fs::exists(partial); ++i) usleep(5000);
+  usleep(500000);
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, WNOHANG), 0) << "piv finished before the kill";
+  kill(pid, SIGKILL);
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(fs::exists(partial));
+  {
+    vision::H5Reader h(partial.string());
+    const auto u = h.dims("/piv/u");
+    ASSERT_EQ(u.size(), 3u);
+    EXPECT_GT(u[0], 0u) << "no pair survived the kill";
+    EXPECT_LT(u[0], static_cast<hsize_t>(frames - 1)) << "the kill came after the run";
+    for (const char* name : {"/piv/v", "/piv/flag", "/piv/frame_a", "/piv/frame_b"}) {
+      const auto d = h.dims(name);
+      EXPECT_LE(std::max(d[0], u[0]) - std::min(d[0], u[0]), 1u) << name << ": more than the last pair lost";
+    }
+    // The pairs kept are whole: frames in order and the 2 px shift measured (PIV's
+    // sub-pixel error on a clean shift is far below 0.5 px).
+    std::vector<hsize_t> fd;
+    const auto fa = h.read<std::int64_t>("/piv/frame_a", &fd);
+    for (std::size_t k = 1; k < fa.size(); ++k) EXPECT_GT(fa[k], fa[k - 1]);
+    const auto uu = h.read<float>("/piv/u");
+    const auto flag = h.read<std::uint8_t>("/piv/flag");
+    std::vector<float> valid;
+    for (std::size_t k = 0; k < std::min(uu.size(), flag.size()); ++k)
+      if (flag[k] == 0) valid.push_back(uu[k]);
+    ASSERT_FALSE(valid.empty());
+    std::nth_element(valid.begin(), valid.begin() + valid.size() / 2, valid.end());
+    EXPECT_NEAR(valid[valid.size() / 2], 2.0, 0.5);
+  }
+  const auto r = test::run_cli({"piv", (dir / "long.h5").string(), "--frames", "0:5", "-o", (dir / "v.h5").string(),
+                                "-q", "--no-pictures"});
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(fs::exists(dir / "v.partial.1.h5")) << r.output;
+  EXPECT_GT(vision::H5Reader((dir / "v.h5").string()).dims("/piv/u")[0], 0u);
+}
+
+// The fuzzer's libhdf5 heap overflow (tests/fuzz/known/frames_hdf5_short_deflate_chunk:
+// an HDF5 stack whose frame-0 chunk inflates to 12 of 256 bytes) is refused by
+// shakelab's own chunk check before libhdf5 decodes the chunk (under ASan this test
+// would report the overflow otherwise).
+TEST(Fuzz, ShortDeflateChunkIsRefusedBeforeLibhdf5ReadsIt) {
+  const auto dir = test::scratch_dir();
+  std::ifstream in(fs::path(SHAKELAB_SOURCE_DIR) / "tests/fuzz/known/frames_hdf5_short_deflate_chunk", std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_GT(bytes.size(), 1u);
+  std::ofstream(dir / "known.h5", std::ios::binary) << bytes.substr(1);  // byte 0 picks the extension (.h5)
+  // info --count reports the frames that decode and why the others do not.
+  auto r = test::run_cli({"info", (dir / "known.h5").string(), "--count"});
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("holds 12 bytes, expected 256: the file is damaged"), std::string::npos) << r.output;
+  // A command that needs the frames stops with the same reason.
+  r = test::run_cli({"binarize", (dir / "known.h5").string(), "-q", "-o", (dir / "b.h5").string()});
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("the file is damaged"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(dir / "b.h5"));
 }
 
 // A full disk: a 128 KiB tmpfs (we need root to mount one; skip otherwise).

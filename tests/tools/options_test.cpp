@@ -3,11 +3,25 @@
 // nan and absurd magnitudes with a short message naming the option, before any
 // command runs. A new option cannot be forgotten: the table is the app.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+#include <ctime>
+#include <cmath>
 #include <regex>
+#include <thread>
 
 #include "app.hpp"
+#include "cli_names.hpp"
 #include "guard.hpp"
+#include "shakelab/vision/error.hpp"
+#include "test_support.hpp"
 
 namespace shakelab::tools {
 namespace {
@@ -73,6 +87,179 @@ TEST(OptionTable, EveryNumericOptionRefusesNonFiniteAndHugeValues) {
     }
   }
   EXPECT_EQ(checked, static_cast<int>(targets.size()) * 6);
+}
+
+// 0 and -1 for every numeric option (issue 15). Each value is parsed first: refused
+// there, the message names the option. Accepted by the option's definition, the
+// command then runs for real, in a child process on a small input (the base
+// arguments below), and must end within a time limit with exit 0, or exit 1 naming
+// the option: never a signal, an internal error or a hang. The options come from
+// build_app, so a new option is tried without anyone adding it here; a new command
+// fails the test until it has base arguments.
+namespace fs = std::filesystem;
+
+struct Outcome {
+  bool parsed_refused = false;
+  std::string message;
+  int status = 0;  // the child's wait status when it ran
+  double seconds = 0;
+};
+
+// Runs `args` (argv order, command first) as shakelab's main would, in a child.
+Outcome run_in_child(const std::vector<std::string>& args, const fs::path& log, int limit_s) {
+  Outcome out;
+  const auto t0 = std::chrono::steady_clock::now();
+  const pid_t pid = fork();
+  if (pid == 0) {
+    std::FILE* f = std::freopen(log.c_str(), "w", stderr);
+    if (!f) _exit(120);
+    dup2(fileno(stderr), 1);
+    alarm(static_cast<unsigned>(limit_s));  // a hang ends in SIGALRM
+    CLI::App app;
+    AppFlags flags;
+    build_app(app, flags);
+    std::vector<std::string> rev(args.rbegin(), args.rend());
+    int code = 0;
+    try {
+      app.parse(rev);
+    } catch (const CLI::ParseError& e) {
+      std::fprintf(stderr, "%s\n", e.what());
+      code = e.get_exit_code() == 0 ? 0 : (dynamic_cast<const CLI::ValidationError*>(&e) ||
+                                                   dynamic_cast<const CLI::ConversionError*>(&e)
+                                               ? 1
+                                               : 2);
+    } catch (const Interrupted&) {
+      code = 130;
+    } catch (const Error& e) {
+      std::fprintf(stderr, "error: %s\n", to_cli_terms(e.what()).c_str());
+      code = 1;
+    } catch (const std::bad_alloc&) {
+      std::fprintf(stderr, "error: out of memory\n");
+      code = 1;
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "internal error: %s\n", e.what());
+      code = 3;
+    }
+    std::fflush(nullptr);
+    _exit(code);
+  }
+  waitpid(pid, &out.status, 0);
+  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::ifstream in(log);
+  out.message.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  return out;
+}
+
+// A run of the small inputs below takes well under a second; 30 s means it hangs
+// (or does far more work than the value asks for).
+constexpr int kLimitS = 30;
+
+TEST(OptionTable, ZeroAndMinusOneAreRefusedNamingTheOptionOrRunCleanly) {
+  const auto dir = test::scratch_dir();
+  const fs::path src = SHAKELAB_SOURCE_DIR;
+  const std::string movie = (dir / "movie.mkv").string();
+  fs::copy_file(src / "sample_data" / "synthetic_bed.mkv", movie);
+  const std::string sim = (src / "sample_data" / "leidenfrost.h5").string();
+  const std::string scene = (dir / "s.toml").string();
+  std::ofstream(scene) << "[box]\nlength_d = 10\n[fill]\nglass_layers = 0.5\nsteel_layers = 0.5\nsettle_s = 0.002\n"
+                          "[run]\nperiods = 1\n";
+  // A PIV field and its truth for piv-eval.
+  ASSERT_EQ(test::run_cli({"piv-synth", "--width", "64", "--height", "64", "-o", (dir / "syn").string()}).exit_code, 0);
+  ASSERT_EQ(test::run_cli({"piv", (dir / "syn_a.png").string(), (dir / "syn_b.png").string(), "-q", "--no-pictures",
+                           "-o", (dir / "syn.h5").string()})
+                .exit_code,
+            0);
+  const auto o = [&](const std::string& name) { return (dir / "out" / name).string(); };
+  // Small, quick runs of every command (their outputs under dir/out, removed after
+  // each run). sweep / sweep-task run whole simulations per task and phase-diagram
+  // needs a finished sweep: their numeric options are checked at the parse only.
+  const std::map<std::string, std::vector<std::string>> base{
+      {"info", {movie}},
+      {"base", {movie, "--frames", "0:4", "-q", "-o", o("base.h5")}},
+      {"binarize", {movie, "--frames", "0:3", "-q", "-o", o("b.h5")}},
+      {"profile", {movie, "--frames", "0:4", "--strip-y", "100:120", "--no-pictures", "-q", "-o", o("p.h5")}},
+      {"synth-bed", {"--frames", "3", "--width", "64", "--height", "64", "-q", "-o", o("s.h5")}},
+      {"symmetry", {movie, "--frames", "0:16", "--no-pictures", "-q", "-o", o("y.h5")}},
+      {"patterns", {movie, "--frames", "0:16", "--particle-diameter-px", "10", "--no-pictures", "-q", "-o", o("t.h5")}},
+      {"piv", {movie, "--frames", "0:3", "--no-pictures", "-q", "-o", o("v.h5")}},
+      {"piv-synth", {"--width", "64", "--height", "64", "-o", o("ps")}},
+      {"piv-eval", {(dir / "syn.h5").string(), (dir / "syn_truth.h5").string()}},
+      {"simulate", {scene, "-q", "-o", o("r.h5")}},
+      {"segregation", {sim}},
+      {"render", {sim, "--frames", "0:2", "-q", "--no-sidecar", "-o", o("r.h5")}},
+      {"compare", {movie, sim, "--frames", "0:2", "--no-pictures", "-q", "-o", o("c.h5")}},
+  };
+  const std::set<std::string> parse_only{"sweep", "sweep-task", "phase-diagram"};
+  const auto targets = numeric_options();
+  ASSERT_GT(targets.size(), 100u);
+  // Under the sanitizers (SHAKELAB_TEST_SCALE < 1) every k-th (option, value) runs,
+  // a different share each day of the year, to stay within the CI time; the
+  // parse-level check covers all.
+  const int stride = test::test_scale() < 1 ? static_cast<int>(std::lround(1 / test::test_scale())) : 1;
+  const int offset = static_cast<int>(std::time(nullptr) / 86400) % stride;
+  std::printf("0/-1 runs: every %d-th of %zu options x 2, offset %d\n", stride, targets.size(), offset);
+  int runs = 0, refused_at_parse = 0, k = 0;
+  std::vector<std::string> problems;
+  for (const auto& t : targets) {
+    for (const std::string value : {"0", "-1"}) {
+      // Parse only (no command runs).
+      CLI::App app;
+      AppFlags flags;
+      build_app(app, flags);
+      app.parse_complete_callback([] { throw Stop{}; });
+      std::vector<std::string> args{value, t.flag, t.command};
+      std::string message;
+      bool refused = false;
+      try {
+        app.parse(args);
+      } catch (const CLI::ParseError& e) {
+        message = e.what();
+        refused = !dynamic_cast<const CLI::RequiredError*>(&e);
+      } catch (const Stop&) {
+      }
+      if (refused) {
+        ++refused_at_parse;
+        if (message.find(t.flag) == std::string::npos && message.find(t.command) == std::string::npos)
+          problems.push_back(t.command + " " + t.flag + " " + value + ": refused without naming it: " + message);
+        continue;
+      }
+      if (parse_only.count(t.command)) continue;
+      if (k++ % stride != offset) continue;
+      const auto b = base.find(t.command);
+      if (b == base.end()) {
+        problems.push_back(t.command + ": no base arguments in this test (a new command?)");
+        continue;
+      }
+      fs::create_directories(dir / "out");
+      std::vector<std::string> argv{t.command};
+      argv.insert(argv.end(), b->second.begin(), b->second.end());
+      // The option given twice (base and here) would be a usage error: put ours last
+      // and let it replace a base value of the same option.
+      for (std::size_t i = 1; i + 1 < argv.size(); ++i)
+        if (argv[i] == t.flag) argv.erase(argv.begin() + static_cast<long>(i), argv.begin() + static_cast<long>(i) + 2);
+      argv.push_back(t.flag);
+      argv.push_back(value);
+      const Outcome r = run_in_child(argv, dir / "log.txt", kLimitS);
+      fs::remove_all(dir / "out");
+      ++runs;
+      const std::string what = t.command + " " + t.flag + " " + value;
+      if (r.seconds > 2) std::printf("slow: %s took %.1f s\n", what.c_str(), r.seconds), std::fflush(stdout);
+      if (WIFSIGNALED(r.status)) {
+        problems.push_back(what + ": killed by signal " + std::to_string(WTERMSIG(r.status)) +
+                           (WTERMSIG(r.status) == SIGALRM ? " (hang: over " + std::to_string(kLimitS) + " s)" : std::string()) + "\n" + r.message);
+        continue;
+      }
+      const int code = WEXITSTATUS(r.status);
+      if (code == 0) continue;
+      if (code != 1)
+        problems.push_back(what + ": exit " + std::to_string(code) + "\n" + r.message);
+      else if (r.message.find(t.flag) == std::string::npos)
+        problems.push_back(what + ": exit 1 without naming " + t.flag + ":\n" + r.message);
+    }
+  }
+  std::printf("%d refused at the parse, %d runs\n", refused_at_parse, runs);
+  EXPECT_GT(refused_at_parse + runs, 0);
+  for (const auto& p : problems) ADD_FAILURE() << p;
 }
 
 TEST(OptionTable, OrdinaryValuesPassTheGenericGuard) {

@@ -1,5 +1,7 @@
 #include "shakelab/core/hdf5_io.hpp"
 
+#include "shakelab/core/hdf5_chunks.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cerrno>
@@ -427,7 +429,12 @@ std::vector<T> H5Reader::read(const std::string& name, std::vector<hsize_t>* dim
   for (auto x : d) n *= static_cast<std::size_t>(x);
   std::vector<T> out(n);
   try {
-    if (n) file_.openDataSet(name).read(out.data(), h5_type<T>());
+    if (n) {
+      const H5::DataSet ds = file_.openDataSet(name);
+      // Damaged deflate chunks are refused before libhdf5 decodes them (hdf5_chunks.hpp).
+      ChunkCheck(ds, "dataset '" + name + "' of '" + path_ + "'").check_all();
+      ds.read(out.data(), h5_type<T>());
+    }
   } catch (const H5::Exception& e) {
     throw Error("cannot read dataset '" + name + "' of '" + path_ + "': " + hdf5_failure(e, path_));
   }

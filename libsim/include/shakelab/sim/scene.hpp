@@ -5,6 +5,7 @@
 // Every key with its default and unit is listed in docs/simulation.md; unknown keys
 // are errors (with a suggestion), so a typo never silently falls back to a default.
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -82,12 +83,14 @@ std::string scene_difference(const std::string& canonical_a, const std::string& 
 // Initial filling: a loose lattice (spacing 1.05 d) from the base up, species placed
 // per scene.initial, random velocities of rms speed initial_speed_m_s, then settled
 // for settle_s in the static box. Returns particle states for a Simulation at t = 0.
+// `stop` is polled every 20 000 events while settling (a long settle of a big fill
+// takes minutes); when it returns true, throws shakelab::Interrupted (issue 15).
 struct FillResult {
   std::vector<Particle> particles;
   double rest_height_m = 0;   // 2 <z> over particle centres (a uniform slab's height)
   double rest_packing_fraction = 0;  // N v_p / (L D rest_height)
   std::int64_t settle_events = 0;
 };
-FillResult fill_and_settle(const Scene& scene);
+FillResult fill_and_settle(const Scene& scene, const std::function<bool()>& stop = {});
 
 }  // namespace shakelab::sim

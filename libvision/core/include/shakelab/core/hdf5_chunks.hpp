@@ -1,0 +1,45 @@
+#pragma once
+// A defence against a libhdf5 1.10 heap overflow on damaged compressed chunks
+// (issue 15, found by fuzz_frames; tests/fuzz/known/README.md): when a deflated
+// chunk inflates to fewer bytes than the chunk holds, HDF5 1.10.8 (Debian 12)
+// copies the full chunk size out of the shorter buffer. Before HDF5 decodes a
+// chunk, ChunkCheck reads it raw (H5Dread_chunk), inflates it with zlib and refuses
+// it, naming the dataset and the chunk, unless it inflates to exactly the chunk's
+// size. Each chunk is checked once per ChunkCheck (the first read that touches it).
+//
+// Scope: chunked datasets whose filter pipeline is deflate last, with only
+// size-preserving filters (shuffle) before it, i.e. every dataset shakelab writes.
+// Other layouts and pipelines are left to HDF5 (active() is false).
+// Cost: each chunk is inflated twice (here and by HDF5).
+#include <H5Cpp.h>
+
+#include <string>
+#include <vector>
+
+namespace shakelab::core {
+
+class ChunkCheck {
+ public:
+  ChunkCheck() = default;
+  // `where` names the dataset in messages ("dataset '/frames' of 'movie.h5'").
+  ChunkCheck(const H5::DataSet& ds, std::string where);
+  bool active() const { return active_; }
+  // Checks every chunk that the hyperslab [offset, offset + count) touches;
+  // throws shakelab::Error for a damaged chunk.
+  void check(const hsize_t* offset, const hsize_t* count);
+  // The whole dataset.
+  void check_all();
+
+ private:
+  void check_chunk(const std::vector<hsize_t>& chunk_index);
+  hid_t ds_ = -1;
+  std::string where_;
+  bool active_ = false;
+  unsigned deflate_bit_ = 0;  // bit of the deflate filter in H5Dread_chunk's filter mask
+  std::vector<hsize_t> dims_, chunk_;
+  std::size_t chunk_bytes_ = 0;
+  std::vector<unsigned char> checked_;  // per chunk, in row-major chunk order
+  std::vector<unsigned char> raw_, inflated_;
+};
+
+}  // namespace shakelab::core

@@ -1,0 +1,144 @@
+#include "shakelab/core/hdf5_chunks.hpp"
+
+#include <zlib.h>
+
+#include <cstdint>
+#include <limits>
+
+#include "shakelab/core/error.hpp"
+
+namespace shakelab::core {
+
+ChunkCheck::ChunkCheck(const H5::DataSet& ds, std::string where) : ds_(ds.getId()), where_(std::move(where)) {
+  const hid_t dcpl = H5Dget_create_plist(ds_);
+  if (dcpl < 0) return;
+  const auto close_plist = [&] { H5Pclose(dcpl); };
+  const int nf = H5Pget_layout(dcpl) == H5D_CHUNKED ? H5Pget_nfilters(dcpl) : 0;
+  if (nf <= 0) {
+    close_plist();
+    return;
+  }
+  bool ok = true;
+  for (int i = 0; i < nf; ++i) {
+    unsigned flags = 0, filter_config = 0;
+    std::size_t nelmts = 0;
+    char name[64];
+    const H5Z_filter_t id = H5Pget_filter2(dcpl, static_cast<unsigned>(i), &flags, &nelmts, nullptr, sizeof name, name,
+                                           &filter_config);
+    const bool last = i == nf - 1;
+    if (last ? id != H5Z_FILTER_DEFLATE : id != H5Z_FILTER_SHUFFLE) ok = false;
+  }
+  deflate_bit_ = 1u << (nf - 1);
+  const hid_t space = H5Dget_space(ds_);
+  const int rank = space >= 0 ? H5Sget_simple_extent_ndims(space) : -1;
+  if (ok && rank > 0) {
+    dims_.resize(static_cast<std::size_t>(rank));
+    chunk_.resize(static_cast<std::size_t>(rank));
+    H5Sget_simple_extent_dims(space, dims_.data(), nullptr);
+    ok = H5Pget_chunk(dcpl, rank, chunk_.data()) == rank;
+  } else {
+    ok = false;
+  }
+  if (space >= 0) H5Sclose(space);
+  close_plist();
+  const hid_t type = ok ? H5Dget_type(ds_) : -1;
+  const std::size_t elem = type >= 0 ? H5Tget_size(type) : 0;
+  if (type >= 0) H5Tclose(type);
+  if (!ok || elem == 0) return;
+  // Sizes from the file itself: refuse what cannot be a real chunk (HDF5 limits a
+  // chunk to 4 GiB) rather than allocate for it.
+  double bytes = static_cast<double>(elem), chunks = 1;
+  for (std::size_t d = 0; d < dims_.size(); ++d) {
+    if (chunk_[d] == 0) return;
+    bytes *= static_cast<double>(chunk_[d]);
+    chunks *= static_cast<double>((dims_[d] + chunk_[d] - 1) / chunk_[d]);
+  }
+  if (bytes > 4294967295.0)
+    throw Error(where_ + ": chunks of " + std::to_string(bytes) + " bytes (HDF5 allows at most 4 GiB)");
+  if (chunks > 1e9) return;  // too many chunks to track; left to HDF5
+  chunk_bytes_ = static_cast<std::size_t>(bytes);
+  checked_.assign(static_cast<std::size_t>(chunks), 0);
+  active_ = true;
+}
+
+void ChunkCheck::check(const hsize_t* offset, const hsize_t* count) {
+  if (!active_) return;
+  const std::size_t rank = dims_.size();
+  std::vector<hsize_t> first(rank), last(rank), idx(rank);
+  for (std::size_t d = 0; d < rank; ++d) {
+    if (count[d] == 0) return;
+    first[d] = offset[d] / chunk_[d];
+    last[d] = (offset[d] + count[d] - 1) / chunk_[d];
+  }
+  idx = first;
+  for (;;) {
+    check_chunk(idx);
+    std::size_t d = rank;
+    while (d > 0) {
+      --d;
+      if (++idx[d] <= last[d]) break;
+      idx[d] = first[d];
+      if (d == 0) return;
+    }
+  }
+}
+
+void ChunkCheck::check_all() {
+  if (!active_) return;
+  std::vector<hsize_t> zero(dims_.size(), 0);
+  for (auto d : dims_)
+    if (d == 0) return;
+  check(zero.data(), dims_.data());
+}
+
+void ChunkCheck::check_chunk(const std::vector<hsize_t>& chunk_index) {
+  std::size_t flat = 0;
+  std::vector<hsize_t> offset(dims_.size());
+  for (std::size_t d = 0; d < dims_.size(); ++d) {
+    const hsize_t n = (dims_[d] + chunk_[d] - 1) / chunk_[d];
+    flat = flat * static_cast<std::size_t>(n) + static_cast<std::size_t>(chunk_index[d]);
+    offset[d] = chunk_index[d] * chunk_[d];
+  }
+  if (flat >= checked_.size() || checked_[flat]) return;
+  const auto chunk_name = [&] {
+    std::string s = "[";
+    for (std::size_t d = 0; d < offset.size(); ++d) s += (d ? ", " : "") + std::to_string(offset[d]);
+    return s + "]";
+  };
+  hsize_t stored = 0;
+  // Not allocated (never written): HDF5 returns the fill value, nothing to inflate.
+  if (H5Dget_chunk_storage_size(ds_, offset.data(), &stored) < 0 || stored == 0) {
+    checked_[flat] = 1;
+    return;
+  }
+  if (stored > 2 * static_cast<hsize_t>(chunk_bytes_) + 1024)
+    throw Error(where_ + ": the chunk at " + chunk_name() + " stores " + std::to_string(stored) +
+                " bytes for " + std::to_string(chunk_bytes_) + " bytes of data: the file is damaged");
+  raw_.resize(static_cast<std::size_t>(stored));
+  std::uint32_t mask = 0;
+  if (H5Dread_chunk(ds_, H5P_DEFAULT, offset.data(), &mask, raw_.data()) < 0)
+    throw Error(where_ + ": cannot read the chunk at " + chunk_name() + ": the file is damaged");
+  std::size_t got = raw_.size();
+  if ((mask & deflate_bit_) == 0) {  // deflate was applied to this chunk
+    inflated_.resize(chunk_bytes_ + 1);
+    z_stream z{};
+    if (inflateInit(&z) != Z_OK) throw Error(where_ + ": zlib inflateInit failed");
+    z.next_in = raw_.data();
+    z.avail_in = static_cast<uInt>(raw_.size());
+    z.next_out = inflated_.data();
+    z.avail_out = static_cast<uInt>(inflated_.size());
+    const int rc = inflate(&z, Z_FINISH);
+    got = static_cast<std::size_t>(z.total_out);
+    const std::string why = z.msg ? std::string(z.msg) : "error " + std::to_string(rc);
+    inflateEnd(&z);
+    if (rc != Z_STREAM_END && got <= chunk_bytes_)  // (got > chunk_bytes_: too long, reported below)
+      throw Error(where_ + ": the compressed chunk at " + chunk_name() + " does not inflate (zlib: " +
+                  why + "): the file is damaged");
+  }
+  if (got != chunk_bytes_)
+    throw Error(where_ + ": the chunk at " + chunk_name() + " holds " + std::to_string(got) +
+                " bytes, expected " + std::to_string(chunk_bytes_) + ": the file is damaged");
+  checked_[flat] = 1;
+}
+
+}  // namespace shakelab::core
