@@ -50,6 +50,12 @@ constexpr Name kNames[] = {
     {"ParticleOptions::bit_depth", "--bit-depth"},
     {"ParticleOptions::disk_diameter_px", "--disk-diameter-px"},
     {"render_frames count", "--frames"},
+    // base.cpp and piv validation name their fields "base option X" / "validation option X".
+    {"base option min_plate_rows", "--min-plate-rows"},
+    {"base option max_step_px", "--max-step-px"},
+    {"validation option match_margin", "--match-margin"},
+    // ProfileAccumulatorOptions::validate (patterns.cpp) names this field bare.
+    {"max_height_d", "--max-height-d"},
 };
 
 // PivOptions::validate names fields bare, at the start of its messages.

@@ -319,8 +319,14 @@ void setup_panels(const CompareOpts& o, Panel& pe, Panel& ps, double d_e, double
                   const sim::Camera& cam, const piv::PivAnalyzer* analyzer) {
   pe.strip = vision::to_pixels({d_e, base_e, o.strip_center_d, o.strip_height_d});
   ps.strip = vision::to_pixels({cam.diameter_px, cam.base_row_px, o.strip_center_d, o.strip_height_d});
-  vision::check_strip(pe.strip, he, "--strip-center-d/--strip-height-d (experiment)");
-  vision::check_strip(ps.strip, cam.height_px, "--strip-center-d/--strip-height-d (simulation)");
+  // The strips are placed above the base rows: name them too (a base row of 0 puts
+  // every strip above the image).
+  vision::check_strip(pe.strip, he,
+                      "--strip-center-d/--strip-height-d (experiment, base row " + fmt("%.4g", base_e) +
+                          " px from --base-y or the camera's --render-base-row)");
+  vision::check_strip(ps.strip, cam.height_px,
+                      "--strip-center-d/--strip-height-d (simulation, base row " + fmt("%.4g", cam.base_row_px) +
+                          " px, --render-base-row)");
   const auto has = [&](const char* name) { return std::find(o.overlays.begin(), o.overlays.end(), name) != o.overlays.end(); };
   for (Panel* p : {&pe, &ps}) {
     p->overlay_binary = has("binary");
@@ -417,7 +423,7 @@ void run_compare(CompareOpts& o, const CLI::App& cmd) {
   }
   if (r.items == 0)
     throw Error("compare: no frame pairs: the experiment's frames map past the simulation's " +
-                std::to_string(sim->frame_count()) + " snapshots");
+                std::to_string(sim->frame_count()) + " snapshots (check --frames, --shift-periods, --phase-offset)");
   sink->commit();
   const std::string png = write_profiles_png(o, stat_e, stat_s, d_e, cam, r.items);
   if (overlay_piv) write_piv_summary(o, pe, ps, we, he, cam);

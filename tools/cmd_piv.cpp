@@ -80,7 +80,7 @@ void read_image_pair(const PivCliOpts& o, vision::Frame& fa, vision::Frame& fb) 
 piv::PivUnits make_units(const PivCliOpts& o, double fps) {
   piv::PivUnits c;
   if (o.px_per_mm < 0) throw Error("--px-per-mm: expected > 0");
-  if (o.particle_diameter_px < 0 || o.particle_diameter_mm < 0) throw Error("--particle-diameter-px/-mm: expected > 0");
+  if (o.particle_diameter_px < 0 || o.particle_diameter_mm < 0) throw Error("--particle-diameter-px and --particle-diameter-mm: expected > 0");
   if (o.shake_hz < 0) throw Error("--shake-hz: expected a drive frequency > 0 Hz");
   double px_per_mm = o.px_per_mm;
   if (px_per_mm == 0 && o.particle_diameter_px > 0 && o.particle_diameter_mm > 0)

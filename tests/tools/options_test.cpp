@@ -8,6 +8,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -164,11 +165,14 @@ TEST(OptionTable, ZeroAndMinusOneAreRefusedNamingTheOptionOrRunCleanly) {
   std::ofstream(scene) << "[box]\nlength_d = 10\n[fill]\nglass_layers = 0.5\nsteel_layers = 0.5\nsettle_s = 0.002\n"
                           "[run]\nperiods = 1\n";
   // A PIV field and its truth for piv-eval.
-  ASSERT_EQ(test::run_cli({"piv-synth", "--width", "64", "--height", "64", "-o", (dir / "syn").string()}).exit_code, 0);
-  ASSERT_EQ(test::run_cli({"piv", (dir / "syn_a.png").string(), (dir / "syn_b.png").string(), "-q", "--no-pictures",
-                           "-o", (dir / "syn.h5").string()})
-                .exit_code,
-            0);
+  auto made = test::run_cli({"piv-synth", "--width", "64", "--height", "64", "-o", (dir / "syn").string()});
+  ASSERT_EQ(made.exit_code, 0) << made.output;
+  made = test::run_cli({"piv", (dir / "syn_a.png").string(), (dir / "syn_b.png").string(), "-q", "--no-pictures", "-o",
+                        (dir / "syn.h5").string()});
+  ASSERT_EQ(made.exit_code, 0) << made.output;
+  // A simulation with its series, for segregation.
+  made = test::run_cli({"simulate", scene, "-q", "-o", (dir / "sim.h5").string()});
+  ASSERT_EQ(made.exit_code, 0) << made.output;
   const auto o = [&](const std::string& name) { return (dir / "out" / name).string(); };
   // Small, quick runs of every command (their outputs under dir/out, removed after
   // each run). sweep / sweep-task run whole simulations per task and phase-diagram
@@ -178,26 +182,46 @@ TEST(OptionTable, ZeroAndMinusOneAreRefusedNamingTheOptionOrRunCleanly) {
       {"base", {movie, "--frames", "0:4", "-q", "-o", o("base.h5")}},
       {"binarize", {movie, "--frames", "0:3", "-q", "-o", o("b.h5")}},
       {"profile", {movie, "--frames", "0:4", "--strip-y", "100:120", "--no-pictures", "-q", "-o", o("p.h5")}},
-      {"synth-bed", {"--frames", "3", "--width", "64", "--height", "64", "-q", "-o", o("s.h5")}},
+      {"synth-bed", {"--frames", "3", "--width", "64", "--height", "128", "--base-row", "100", "--amplitude-px", "5", "-q",
+                     "-o", o("s.h5")}},
       {"symmetry", {movie, "--frames", "0:16", "--no-pictures", "-q", "-o", o("y.h5")}},
-      {"patterns", {movie, "--frames", "0:16", "--particle-diameter-px", "10", "--no-pictures", "-q", "-o", o("t.h5")}},
+      {"patterns", {movie, "--frames", "0:16", "--particle-diameter-px", "10", "--shake-hz", "27.3", "--no-pictures", "-q",
+                    "-o", o("t.h5")}},
       {"piv", {movie, "--frames", "0:3", "--no-pictures", "-q", "-o", o("v.h5")}},
       {"piv-synth", {"--width", "64", "--height", "64", "-o", o("ps")}},
       {"piv-eval", {(dir / "syn.h5").string(), (dir / "syn_truth.h5").string()}},
       {"simulate", {scene, "-q", "-o", o("r.h5")}},
-      {"segregation", {sim}},
+      {"segregation", {(dir / "sim.h5").string()}},
       {"render", {sim, "--frames", "0:2", "-q", "--no-sidecar", "-o", o("r.h5")}},
       {"compare", {movie, sim, "--frames", "0:2", "--no-pictures", "-q", "-o", o("c.h5")}},
   };
   const std::set<std::string> parse_only{"sweep", "sweep-task", "phase-diagram"};
+  // The base runs themselves succeed (else every failure below would be theirs).
+  const char* only = std::getenv("SHAKELAB_OPTIONS_COMMAND");  // one command, for a rerun
+  for (const auto& [cmd, args] : base) {
+    if (only && *only && cmd != only) continue;
+    fs::create_directories(dir / "out");
+    std::vector<std::string> argv{cmd};
+    argv.insert(argv.end(), args.begin(), args.end());
+    const Outcome r = run_in_child(argv, dir / "log.txt", kLimitS);
+    fs::remove_all(dir / "out");
+    ASSERT_TRUE(WIFEXITED(r.status) && WEXITSTATUS(r.status) == 0) << cmd << " base run failed:\n" << r.message;
+  }
   const auto targets = numeric_options();
   ASSERT_GT(targets.size(), 100u);
-  // Under the sanitizers (SHAKELAB_TEST_SCALE < 1) every k-th (option, value) runs,
-  // a different share each day of the year, to stay within the CI time; the
-  // parse-level check covers all.
-  const int stride = test::test_scale() < 1 ? static_cast<int>(std::lround(1 / test::test_scale())) : 1;
-  const int offset = static_cast<int>(std::time(nullptr) / 86400) % stride;
-  std::printf("0/-1 runs: every %d-th of %zu options x 2, offset %d\n", stride, targets.size(), offset);
+  // Runs cost ~0.3 s each and there are ~500 (option, value) pairs that the parse
+  // accepts: every 4th runs (every 16th under the sanitizers, SHAKELAB_TEST_SCALE
+  // < 1), a different share each day, to stay within the CI time; the parse-level
+  // check covers all. SHAKELAB_OPTIONS_STRIDE=1 runs every pair (about 3 min),
+  // SHAKELAB_OPTIONS_OFFSET picks the share (the value used is printed).
+  const auto env_int = [](const char* name, int fallback) {
+    const char* e = std::getenv(name);
+    return e && *e ? std::max(0, std::atoi(e)) : fallback;
+  };
+  const int stride = std::max(1, env_int("SHAKELAB_OPTIONS_STRIDE", test::test_scale() < 1 ? 16 : 4));
+  const int offset = env_int("SHAKELAB_OPTIONS_OFFSET", static_cast<int>(std::time(nullptr) / 86400)) % stride;
+  std::printf("0/-1 runs: every %d-th of %zu options x 2, SHAKELAB_OPTIONS_OFFSET=%d\n", stride, targets.size(), offset);
+  std::fflush(stdout);
   int runs = 0, refused_at_parse = 0, k = 0;
   std::vector<std::string> problems;
   for (const auto& t : targets) {
@@ -223,7 +247,7 @@ TEST(OptionTable, ZeroAndMinusOneAreRefusedNamingTheOptionOrRunCleanly) {
           problems.push_back(t.command + " " + t.flag + " " + value + ": refused without naming it: " + message);
         continue;
       }
-      if (parse_only.count(t.command)) continue;
+      if (parse_only.count(t.command) || (only && *only && t.command != only)) continue;
       if (k++ % stride != offset) continue;
       const auto b = base.find(t.command);
       if (b == base.end()) {
