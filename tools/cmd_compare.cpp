@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "common.hpp"
+#include "guard.hpp"
 #include "frame_loop.hpp"
 #include "piv_picture.hpp"
 #include "shakelab/piv/analysis.hpp"
@@ -276,7 +277,7 @@ std::string write_piv_summary(const CompareOpts& o, const Panel& pe, const Panel
                "compare: mean PIV fields (px per output frame, y down), median over valid vectors: "
                "experiment u = %.3f v = %.3f; simulation u = %.3f v = %.3f\n",
                ue, ve, us, vs);
-  const std::string png = !o.piv_png.empty() ? o.piv_png : (o.no_pictures ? "" : sibling(o.output, "_piv.png"));
+  const std::string png = !o.piv_png.empty() ? o.piv_png : (o.no_pictures ? "" : side_output_path("compare", "--piv-png", o.output));
   if (png.empty()) return png;
   // One arrow scale for both (auto from each field would make equal speeds look
   // different): that of the faster of the two.
@@ -298,7 +299,7 @@ std::string write_piv_summary(const CompareOpts& o, const Panel& pe, const Panel
 std::string write_profiles_png(const CompareOpts& o, const vision::ProfileStatistics& stat_e,
                                const vision::ProfileStatistics& stat_s, double d_e, const sim::Camera& cam,
                                std::int64_t n) {
-  const std::string png = !o.profiles_png.empty() ? o.profiles_png : (o.no_pictures ? "" : sibling(o.output, "_profiles.png"));
+  const std::string png = !o.profiles_png.empty() ? o.profiles_png : (o.no_pictures ? "" : side_output_path("compare", "--profiles", o.output));
   if (png.empty()) return png;
   LinePlot p;
   p.title = "Time-averaged strip profiles, " + fmt("%.3g", o.strip_center_d) + " d above the base, " +
@@ -318,8 +319,14 @@ void setup_panels(const CompareOpts& o, Panel& pe, Panel& ps, double d_e, double
                   const sim::Camera& cam, const piv::PivAnalyzer* analyzer) {
   pe.strip = vision::to_pixels({d_e, base_e, o.strip_center_d, o.strip_height_d});
   ps.strip = vision::to_pixels({cam.diameter_px, cam.base_row_px, o.strip_center_d, o.strip_height_d});
-  vision::check_strip(pe.strip, he, "--strip-center-d/--strip-height-d (experiment)");
-  vision::check_strip(ps.strip, cam.height_px, "--strip-center-d/--strip-height-d (simulation)");
+  // The strips are placed above the base rows: name them too (a base row of 0 puts
+  // every strip above the image).
+  vision::check_strip(pe.strip, he,
+                      "--strip-center-d/--strip-height-d (experiment, base row " + fmt("%.4g", base_e) +
+                          " px from --base-y or the camera's --render-base-row)");
+  vision::check_strip(ps.strip, cam.height_px,
+                      "--strip-center-d/--strip-height-d (simulation, base row " + fmt("%.4g", cam.base_row_px) +
+                          " px, --render-base-row)");
   const auto has = [&](const char* name) { return std::find(o.overlays.begin(), o.overlays.end(), name) != o.overlays.end(); };
   for (Panel* p : {&pe, &ps}) {
     p->overlay_binary = has("binary");
@@ -416,7 +423,7 @@ void run_compare(CompareOpts& o, const CLI::App& cmd) {
   }
   if (r.items == 0)
     throw Error("compare: no frame pairs: the experiment's frames map past the simulation's " +
-                std::to_string(sim->frame_count()) + " snapshots");
+                std::to_string(sim->frame_count()) + " snapshots (check --frames, --shift-periods, --phase-offset)");
   sink->commit();
   const std::string png = write_profiles_png(o, stat_e, stat_s, d_e, cam, r.items);
   if (overlay_piv) write_piv_summary(o, pe, ps, we, he, cam);

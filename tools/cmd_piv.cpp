@@ -9,6 +9,7 @@
 
 #include "cli_names.hpp"
 #include "common.hpp"
+#include "guard.hpp"
 #include "frame_loop.hpp"
 #include "piv_auto_mask.hpp"
 #include "piv_picture.hpp"
@@ -79,7 +80,7 @@ void read_image_pair(const PivCliOpts& o, vision::Frame& fa, vision::Frame& fb) 
 piv::PivUnits make_units(const PivCliOpts& o, double fps) {
   piv::PivUnits c;
   if (o.px_per_mm < 0) throw Error("--px-per-mm: expected > 0");
-  if (o.particle_diameter_px < 0 || o.particle_diameter_mm < 0) throw Error("--particle-diameter-px/-mm: expected > 0");
+  if (o.particle_diameter_px < 0 || o.particle_diameter_mm < 0) throw Error("--particle-diameter-px and --particle-diameter-mm: expected > 0");
   if (o.shake_hz < 0) throw Error("--shake-hz: expected a drive frequency > 0 Hz");
   double px_per_mm = o.px_per_mm;
   if (px_per_mm == 0 && o.particle_diameter_px > 0 && o.particle_diameter_mm > 0)
@@ -346,11 +347,11 @@ void run_piv(PivCliOpts& o) {
   const bool single = writer.pairs() == 1;
   const piv::VectorField shown = single ? writer.mean().last() : writer.mean().mean();
   std::string csv = o.csv;
-  if (csv.empty() && single && !o.no_pictures) csv = sibling(o.output, ".csv");
+  if (csv.empty() && single && !o.no_pictures) csv = side_output_path("piv", "single-csv", o.output);
   if (!csv.empty()) piv::write_csv(csv, shown, "shakelab piv: " + command_line());
   std::string png;
   if (!o.no_pictures) {
-    png = sibling(o.output, single ? ".png" : "_mean.png");
+    png = side_output_path("piv", single ? "single-picture" : "mean-picture", o.output);
     const std::string title = single ? (o.ensemble ? "ensemble field" : "PIV field")
                                      : "mean of " + std::to_string(writer.pairs()) + " pairs";
     write_png(png, render_field(run.last_a, shown, title, o.arrow_scale));
