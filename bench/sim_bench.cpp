@@ -27,6 +27,29 @@ void BM_ElasticFluid(benchmark::State& state) {
 }
 BENCHMARK(BM_ElasticFluid)->Arg(1000)->Arg(4000)->Arg(10000)->Arg(100000)->Unit(benchmark::kMillisecond);
 
+// The same fluid with the particles in memory in random order, as a long run leaves
+// them (issue 14): second argument 1 = re-sorted in cell order every 4 N events (the
+// default), 0 = never re-sorted. The events are identical; only memory order differs.
+void BM_ElasticFluidMixed(benchmark::State& state) {
+  FluidOptions o;
+  o.n = static_cast<int>(state.range(0));
+  o.packing_fraction = 0.3;
+  o.shuffled = true;
+  o.resort_every_events = state.range(1) != 0 ? -1 : 0;
+  Simulation sim = make_fluid(o);
+  sim.run_until(kInf, 20LL * o.n);
+  const std::int64_t e0 = sim.stats().events, c0 = sim.stats().pair_collisions;
+  for (auto _ : state) sim.run_until(kInf, 200000);
+  const double events = static_cast<double>(sim.stats().events - e0);
+  state.counters["events/s"] = benchmark::Counter(events, benchmark::Counter::kIsRate);
+  state.counters["collisions/s"] =
+      benchmark::Counter(static_cast<double>(sim.stats().pair_collisions - c0), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_ElasticFluidMixed)
+    ->ArgsProduct({{4000, 100000}, {0, 1}})
+    ->ArgNames({"N", "resort"})
+    ->Unit(benchmark::kMillisecond);
+
 Scene study_scene(const std::string& which) {
   Scene s;
   s.settle_s = 0.02;

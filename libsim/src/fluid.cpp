@@ -1,5 +1,6 @@
 #include "shakelab/sim/fluid.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -17,6 +18,7 @@ Simulation make_fluid(const FluidOptions& o) {
   c.wall_law = o.law;
   c.queue = o.queue;
   c.search = o.search;
+  c.resort_every_events = o.resort_every_events;
   Simulation sim(c);
   const int m = static_cast<int>(std::ceil(std::cbrt(static_cast<double>(o.n)) - 1e-9));
   // Periodic: sites fill the box evenly; walled: centres stay one radius (+1 um) inside.
@@ -30,12 +32,14 @@ Simulation make_fluid(const FluidOptions& o) {
     x = {g(rng), g(rng), g(rng)};
     mean += (1.0 / o.n) * x;
   }
-  int k = 0;
-  for (int iz = 0; iz < m && k < o.n; ++iz)
-    for (int iy = 0; iy < m && k < o.n; ++iy)
-      for (int ix = 0; ix < m && k < o.n; ++ix, ++k)
-        sim.add_particle({first + ix * a, first + iy * a, first + iz * a}, v[static_cast<std::size_t>(k)] - mean, {},
-                         k % 2);
+  std::vector<Vec3> sites;
+  for (int iz = 0; iz < m; ++iz)
+    for (int iy = 0; iy < m; ++iy)
+      for (int ix = 0; ix < m; ++ix) sites.push_back({first + ix * a, first + iy * a, first + iz * a});
+  sites.resize(static_cast<std::size_t>(o.n));
+  if (o.shuffled) std::shuffle(sites.begin(), sites.end(), rng);
+  for (int k = 0; k < o.n; ++k)
+    sim.add_particle(sites[static_cast<std::size_t>(k)], v[static_cast<std::size_t>(k)] - mean, {}, k % 2);
   sim.start(0.0);
   return sim;
 }

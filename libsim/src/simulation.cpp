@@ -59,6 +59,9 @@ void SystemConfig::validate() const {
     throw Error("drive.amplitude_m = " + num(drive.amplitude_m) + ": a periodic z axis has no base to shake");
   if (search == NeighborSearch::kAllPairs && (periodic[0] || periodic[1] || periodic[2]))
     throw Error("search = all pairs: the brute-force reference search supports walled boxes only");
+  if (resort_every_events < -1)
+    throw Error("resort_every_events = " + std::to_string(resort_every_events) +
+                ": must be -1 (automatic), 0 (never) or a positive number of events");
 }
 
 Simulation::Simulation(SystemConfig cfg) : cfg_(std::move(cfg)) {
@@ -98,6 +101,8 @@ void Simulation::add_particle(Vec3 r, Vec3 v, Vec3 w, int species) {
   p.v = v;
   p.w = w;
   p.species = species;
+  id_.push_back(size());
+  slot_.push_back(size());
   p_.push_back(p);
 }
 
@@ -169,23 +174,25 @@ void Simulation::start(double t0) {
   cross_.assign(p_.size(), Event{});
   queue_->reset(size());
   started_ = true;
+  init_resort();
+  resort();
   for (int i = 0; i < size(); ++i) predict(i);
 }
 
-Vec3 Simulation::position(int i, double t) const {
+Vec3 Simulation::position_at(std::size_t i, double t) const {
   const Particle& p = p_[static_cast<std::size_t>(i)];
   const double dt = t - p.t;
   return {p.r.x + p.v.x * dt, p.r.y + p.v.y * dt, p.r.z + (p.v.z - 0.5 * cfg_.gravity_m_s2 * dt) * dt};
 }
 
-Vec3 Simulation::velocity(int i, double t) const {
+Vec3 Simulation::velocity_at(std::size_t i, double t) const {
   const Particle& p = p_[static_cast<std::size_t>(i)];
   return {p.v.x, p.v.y, p.v.z - cfg_.gravity_m_s2 * (t - p.t)};
 }
 
 void Simulation::advance(int i, double t) {
   Particle& p = p_[static_cast<std::size_t>(i)];
-  p.r = position(i, t);
+  p.r = position_at(static_cast<std::size_t>(i), t);
   p.v.z -= cfg_.gravity_m_s2 * (t - p.t);
   p.t = t;
 }
@@ -202,15 +209,20 @@ Vec3 Simulation::min_image(Vec3 d) const {
   return d;
 }
 
-double Simulation::pair_time(int i, int j, double t) const {
-  const Vec3 dr = min_image(position(i, t) - position(j, t));
-  return pair_contact_time(dr, velocity(i, t) - velocity(j, t), sigma_);
-}
-
 namespace {
-inline void consider(Event& best, double t, EventKind kind, int partner, std::uint64_t count) {
-  if (t < best.t || (t == best.t && t < kInf &&
-                     (kind < best.kind || (kind == best.kind && partner < best.partner)))) {
+// Keeps the earlier of best and (t, kind, partner); equal times are ordered by kind,
+// then by partner: the wall or face code, or for pairs the partner's id (ids: slot ->
+// id, given with every pair candidate), never its slot, so that the choice does not
+// depend on where particles lie in memory.
+inline void consider(Event& best, double t, EventKind kind, int partner, std::uint64_t count,
+                     const int* ids = nullptr) {
+  const bool take =
+      t < best.t ||
+      (t == best.t && t < kInf &&
+       (kind < best.kind ||
+        (kind == best.kind &&
+         (kind == EventKind::kPair ? ids[partner] < ids[best.partner] : partner < best.partner))));
+  if (take) {
     best.t = t;
     best.kind = kind;
     best.partner = partner;
@@ -229,6 +241,39 @@ void Simulation::scan_cells(int i, double t, Vec3 r, Vec3 v, const std::array<in
   const double s2 = sigma_ * sigma_;
   auto wrap = [](int c, int n) { return c < 0 ? c + n : (c >= n ? c - n : c); };
   auto image = [](double d, double len) { return d > 0.5 * len ? d - len : (d < -0.5 * len ? d + len : d); };
+  // Two passes (issue 14): walking the cell lists first gathers the neighbours' slots
+  // and prefetches their states, so that the cache misses of a whole block overlap
+  // instead of stalling one neighbour at a time; the rows' list heads are prefetched
+  // before that. The order in which candidates are considered does not matter
+  // (consider() is a total order).
+  for (int cz = lo[2]; cz <= hi[2]; ++cz) {
+    const int wz = wrap(cz, ncell_[2]);
+    for (int cy = lo[1]; cy <= hi[1]; ++cy) {
+      const int row = ncell_[0] * (wrap(cy, ncell_[1]) + ncell_[1] * wz);
+      __builtin_prefetch(&head_[static_cast<std::size_t>(row + wrap(lo[0], ncell_[0]))]);
+      __builtin_prefetch(&head_[static_cast<std::size_t>(row + wrap(hi[0], ncell_[0]))]);
+    }
+  }
+  constexpr int kChunk = 64;
+  int buf[kChunk];
+  int n = 0;
+  auto flush = [&] {
+    for (int k = 0; k < n; ++k) {
+      const int j = buf[k];
+      const Particle& q = p_[static_cast<std::size_t>(j)];
+      const double dt = t - q.t;
+      Vec3 dr{r.x - (q.r.x + q.v.x * dt), r.y - (q.r.y + q.v.y * dt), r.z - (q.r.z + (q.v.z - 0.5 * g * dt) * dt)};
+      if (px) dr.x = image(dr.x, lx);
+      if (py) dr.y = image(dr.y, ly);
+      if (pz) dr.z = image(dr.z, lz);
+      const Vec3 dv{v.x - q.v.x, v.y - q.v.y, v.z - (q.v.z - g * dt)};
+      const double b = dot(dr, dv), c = norm2(dr) - s2;
+      if (b >= 0 && c > 0) continue;  // apart and receding: never
+      const double tc = contact_time(c, 2.0 * b, 2.0 * norm2(dv));
+      if (tc < kInf) consider(best, t + tc, EventKind::kPair, j, q.count, id_.data());
+    }
+    n = 0;
+  };
   for (int cz = lo[2]; cz <= hi[2]; ++cz) {
     const int wz = wrap(cz, ncell_[2]);
     for (int cy = lo[1]; cy <= hi[1]; ++cy) {
@@ -238,21 +283,14 @@ void Simulation::scan_cells(int i, double t, Vec3 r, Vec3 v, const std::array<in
         const int wx = wrap(cx, ncell_[0]);
         for (int j = head_[static_cast<std::size_t>(row + wx)]; j >= 0; j = next_[static_cast<std::size_t>(j)]) {
           if (j == i) continue;
-          const Particle& q = p_[static_cast<std::size_t>(j)];
-          const double dt = t - q.t;
-          Vec3 dr{r.x - (q.r.x + q.v.x * dt), r.y - (q.r.y + q.v.y * dt), r.z - (q.r.z + (q.v.z - 0.5 * g * dt) * dt)};
-          if (px) dr.x = image(dr.x, lx);
-          if (py) dr.y = image(dr.y, ly);
-          if (pz) dr.z = image(dr.z, lz);
-          const Vec3 dv{v.x - q.v.x, v.y - q.v.y, v.z - (q.v.z - g * dt)};
-          const double b = dot(dr, dv), c = norm2(dr) - s2;
-          if (b >= 0 && c > 0) continue;  // apart and receding: never
-          const double tc = contact_time(c, 2.0 * b, 2.0 * norm2(dv));
-          if (tc < kInf) consider(best, t + tc, EventKind::kPair, j, q.count);
+          __builtin_prefetch(&p_[static_cast<std::size_t>(j)]);
+          buf[n++] = j;
+          if (n == kChunk) flush();
         }
       }
     }
   }
+  flush();
 }
 
 Event Simulation::next_crossing(int i, double t, Vec3 r, Vec3 v) const {
@@ -276,15 +314,16 @@ Event Simulation::next_crossing(int i, double t, Vec3 r, Vec3 v) const {
 void Simulation::predict(int i) {
   const double t = now_;
   const Particle& p = p_[static_cast<std::size_t>(i)];
-  const Vec3 r = position(i, t);
-  const Vec3 v = velocity(i, t);
+  const Vec3 r = position_at(static_cast<std::size_t>(i), t);
+  const Vec3 v = velocity_at(static_cast<std::size_t>(i), t);
   Event best;
   // Pairs.
   if (cfg_.search == NeighborSearch::kAllPairs) {
     for (int j = 0; j < size(); ++j) {
       if (j == i) continue;
-      const double dt = pair_contact_time(r - position(j, t), v - velocity(j, t), sigma_);
-      if (dt < kInf) consider(best, t + dt, EventKind::kPair, j, p_[static_cast<std::size_t>(j)].count);
+      const auto jj = static_cast<std::size_t>(j);
+      const double dt = pair_contact_time(r - position_at(jj, t), v - velocity_at(jj, t), sigma_);
+      if (dt < kInf) consider(best, t + dt, EventKind::kPair, j, p_[jj].count, id_.data());
     }
   } else {
     std::array<int, 3> lo{}, hi{};
@@ -343,7 +382,7 @@ double Simulation::step() {
     drive_.advance_period();
     return now_;
   }
-  process(queue_->top());
+  process(next_slot());
   return now_;
 }
 
@@ -360,7 +399,7 @@ bool Simulation::run_until(double t_stop, std::int64_t max_events) {
     }
     if (t_ev >= t_stop) break;
     if (max_events >= 0 && n >= max_events) return false;
-    process(queue_->top());
+    process(next_slot());
     ++n;
   }
   now_ = std::max(now_, t_stop);
@@ -417,7 +456,7 @@ void Simulation::collide_pair(int i, int j) {
   ++a.count;
   ++b.count;
   a.t_coll = b.t_coll = now_;
-  if (on_collision) on_collision({now_, i, j, tc, out});
+  if (on_collision) on_collision({now_, id_of(i), id_of(j), tc, out});
   predict(i);
   predict(j);
 }
@@ -450,7 +489,7 @@ void Simulation::collide_wall(int i, int wall) {
   if (tc) ++stats_.tc_collisions;
   ++a.count;
   a.t_coll = now_;
-  if (on_collision) on_collision({now_, i, -1 - wall, tc, out});
+  if (on_collision) on_collision({now_, id_of(i), -1 - wall, tc, out});
   predict(i);
 }
 
@@ -474,7 +513,7 @@ void Simulation::cross_cell(int i, int code) {
   // The trajectory is unchanged, so the pending pair/wall event stays valid; only
   // the slab of cells that has come into the neighbourhood needs scanning.
   const double t = now_;
-  const Vec3 r = position(i, t), v = velocity(i, t);
+  const Vec3 r = position_at(static_cast<std::size_t>(i), t), v = velocity_at(static_cast<std::size_t>(i), t);
   std::array<int, 3> lo{}, hi{};
   bool empty = false;
   for (int q = 0; q < 3; ++q) {
@@ -516,7 +555,7 @@ void Simulation::rescale_velocities(double t, double factor) {
 int Simulation::check_walls(double t, double tol_m) const {
   int bad = 0;
   for (int i = 0; i < size(); ++i) {
-    const Vec3 r = position(i, t);
+    const Vec3 r = position_at(static_cast<std::size_t>(i), t);
     for (int k = 0; k < 2; ++k) {
       if (cfg_.periodic[static_cast<std::size_t>(k)]) continue;
       if (radius_ - r[k] > tol_m || r[k] + radius_ - box_len_[static_cast<std::size_t>(k)] > tol_m) ++bad;
@@ -532,7 +571,7 @@ int Simulation::check_walls(double t, double tol_m) const {
 StateCheck Simulation::check_state(double t, double tol_m) const {
   StateCheck out;
   std::vector<Vec3> r(p_.size());
-  for (int i = 0; i < size(); ++i) r[static_cast<std::size_t>(i)] = position(i, t);
+  for (std::size_t i = 0; i < r.size(); ++i) r[i] = position_at(i, t);
   auto note = [&](double depth, int& counter) {
     if (depth > tol_m) ++counter;
     out.max_overlap_m = std::max(out.max_overlap_m, depth);
@@ -558,24 +597,86 @@ StateCheck Simulation::check_state(double t, double tol_m) const {
 }
 
 Simulation::State Simulation::state() const {
-  return {now_, p_, ev_, cross_, drive_.state(), stats_};
+  // By id, with pair partners as ids: the same whatever the memory order.
+  State s{now_, {}, {}, {}, drive_.state(), stats_};
+  const auto n = p_.size();
+  s.particles.resize(n);
+  s.events.resize(n);
+  s.crossings.resize(n);
+  for (std::size_t id = 0; id < n; ++id) {
+    const std::size_t k = slot(static_cast<int>(id));
+    s.particles[id] = p_[k];
+    s.events[id] = ev_[k];
+    if (s.events[id].kind == EventKind::kPair) s.events[id].partner = id_of(s.events[id].partner);
+    s.crossings[id] = cross_[k];
+  }
+  return s;
 }
 
 void Simulation::set_state(const State& s) {
   SHAKELAB_ASSERT(!started_ || s.particles.size() == p_.size());
   now_ = s.now;
   p_ = s.particles;
-  ev_ = s.events;
+  ev_ = s.events;  // pair partners are ids, which are the slots until resort()
   cross_ = s.crossings;
   drive_.set_state(s.drive);
   stats_ = s.stats;
-  head_.assign(static_cast<std::size_t>(ncell_[0]) * ncell_[1] * ncell_[2], -1);
-  next_.assign(p_.size(), -1);
-  prev_.assign(p_.size(), -1);
-  for (int i = 0; i < size(); ++i) link(i);
+  id_.resize(p_.size());
+  slot_.resize(p_.size());
+  for (int i = 0; i < size(); ++i) id_[static_cast<std::size_t>(i)] = slot_[static_cast<std::size_t>(i)] = i;
   queue_->reset(size());
   for (int i = 0; i < size(); ++i) schedule(i);
   started_ = true;
+  init_resort();
+  resort();
+}
+
+void Simulation::init_resort() {
+  resort_every_ = cfg_.resort_every_events >= 0 ? cfg_.resort_every_events : 4 * static_cast<std::int64_t>(p_.size());
+  // One cell (the brute-force search, or a box a cell wide): memory order is moot.
+  if (ncell_[0] * ncell_[1] * ncell_[2] == 1 || cfg_.search != NeighborSearch::kCells) resort_every_ = 0;
+  since_resort_ = 0;
+}
+
+int Simulation::next_slot() {
+  if (resort_every_ > 0 && ++since_resort_ >= resort_every_) {
+    resort();
+    since_resort_ = 0;
+  }
+  return slot_[static_cast<std::size_t>(queue_->top())];
+}
+
+void Simulation::resort() {
+  // Counting sort of the slots by cell index, stable in id order. Cells are numbered
+  // x fastest, so the 3 x 3 x 3 block a prediction scans is nine runs of adjacent
+  // slots, and a cell's list (rebuilt below in slot order) walks memory forwards.
+  const std::size_t n = p_.size(), nc = static_cast<std::size_t>(ncell_[0]) * ncell_[1] * ncell_[2];
+  std::vector<int> start(nc + 1, 0);
+  for (std::size_t k = 0; k < n; ++k) ++start[cell_index(p_[k].cell) + 1];
+  for (std::size_t c = 0; c < nc; ++c) start[c + 1] += start[c];
+  std::vector<int> new_of_old(n);
+  for (std::size_t id = 0; id < n; ++id) {
+    const std::size_t old = slot(static_cast<int>(id));
+    new_of_old[old] = start[cell_index(p_[old].cell)]++;
+  }
+  std::vector<Particle> p(n);
+  std::vector<Event> ev(n), cross(n);
+  for (std::size_t old = 0; old < n; ++old) {
+    const auto k = static_cast<std::size_t>(new_of_old[old]);
+    p[k] = p_[old];
+    ev[k] = ev_[old];
+    if (ev[k].kind == EventKind::kPair) ev[k].partner = new_of_old[static_cast<std::size_t>(ev[k].partner)];
+    cross[k] = cross_[old];
+    slot_[static_cast<std::size_t>(id_[old])] = static_cast<int>(k);
+  }
+  p_.swap(p);
+  ev_.swap(ev);
+  cross_.swap(cross);
+  for (std::size_t id = 0; id < n; ++id) id_[slot(static_cast<int>(id))] = static_cast<int>(id);
+  head_.assign(nc, -1);
+  next_.assign(n, -1);
+  prev_.assign(n, -1);
+  for (int k = static_cast<int>(n) - 1; k >= 0; --k) link(k);
 }
 
 }  // namespace shakelab::sim

@@ -43,3 +43,7 @@ gtest_discover_tests(sim_sweep_slurm_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEO
 shakelab_add_test(sim_hardening_tests
   SOURCES checkpoint_test.cpp
   LIBS shakelab::sim)
+# --- the spatial re-sort of particles changes nothing (issue 14)
+shakelab_add_test(sim_resort_tests
+  SOURCES resort_test.cpp
+  LIBS shakelab::sim)

@@ -17,6 +17,10 @@ struct FluidOptions {
   double gravity_m_s2 = 0.0;
   QueueKind queue = QueueKind::kHeap;
   NeighborSearch search = NeighborSearch::kCells;
+  std::int64_t resort_every_events = -1;  // SystemConfig::resort_every_events
+  // Add the particles in a random order instead of lattice order: memory then holds
+  // them as a long run mixes them (benchmarks of the re-sort; the physics is the same).
+  bool shuffled = false;
   std::uint64_t seed = 1;
 };
 

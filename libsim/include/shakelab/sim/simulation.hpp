@@ -55,6 +55,11 @@ struct SystemConfig {
   double tc_s = 0.0;                       // TC model duration; 0 = off
   QueueKind queue = QueueKind::kHeap;
   NeighborSearch search = NeighborSearch::kCells;
+  // Particles are re-sorted in memory in cell order every this many events, so that
+  // the neighbours a prediction scans lie close together (issue 14). Invisible in
+  // every result: particles keep their index (id), every tie-break uses it, so a run
+  // is bit-identical for any value. -1 = automatic (every 4 N events), 0 = never.
+  std::int64_t resort_every_events = -1;
   // Throws shakelab::Error naming the field and value.
   void validate() const;
   const ContactLaw& law(int s1, int s2) const { return pair_law[s1 == s2 ? s1 : 2]; }
@@ -129,16 +134,21 @@ class Simulation {
   const SystemConfig& config() const { return cfg_; }
   const Drive& drive() const { return drive_; }
   const Stats& stats() const { return stats_; }
-  const Particle& particle(int i) const { return p_[static_cast<std::size_t>(i)]; }
-  double mass(int i) const { return cfg_.mass_kg[static_cast<std::size_t>(p_[static_cast<std::size_t>(i)].species)]; }
+  // Particle i is the i-th added (its id): ids never change, whatever the order the
+  // particles lie in memory (slots, re-sorted from time to time; see
+  // SystemConfig::resort_every_events).
+  const Particle& particle(int i) const { return p_[slot(i)]; }
+  double mass(int i) const { return cfg_.mass_kg[static_cast<std::size_t>(p_[slot(i)].species)]; }
   double radius() const { return radius_; }
   // Cells of the cell lists along x, y, z (for validating restored states).
   std::array<int, 3> cell_counts() const { return ncell_; }
+  // Where particle i lies in memory now (0 .. size() - 1; diagnostics and tests).
+  int memory_slot(int i) const { return slot_[static_cast<std::size_t>(i)]; }
 
   // Free-flight state at time t >= the particle's stored time (no side effects).
-  Vec3 position(int i, double t) const;
-  Vec3 velocity(int i, double t) const;
-  Vec3 angular_velocity(int i) const { return p_[static_cast<std::size_t>(i)].w; }
+  Vec3 position(int i, double t) const { return position_at(slot(i), t); }
+  Vec3 velocity(int i, double t) const { return velocity_at(slot(i), t); }
+  Vec3 angular_velocity(int i) const { return p_[slot(i)].w; }
   double box_z(double t) const { return drive_.z(t); }
 
   // Processes every event with time < t_stop (drive period changes included),
@@ -173,16 +183,25 @@ class Simulation {
   void set_state(const State& s);  // after construction with the same config
 
  private:
+  // Internally every per-particle array (p_, ev_, cross_, the cell lists) is indexed
+  // by slot, the particle's place in memory, and pair events name their partner by
+  // slot; id_ and slot_ map between slots and the public ids. The event queue is
+  // keyed by id, and every tie between equal event times is broken by id, so the
+  // order of events does not depend on where particles lie in memory.
+  std::size_t slot(int id) const { return static_cast<std::size_t>(slot_[static_cast<std::size_t>(id)]); }
+  int id_of(int s) const { return id_[static_cast<std::size_t>(s)]; }
   std::size_t cell_index(const std::array<int, 3>& c) const {
     return static_cast<std::size_t>(c[0] + ncell_[0] * (c[1] + ncell_[1] * c[2]));
   }
   std::array<int, 3> cell_of(Vec3 r) const;
+  // Arguments named i, j below are slots.
+  Vec3 position_at(std::size_t i, double t) const;
+  Vec3 velocity_at(std::size_t i, double t) const;
   void link(int i);
   void unlink(int i);
   void advance(int i, double t);  // moves the stored state to time t
   Vec3 min_image(Vec3 d) const;
   int check_walls(double t, double tol_m) const;  // particles outside the box
-  double pair_time(int i, int j, double t) const;
   void predict(int i);            // all events of i at now_; updates the queue
   // Pair events of i with the particles in cells [lo, hi] (wrapped where periodic).
   void scan_cells(int i, double t, Vec3 r, Vec3 v, const std::array<int, 3>& lo, const std::array<int, 3>& hi,
@@ -190,8 +209,14 @@ class Simulation {
   Event next_crossing(int i, double t, Vec3 r, Vec3 v) const;
   void schedule(int i) {
     const auto ii = static_cast<std::size_t>(i);
-    queue_->set(i, std::min(ev_[ii].t, cross_[ii].t));
+    queue_->set(id_[ii], std::min(ev_[ii].t, cross_[ii].t));
   }
+  // Slot of the particle whose event is next; re-sorts first when it is time to.
+  int next_slot();
+  // Re-sorts the slots in cell order (stable: within a cell by id) and rebuilds
+  // the cell lists; changes nothing that any result depends on.
+  void resort();
+  void init_resort();  // resort_every_ from the config and the particle count
   void process(int i);
   double kinetic_energy(const Particle& p) const;  // translation + rotation at the stored state
   void collide_pair(int i, int j);
@@ -201,9 +226,11 @@ class Simulation {
   SystemConfig cfg_;
   Drive drive_;
   double radius_ = 0, sigma_ = 0, now_ = 0;
-  std::vector<Particle> p_;
-  std::vector<Event> ev_, cross_;
-  std::unique_ptr<EventQueue> queue_;
+  std::vector<Particle> p_;       // by slot
+  std::vector<Event> ev_, cross_; // by slot; pair partners are slots
+  std::vector<int> id_, slot_;    // slot -> id, id -> slot
+  std::int64_t resort_every_ = 0, since_resort_ = 0;
+  std::unique_ptr<EventQueue> queue_;  // keyed by id
   Stats stats_;
   // Cell lists: fixed lab-frame grid covering every reachable position.
   std::array<int, 3> ncell_{1, 1, 1};
