@@ -84,7 +84,9 @@ void expect_same_trace(const Trace& a, const Trace& b) {
 
 // The slots really are in cell order after a re-sort (otherwise the identity tests
 // below would pass without testing anything): walking the slots, the particles'
-// cell indices never decrease, and the permutation is not the identity.
+// cell indices never decrease, except around the one particle the last event (after
+// the last re-sort, with interval 1) may have moved into another cell: at most two
+// descents. And the permutation is not the identity.
 void expect_cell_order(const Simulation& sim) {
   const auto nc = sim.cell_counts();
   std::vector<std::int64_t> cell_at(static_cast<std::size_t>(sim.size()), -1);
@@ -95,7 +97,7 @@ void expect_cell_order(const Simulation& sim) {
   int descents = 0, moved = 0;
   for (std::size_t k = 0; k + 1 < cell_at.size(); ++k) descents += cell_at[k + 1] < cell_at[k];
   for (int i = 0; i < sim.size(); ++i) moved += sim.memory_slot(i) != i;
-  EXPECT_EQ(descents, 0);
+  EXPECT_LE(descents, 2);
   EXPECT_GT(moved, sim.size() / 2) << "the re-sort left most particles in creation order";
 }
 
