@@ -12,10 +12,9 @@ namespace {
 using namespace shakelab::sim;
 
 // Elastic smooth spheres at packing fraction 0.3, periodic, melted before timing.
-void BM_ElasticFluid(benchmark::State& state) {
-  FluidOptions o;
-  o.n = static_cast<int>(state.range(0));
-  o.packing_fraction = 0.3;
+// Equilibrates the fluid for 20 events per particle, then times batches of 200 000
+// events; the counters are rates per second of the timed part only.
+void run_fluid(benchmark::State& state, const FluidOptions& o) {
   Simulation sim = make_fluid(o);
   sim.run_until(kInf, 20LL * o.n);
   const std::int64_t e0 = sim.stats().events, c0 = sim.stats().pair_collisions;
@@ -24,6 +23,13 @@ void BM_ElasticFluid(benchmark::State& state) {
   state.counters["events/s"] = benchmark::Counter(events, benchmark::Counter::kIsRate);
   state.counters["collisions/s"] =
       benchmark::Counter(static_cast<double>(sim.stats().pair_collisions - c0), benchmark::Counter::kIsRate);
+}
+
+void BM_ElasticFluid(benchmark::State& state) {
+  FluidOptions o;
+  o.n = static_cast<int>(state.range(0));
+  o.packing_fraction = 0.3;
+  run_fluid(state, o);
 }
 BENCHMARK(BM_ElasticFluid)->Arg(1000)->Arg(4000)->Arg(10000)->Arg(100000)->Unit(benchmark::kMillisecond);
 
@@ -36,14 +42,7 @@ void BM_ElasticFluidMixed(benchmark::State& state) {
   o.packing_fraction = 0.3;
   o.shuffled = true;
   o.resort_every_events = state.range(1) != 0 ? -1 : 0;
-  Simulation sim = make_fluid(o);
-  sim.run_until(kInf, 20LL * o.n);
-  const std::int64_t e0 = sim.stats().events, c0 = sim.stats().pair_collisions;
-  for (auto _ : state) sim.run_until(kInf, 200000);
-  const double events = static_cast<double>(sim.stats().events - e0);
-  state.counters["events/s"] = benchmark::Counter(events, benchmark::Counter::kIsRate);
-  state.counters["collisions/s"] =
-      benchmark::Counter(static_cast<double>(sim.stats().pair_collisions - c0), benchmark::Counter::kIsRate);
+  run_fluid(state, o);
 }
 BENCHMARK(BM_ElasticFluidMixed)
     ->ArgsProduct({{4000, 100000}, {0, 1}})
