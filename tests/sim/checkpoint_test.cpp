@@ -16,6 +16,8 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <iterator>
+#include <string>
 #include <thread>
 
 #include "shakelab/vision/hdf5_io.hpp"
@@ -146,7 +148,8 @@ TEST(Scene, NonFiniteAndHugeValuesAreRefusedNamingTheKey) {
 }
 
 // Starts `shakelab args...` in the background; returns its pid.
-pid_t spawn(const std::vector<std::string>& args) {
+// stderr goes to `stderr_path` when given (to watch the run's progress), else nowhere.
+pid_t spawn(const std::vector<std::string>& args, const std::string& stderr_path = {}) {
   const pid_t pid = fork();
   if (pid == 0) {
     std::vector<char*> argv{const_cast<char*>(SHAKELAB_CLI)};
@@ -154,6 +157,10 @@ pid_t spawn(const std::vector<std::string>& args) {
     argv.push_back(nullptr);
     const int devnull = ::open("/dev/null", O_WRONLY);
     dup2(devnull, 1), dup2(devnull, 2);
+    if (!stderr_path.empty()) {
+      const int err = ::open(stderr_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      if (err >= 0) dup2(err, 2);
+    }
     ::setenv("SHAKELAB_FLUSH_S", "0", 1);  // flush after every record: the test kills at any moment
     execv(SHAKELAB_CLI, argv.data());
     _exit(127);
@@ -208,8 +215,18 @@ TEST(Signals, InterruptTakesEffectWithinASecondWhileSettling) {
                           "steel_glass = { e_n = 1.0, e_t = 1.0, mu = 0.0 }\n"
                           "wall = { e_n = 1.0, e_t = 1.0, mu = 0.0 }\n[run]\nperiods = 10\n";
   const auto out = dir / "r.h5";
-  const pid_t pid = spawn({"simulate", scene.string(), "-q", "-o", out.string()});
-  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  const auto err = dir / "stderr.txt";
+  const pid_t pid = spawn({"simulate", scene.string(), "-o", out.string()}, err.string());
+  // Signal only once the run says it is settling (the handler is installed before):
+  // a fixed delay is not enough for a slow (ASan, loaded) start, and a SIGINT that
+  // arrives before main() kills the process by the default action.
+  const auto settling = [&] {
+    std::ifstream in(err);
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    return text.find("settling") != std::string::npos;
+  };
+  ASSERT_TRUE(wait_for(settling, 60)) << "simulate did not start settling";
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
   int status = 0;
   ASSERT_EQ(waitpid(pid, &status, WNOHANG), 0) << "simulate ended before the signal (exit "
                                                 << (WIFEXITED(status) ? WEXITSTATUS(status) : -1) << ")";
