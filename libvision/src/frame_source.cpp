@@ -8,6 +8,7 @@
 #include <H5Cpp.h>
 
 #include <algorithm>
+#include <cstring>
 #include <condition_variable>
 #include <cstdio>
 #include <deque>
@@ -370,7 +371,16 @@ std::string find_stack(H5::H5File& file, const std::string& path) {
 class Hdf5Source : public IndexedSource {
  public:
   Hdf5Source(MovieInfo info, H5::H5File file, H5::DataSet ds, const SourceOptions& opt)
-      : IndexedSource(std::move(info), opt), file_(std::move(file)), ds_(std::move(ds)) {}
+      : IndexedSource(std::move(info), opt), file_(std::move(file)), ds_(std::move(ds)) {
+    // One chunk per frame in the machine's byte order (what shakelab writes): the
+    // chunk check's inflated bytes are the frame, so it is decoded once, not twice.
+    const H5::DataType type = ds_.getDataType();
+    const std::size_t size = type.getSize();
+    const bool native = size == 1 || H5Tget_order(type.getId()) == H5Tget_order(H5T_NATIVE_UINT16);
+    const auto& c = chunks_.chunk_dims();
+    direct_ = chunks_.active() && native && chunks_.element_bytes() == size && c.size() == 3 && c[0] == 1 &&
+              c[1] == static_cast<hsize_t>(info_.height) && c[2] == static_cast<hsize_t>(info_.width);
+  }
 
   static std::unique_ptr<FrameSource> open(const std::string& path, const std::string& dataset,
                                            const SourceOptions& opt) {
@@ -433,12 +443,14 @@ class Hdf5Source : public IndexedSource {
     const hsize_t offset[3] = {static_cast<hsize_t>(index), 0, 0};
     const hsize_t count[3] = {1, h, w};
     try {
-      H5::DataSpace fspace = ds_.getSpace();
-      fspace.selectHyperslab(H5S_SELECT_SET, count, offset);
-      H5::DataSpace mspace(3, count);
       full_.resize(info_.width, info_.height);
-      chunks_.check(offset, count);  // damaged deflate chunks refused before libhdf5 decodes them
-      ds_.read(full_.data(), H5::PredType::NATIVE_UINT16, mspace, fspace);
+      if (!(direct_ && read_chunk_directly(offset))) {
+        H5::DataSpace fspace = ds_.getSpace();
+        fspace.selectHyperslab(H5S_SELECT_SET, count, offset);
+        H5::DataSpace mspace(3, count);
+        chunks_.check(offset, count);  // damaged deflate chunks refused before libhdf5 decodes them
+        ds_.read(full_.data(), H5::PredType::NATIVE_UINT16, mspace, fspace);
+      }
     } catch (const H5::Exception& e) {
       throw Error("cannot read frame " + std::to_string(index) + " of '" + info_.path +
                   "': " + e.getDetailMsg());
@@ -456,7 +468,23 @@ class Hdf5Source : public IndexedSource {
  private:
   H5::H5File file_;
   H5::DataSet ds_;
+  // The frame at `offset` from the checked chunk's bytes into full_; false when the
+  // chunk is not stored (HDF5 then gives the fill value).
+  bool read_chunk_directly(const hsize_t* offset) {
+    if (!chunks_.read_whole_chunk(offset, chunk_bytes_)) return false;
+    const std::size_t n = static_cast<std::size_t>(info_.width) * static_cast<std::size_t>(info_.height);
+    std::uint16_t* dst = full_.data();
+    if (chunks_.element_bytes() == 1) {
+      std::copy(chunk_bytes_.begin(), chunk_bytes_.begin() + static_cast<std::ptrdiff_t>(n), dst);
+    } else {
+      std::memcpy(dst, chunk_bytes_.data(), n * sizeof(std::uint16_t));
+    }
+    return true;
+  }
+
   core::ChunkCheck chunks_{ds_, "the image stack in '" + info_.path + "'"};
+  bool direct_ = false;
+  std::vector<unsigned char> chunk_bytes_;
   Image<std::uint16_t> full_;
 };
 

@@ -176,6 +176,49 @@ TEST(FrameSource, Hdf5StackUint8AndUint16) {
             std::string::npos);
 }
 
+// One deflated, shuffled chunk per frame (what shakelab's writers make for real
+// frames) is decoded from the chunk check's bytes without a second inflate by HDF5:
+// every pixel must match what was written, 8 and 16 bit (a wrong unshuffle or byte
+// order would mix the two bytes of each 16-bit value).
+TEST(FrameSource, Hdf5OneChunkPerFrameReadsEveryPixel) {
+  const auto dir = scratch_dir();
+  const int w = 37, h = 23, n = 4;
+  auto value16 = [](int k, int y, int x) { return static_cast<std::uint16_t>((k * 7919 + y * 613 + x * 257) & 0xffff); };
+  {
+    sv::H5Writer w8((dir / "c8.h5").string());
+    shakelab::core::H5Appender<std::uint8_t> a8(w8, "/frames", {static_cast<hsize_t>(h), static_cast<hsize_t>(w)}, {}, 1);
+    sv::H5Writer w16((dir / "c16.h5").string());
+    shakelab::core::H5Appender<std::uint16_t> a16(w16, "/frames", {static_cast<hsize_t>(h), static_cast<hsize_t>(w)}, {},
+                                                  1);
+    std::vector<std::uint8_t> f8(static_cast<std::size_t>(w * h));
+    std::vector<std::uint16_t> f16(f8.size());
+    for (int k = 0; k < n; ++k) {
+      for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+          f16[static_cast<std::size_t>(y * w + x)] = value16(k, y, x);
+          f8[static_cast<std::size_t>(y * w + x)] = static_cast<std::uint8_t>(value16(k, y, x) >> 5);
+        }
+      a8.append(f8.data());
+      a16.append(f16.data());
+    }
+  }
+  for (const bool sixteen : {false, true}) {
+    auto src = sv::open_movie((dir / (sixteen ? "c16.h5" : "c8.h5")).string());
+    ASSERT_EQ(src->info().frame_count, n);
+    sv::Frame f;
+    int mismatches = 0;
+    for (int k = 0; k < n; ++k) {
+      ASSERT_TRUE(src->next(f));
+      for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+          const int want = sixteen ? value16(k, y, x) : (value16(k, y, x) >> 5) & 0xff;
+          mismatches += f.pixels(x, y) != want;
+        }
+    }
+    EXPECT_EQ(mismatches, 0) << (sixteen ? "16-bit" : "8-bit");
+  }
+}
+
 TEST(FrameSource, PrefetchDeliversTheSameFramesInOrder) {
   const auto dir = scratch_dir();
   write_video(dir / "m.mkv", cv::VideoWriter::fourcc('F', 'F', 'V', '1'), 25);

@@ -2,6 +2,7 @@
 
 #include <zlib.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <limits>
 
@@ -27,6 +28,7 @@ ChunkCheck::ChunkCheck(const H5::DataSet& ds, std::string where) : ds_(ds.getId(
                                            &filter_config);
     const bool last = i == nf - 1;
     if (last ? id != H5Z_FILTER_DEFLATE : id != H5Z_FILTER_SHUFFLE) ok = false;
+    if (!last && id == H5Z_FILTER_SHUFFLE) shuffle_bit_ |= 1u << i;
   }
   deflate_bit_ = 1u << (nf - 1);
   const hid_t space = H5Dget_space(ds_);
@@ -57,6 +59,7 @@ ChunkCheck::ChunkCheck(const H5::DataSet& ds, std::string where) : ds_(ds.getId(
     throw Error(where_ + ": chunks of " + std::to_string(bytes) + " bytes (HDF5 allows at most 4 GiB)");
   if (chunks > 1e9) return;  // too many chunks to track; left to HDF5
   chunk_bytes_ = static_cast<std::size_t>(bytes);
+  elem_bytes_ = elem;
   checked_.assign(static_cast<std::size_t>(chunks), 0);
   active_ = true;
 }
@@ -111,13 +114,23 @@ void ChunkCheck::check_chunk(const std::vector<hsize_t>& chunk_index) {
     checked_[flat] = 1;
     return;
   }
+  bool shuffled = false;
+  load_chunk(offset, chunk_name(), &shuffled);
+  checked_[flat] = 1;
+}
+
+const std::vector<unsigned char>& ChunkCheck::load_chunk(const std::vector<hsize_t>& offset,
+                                                         const std::string& chunk_name, bool* shuffled) {
+  hsize_t stored = 0;
+  if (H5Dget_chunk_storage_size(ds_, offset.data(), &stored) < 0 || stored == 0)
+    throw Error(where_ + ": the chunk at " + chunk_name + " is not stored");
   if (stored > 2 * static_cast<hsize_t>(chunk_bytes_) + 1024)
-    throw Error(where_ + ": the chunk at " + chunk_name() + " stores " + std::to_string(stored) +
+    throw Error(where_ + ": the chunk at " + chunk_name + " stores " + std::to_string(stored) +
                 " bytes for " + std::to_string(chunk_bytes_) + " bytes of data: the file is damaged");
   raw_.resize(static_cast<std::size_t>(stored));
   std::uint32_t mask = 0;
   if (H5Dread_chunk(ds_, H5P_DEFAULT, offset.data(), &mask, raw_.data()) < 0)
-    throw Error(where_ + ": cannot read the chunk at " + chunk_name() + ": the file is damaged");
+    throw Error(where_ + ": cannot read the chunk at " + chunk_name + ": the file is damaged");
   std::size_t got = raw_.size();
   if ((mask & deflate_bit_) == 0) {  // deflate was applied to this chunk
     inflated_.resize(chunk_bytes_ + 1);
@@ -132,13 +145,46 @@ void ChunkCheck::check_chunk(const std::vector<hsize_t>& chunk_index) {
     const std::string why = z.msg ? std::string(z.msg) : "error " + std::to_string(rc);
     inflateEnd(&z);
     if (rc != Z_STREAM_END && got <= chunk_bytes_)  // (got > chunk_bytes_: too long, reported below)
-      throw Error(where_ + ": the compressed chunk at " + chunk_name() + " does not inflate (zlib: " +
+      throw Error(where_ + ": the compressed chunk at " + chunk_name + " does not inflate (zlib: " +
                   why + "): the file is damaged");
   }
   if (got != chunk_bytes_)
-    throw Error(where_ + ": the chunk at " + chunk_name() + " holds " + std::to_string(got) +
+    throw Error(where_ + ": the chunk at " + chunk_name + " holds " + std::to_string(got) +
                 " bytes, expected " + std::to_string(chunk_bytes_) + ": the file is damaged");
-  checked_[flat] = 1;
+  *shuffled = shuffle_bit_ != 0 && elem_bytes_ > 1 && (mask & shuffle_bit_) == 0;
+  return (mask & deflate_bit_) == 0 ? inflated_ : raw_;
+}
+
+bool ChunkCheck::read_whole_chunk(const hsize_t* offset, std::vector<unsigned char>& bytes) {
+  if (!active_) return false;
+  const std::size_t rank = dims_.size();
+  std::vector<hsize_t> index(rank), start(offset, offset + rank);
+  std::size_t flat = 0;
+  std::string name = "[";
+  for (std::size_t d = 0; d < rank; ++d) {
+    if (offset[d] % chunk_[d] != 0 || offset[d] + chunk_[d] > dims_[d]) return false;
+    index[d] = offset[d] / chunk_[d];
+    flat = flat * static_cast<std::size_t>((dims_[d] + chunk_[d] - 1) / chunk_[d]) + static_cast<std::size_t>(index[d]);
+    name += (d ? ", " : "") + std::to_string(offset[d]);
+  }
+  name += "]";
+  hsize_t stored = 0;
+  if (H5Dget_chunk_storage_size(ds_, start.data(), &stored) < 0 || stored == 0) return false;  // fill value: HDF5's
+  bool shuffled = false;
+  const std::vector<unsigned char>& decoded = load_chunk(start, name, &shuffled);
+  if (flat < checked_.size()) checked_[flat] = 1;
+  bytes.resize(chunk_bytes_);
+  if (!shuffled) {
+    std::copy(decoded.begin(), decoded.begin() + static_cast<std::ptrdiff_t>(chunk_bytes_), bytes.begin());
+    return true;
+  }
+  // HDF5's shuffle stores byte b of every element together (plane b); undo it.
+  const std::size_t n = chunk_bytes_ / elem_bytes_;
+  for (std::size_t b = 0; b < elem_bytes_; ++b) {
+    const unsigned char* plane = decoded.data() + b * n;
+    for (std::size_t k = 0; k < n; ++k) bytes[k * elem_bytes_ + b] = plane[k];
+  }
+  return true;
 }
 
 }  // namespace shakelab::core

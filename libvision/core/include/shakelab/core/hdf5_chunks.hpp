@@ -10,7 +10,8 @@
 // Scope: chunked datasets whose filter pipeline is deflate last, with only
 // size-preserving filters (shuffle) before it, i.e. every dataset shakelab writes.
 // Other layouts and pipelines are left to HDF5 (active() is false).
-// Cost: each chunk is inflated twice (here and by HDF5).
+// Cost: each chunk is inflated twice (here and by HDF5), unless the caller takes the
+// checked bytes with read_whole_chunk() instead of reading through HDF5.
 #include <H5Cpp.h>
 
 #include <string>
@@ -24,18 +25,33 @@ class ChunkCheck {
   // `where` names the dataset in messages ("dataset '/frames' of 'movie.h5'").
   ChunkCheck(const H5::DataSet& ds, std::string where);
   bool active() const { return active_; }
+  // The chunk's shape (empty when inactive) and its element size in bytes.
+  const std::vector<hsize_t>& chunk_dims() const { return chunk_; }
+  std::size_t element_bytes() const { return elem_bytes_; }
   // Checks every chunk that the hyperslab [offset, offset + count) touches;
   // throws shakelab::Error for a damaged chunk.
   void check(const hsize_t* offset, const hsize_t* count);
   // The whole dataset.
   void check_all();
+  // Checks the chunk that starts at `offset` and, when it lies wholly inside the
+  // dataset, puts its decoded bytes (inflated, shuffle undone; the file's element
+  // type, row-major) in `bytes` and returns true, so the caller need not have HDF5
+  // inflate it again. Returns false (bytes untouched) when inactive or `offset` is
+  // not the start of a whole chunk. Throws shakelab::Error for a damaged chunk.
+  bool read_whole_chunk(const hsize_t* offset, std::vector<unsigned char>& bytes);
 
  private:
   void check_chunk(const std::vector<hsize_t>& chunk_index);
+  // Reads and inflates the chunk at `offset` (its name for messages); returns the
+  // decoded bytes: `inflated_` or `raw_` (still shuffled when *shuffled is set).
+  const std::vector<unsigned char>& load_chunk(const std::vector<hsize_t>& offset, const std::string& name,
+                                               bool* shuffled);
   hid_t ds_ = -1;
   std::string where_;
   bool active_ = false;
   unsigned deflate_bit_ = 0;  // bit of the deflate filter in H5Dread_chunk's filter mask
+  unsigned shuffle_bit_ = 0;  // bit of the shuffle filter (0: no shuffle in the pipeline)
+  std::size_t elem_bytes_ = 0;
   std::vector<hsize_t> dims_, chunk_;
   std::size_t chunk_bytes_ = 0;
   std::vector<unsigned char> checked_;  // per chunk, in row-major chunk order
