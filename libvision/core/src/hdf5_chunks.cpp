@@ -59,6 +59,11 @@ ChunkCheck::ChunkCheck(const H5::DataSet& ds, std::string where) : ds_(ds.getId(
     throw Error(where_ + ": chunks of " + std::to_string(bytes) + " bytes (HDF5 allows at most 4 GiB)");
   if (chunks > 1e9) return;  // too many chunks to track; left to HDF5
   chunk_bytes_ = static_cast<std::size_t>(bytes);
+  const hid_t file = H5Iget_file_id(ds_);
+  hsize_t file_bytes = 0;
+  if (file < 0 || H5Fget_filesize(file, &file_bytes) < 0) file_bytes = std::numeric_limits<hsize_t>::max();
+  if (file >= 0) H5Fclose(file);
+  file_bytes_ = file_bytes;
   elem_bytes_ = elem;
   checked_.assign(static_cast<std::size_t>(chunks), 0);
   active_ = true;
@@ -115,32 +120,48 @@ void ChunkCheck::check_chunk(const std::vector<hsize_t>& chunk_index) {
     return;
   }
   bool shuffled = false;
-  load_chunk(offset, chunk_name(), &shuffled);
+  load_chunk(offset, chunk_name(), &shuffled, false);
   checked_[flat] = 1;
 }
 
 const std::vector<unsigned char>& ChunkCheck::load_chunk(const std::vector<hsize_t>& offset,
-                                                         const std::string& chunk_name, bool* shuffled) {
+                                                         const std::string& chunk_name, bool* shuffled, bool keep) {
   hsize_t stored = 0;
   if (H5Dget_chunk_storage_size(ds_, offset.data(), &stored) < 0 || stored == 0)
     throw Error(where_ + ": the chunk at " + chunk_name + " is not stored");
-  if (stored > 2 * static_cast<hsize_t>(chunk_bytes_) + 1024)
+  // Bounds from physics of the file, before any allocation sized by its metadata
+  // (found by fuzz_checkpoint: a damaged index asking for gigabytes): a chunk cannot
+  // store more bytes than the file holds, and deflate cannot expand more than 1032:1.
+  if (stored > file_bytes_ || stored > 2 * static_cast<hsize_t>(chunk_bytes_) + 1024)
     throw Error(where_ + ": the chunk at " + chunk_name + " stores " + std::to_string(stored) +
-                " bytes for " + std::to_string(chunk_bytes_) + " bytes of data: the file is damaged");
+                " bytes for " + std::to_string(chunk_bytes_) + " bytes of data in a file of " +
+                std::to_string(file_bytes_) + " bytes: the file is damaged");
   raw_.resize(static_cast<std::size_t>(stored));
   std::uint32_t mask = 0;
   if (H5Dread_chunk(ds_, H5P_DEFAULT, offset.data(), &mask, raw_.data()) < 0)
     throw Error(where_ + ": cannot read the chunk at " + chunk_name + ": the file is damaged");
   std::size_t got = raw_.size();
-  if ((mask & deflate_bit_) == 0) {  // deflate was applied to this chunk
-    inflated_.resize(chunk_bytes_ + 1);
+  const bool deflated = (mask & deflate_bit_) == 0;
+  if (deflated) {
+    if (static_cast<double>(chunk_bytes_) > 1032.0 * static_cast<double>(stored) + 1024.0)
+      throw Error(where_ + ": the chunk at " + chunk_name + " stores " + std::to_string(stored) + " bytes, too few for " +
+                  std::to_string(chunk_bytes_) + " bytes of data (deflate expands at most 1032:1): the file is damaged");
+    // Inflated into a buffer of the chunk's size when the caller wants the bytes,
+    // else through a small scratch buffer, counting.
+    constexpr std::size_t kScratch = 1 << 16;
+    const bool whole = keep;
+    inflated_.resize(whole ? chunk_bytes_ + 1 : kScratch);
     z_stream z{};
     if (inflateInit(&z) != Z_OK) throw Error(where_ + ": zlib inflateInit failed");
     z.next_in = raw_.data();
     z.avail_in = static_cast<uInt>(raw_.size());
-    z.next_out = inflated_.data();
-    z.avail_out = static_cast<uInt>(inflated_.size());
-    const int rc = inflate(&z, Z_FINISH);
+    int rc = Z_OK;
+    do {
+      z.next_out = inflated_.data() + (whole ? z.total_out : 0);
+      z.avail_out = static_cast<uInt>(whole ? inflated_.size() - z.total_out : inflated_.size());
+      rc = inflate(&z, Z_NO_FLUSH);
+    } while (rc == Z_OK && z.total_out <= chunk_bytes_ && (z.avail_in > 0 || z.avail_out == 0) &&
+             !(whole && z.total_out == inflated_.size()));
     got = static_cast<std::size_t>(z.total_out);
     const std::string why = z.msg ? std::string(z.msg) : "error " + std::to_string(rc);
     inflateEnd(&z);
@@ -152,7 +173,7 @@ const std::vector<unsigned char>& ChunkCheck::load_chunk(const std::vector<hsize
     throw Error(where_ + ": the chunk at " + chunk_name + " holds " + std::to_string(got) +
                 " bytes, expected " + std::to_string(chunk_bytes_) + ": the file is damaged");
   *shuffled = shuffle_bit_ != 0 && elem_bytes_ > 1 && (mask & shuffle_bit_) == 0;
-  return (mask & deflate_bit_) == 0 ? inflated_ : raw_;
+  return deflated ? inflated_ : raw_;
 }
 
 bool ChunkCheck::read_whole_chunk(const hsize_t* offset, std::vector<unsigned char>& bytes) {
@@ -171,7 +192,7 @@ bool ChunkCheck::read_whole_chunk(const hsize_t* offset, std::vector<unsigned ch
   hsize_t stored = 0;
   if (H5Dget_chunk_storage_size(ds_, start.data(), &stored) < 0 || stored == 0) return false;  // fill value: HDF5's
   bool shuffled = false;
-  const std::vector<unsigned char>& decoded = load_chunk(start, name, &shuffled);
+  const std::vector<unsigned char>& decoded = load_chunk(start, name, &shuffled, true);
   if (flat < checked_.size()) checked_[flat] = 1;
   bytes.resize(chunk_bytes_);
   if (!shuffled) {

@@ -42,10 +42,11 @@ class ChunkCheck {
 
  private:
   void check_chunk(const std::vector<hsize_t>& chunk_index);
-  // Reads and inflates the chunk at `offset` (its name for messages); returns the
-  // decoded bytes: `inflated_` or `raw_` (still shuffled when *shuffled is set).
+  // Reads and inflates the chunk at `offset` (its name for messages). With `keep`,
+  // returns the decoded bytes: `inflated_` or `raw_` (still shuffled when *shuffled
+  // is set); without, only checks (the returned bytes are not the chunk).
   const std::vector<unsigned char>& load_chunk(const std::vector<hsize_t>& offset, const std::string& name,
-                                               bool* shuffled);
+                                               bool* shuffled, bool keep);
   hid_t ds_ = -1;
   std::string where_;
   bool active_ = false;
@@ -54,6 +55,7 @@ class ChunkCheck {
   std::size_t elem_bytes_ = 0;
   std::vector<hsize_t> dims_, chunk_;
   std::size_t chunk_bytes_ = 0;
+  hsize_t file_bytes_ = 0;  // the file's size: no chunk stores more
   std::vector<unsigned char> checked_;  // per chunk, in row-major chunk order
   std::vector<unsigned char> raw_, inflated_;
 };
