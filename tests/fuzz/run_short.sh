@@ -24,7 +24,10 @@ export LSAN_OPTIONS="suppressions=$src/tests/fuzz/lsan.supp${LSAN_OPTIONS:+:$LSA
 # A hostile size makes HDF5 ask malloc for terabytes; in production malloc returns
 # NULL and HDF5 reports an error, which is what ASan does with this option (instead of
 # calling the request itself a crash).
-export ASAN_OPTIONS="allocator_may_return_null=1${ASAN_OPTIONS:+:$ASAN_OPTIONS}"
+# quarantine_size_mb: freed memory ASan holds back to catch use-after-free counts in
+# the RSS limit below; with frame-sized buffers per input it reached 1.78 GB while the
+# live heap was 34 MB (fuzz_frames, 2026-12-15), an out-of-memory report with no leak.
+export ASAN_OPTIONS="allocator_may_return_null=1:quarantine_size_mb=64${ASAN_OPTIONS:+:$ASAN_OPTIONS}"
 export OPENCV_LOG_LEVEL=SILENT OPENCV_FFMPEG_LOGLEVEL=-8
 for t in scene checkpoint frames; do
   work="$(mktemp -d)"
