@@ -228,9 +228,11 @@ void run_patterns(PatternsOpts o) {
     base.rest = cam.base_row_px - base.roi_y;
     o.a.patterns.diameter_px = cam.diameter_px;
     // The profile stops half a diameter below the lid (which moves with the base),
-    // and both species count as solid (steel dark, glass light).
+    // and both species count as solid (steel dark, glass light). Steel alone needs the
+    // two-sided threshold too: the one-sided one takes the lighter side as solid, which
+    // for dark steel on the grey background is the empty box.
     o.a.profile.max_height_d = file.header().box_height_m / file.header().particle_diameter_m - 0.5;
-    o.a.profile.two_sided = file.header().n_steel > 0 && file.header().n_glass > 0;
+    o.a.profile.two_sided = file.header().n_steel > 0;
     so.column_px = std::max(1, static_cast<int>(std::lround(o.column_d * cam.diameter_px)));
     if (o.piv.empty()) flow = flow_from_sim(file, cam, roi ? roi->x : 0, o.flow_min_fraction);
   } else if (std::isfinite(base.rest)) {

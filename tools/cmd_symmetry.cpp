@@ -227,8 +227,9 @@ SimInput prepare_input(const SymmetryOpts& o, vision::SymmetryOptions& so) {
     const double roi_y = o.in.roi.empty() ? 0.0 : vision::parse_rect(o.in.roi, "--roi").y;
     for (double z : s.file->box_z_m()) s.base_rows.push_back(s.camera.row(z) - roi_y);
     if (!(s.d_px > 0)) s.d_px = s.camera.diameter_px;
-    // Steel renders darker and glass lighter than the background.
-    if (!o.one_sided && !o.in.render.binary && s.file->header().n_steel > 0 && s.file->header().n_glass > 0)
+    // Steel renders darker and glass lighter than the background; steel alone is dark
+    // on grey too, which the one-sided threshold (solid = lighter) would invert.
+    if (!o.one_sided && !o.in.render.binary && s.file->header().n_steel > 0)
       so.two_sided = true;
     // Without --roi: the cell between the side walls (the walls are not bed).
     if (s.in.roi.empty()) {

@@ -221,7 +221,9 @@ SimulationSymmetry analyse_simulation(const std::string& path, const RenderOptio
   if (!(o.shake_hz > 0)) o.shake_hz = file.header().shake_hz;
   if (!(o.grain_px > 0)) o.grain_px = cam.diameter_px;
   if (!(o.bed_window_px > 0)) o.bed_window_px = bed_window_d * cam.diameter_px;
-  if (!render.binary && file.header().n_steel > 0 && file.header().n_glass > 0) o.two_sided = true;
+  // Steel is darker, glass lighter than the background: two-sided whenever steel is
+  // there (steel alone on the one-sided threshold would read the empty box as solid).
+  if (!render.binary && file.header().n_steel > 0) o.two_sided = true;
   out.options = o;
   vision::Image<std::uint8_t> img;
   vision::Image<std::uint16_t> frame;

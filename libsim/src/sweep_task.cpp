@@ -206,7 +206,7 @@ StationRun run_station(const SweepSpec& spec, const SweepTask& task, double gamm
     cam = renderer->camera();
     a.patterns.diameter_px = cam.diameter_px;
     a.profile.max_height_d = scene.height_d - 0.5;  // half a diameter below the lid
-    a.profile.two_sided = scene.n_glass() > 0 && scene.n_steel() > 0;
+    a.profile.two_sided = scene.n_steel() > 0;  // steel renders dark on grey, alone too (as `patterns`)
     auto& so = a.symmetry;
     so.binarize.method = vision::parse_threshold_method("otsu");
     so.column_px = std::max(1, static_cast<int>(std::lround(2 * cam.diameter_px)));  // 2 d columns, as `patterns`

@@ -12,6 +12,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -191,6 +192,53 @@ TEST(ParticleSymmetry, TruthWindowIsValidated) {
     FAIL() << "no error";
   } catch (const shakelab::Error& e) {
     EXPECT_NE(std::string(e.what()).find("window_d"), std::string::npos) << e.what();
+  }
+}
+
+// One species alone: steel renders darker than the background, so a one-sided
+// threshold ("solid: brighter than Otsu's level") would count the empty box as solid
+// and the steel as empty (docs/fidelity.md section 14, a steel-only bed read as a
+// dense cluster filling the box). Steel alone must be judged like the mixture.
+TEST(ParticleSymmetry, SteelOnlyBouncingBedIsPeriod1ByImages) {
+  auto sc = base_scene(st::GranularPart::kBounce, st::GranularPart::kBounce, 0);
+  sc.box.steel_fraction = 1;
+  const auto a = analyse(sc, render_10px());
+  ASSERT_TRUE(a.image.determined) << dump(a);
+  EXPECT_TRUE(a.options.two_sided);
+  EXPECT_GE(fraction_of(a.truth.result, TemporalClass::kPeriod1), 0.95) << dump(a);
+  EXPECT_GE(fraction_of(a.image, TemporalClass::kPeriod1), 0.8) << dump(a);
+  EXPECT_GE(a.agreement, 0.8) << dump(a);
+}
+
+// The same steel-only bed through `shakelab patterns`: its profiles must see a bed
+// at the base and an empty box above it (the bouncing bed's label), not a box full
+// of solid.
+TEST(ParticleSymmetryCli, SteelOnlyBedIsABouncingBedForPatterns) {
+  const auto dir = st::scratch_dir();
+  const std::string sim = (dir / "steel.h5").string(), out = (dir / "pat.h5").string();
+  auto sc = base_scene(st::GranularPart::kBounce, st::GranularPart::kBounce, 0);
+  sc.box.steel_fraction = 1;
+  st::write_granular_file(sim, sc);
+  const auto r = st::run_cli({"patterns", sim, "--render-width", "416", "-o", out, "--no-pictures", "-q"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("BB"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("cluster"), std::string::npos) << r.output;
+  sv::H5Reader h5(out);
+  // Each column's time-mean profile (bins of d/2 above the base) holds the bed (3
+  // layers lifted at most ~3 d by the Gamma = 3 flight) and nothing from 15 d up to
+  // the lid: the box above the bed is empty in every frame. The first and last
+  // columns also hold the side walls' edges (container grey, solid for the two-sided
+  // threshold as in a mixture), so only the inner columns are checked.
+  const auto dims = h5.dims("/patterns/profile");
+  ASSERT_EQ(dims.size(), 2u);
+  ASSERT_GE(dims[0], 10u);
+  const auto prof = h5.read<float>("/patterns/profile");
+  const auto peak = h5.read<float>("/patterns/peak_fraction");
+  for (hsize_t c = 1; c + 1 < dims[0]; ++c) {
+    EXPECT_GE(peak[c], 0.5f) << "column " << c;
+    float above = 0;
+    for (hsize_t b = 30; b < dims[1]; ++b) above = std::max(above, prof[c * dims[1] + b]);
+    EXPECT_LT(above, 0.05f) << "column " << c;
   }
 }
 
