@@ -1,0 +1,55 @@
+#!/usr/bin/python3
+"""Roll count against steel fraction, every cell length and amplitude measured so far
+(docs/fidelity.md sections 7, 12.2, 13.4 and 14.3), beside the study's 6 / 4 / 2.
+
+Docs figure only (python3-matplotlib); the numbers are the tables' rows, typed in here:
+  probe    = sign changes of the time-mean column v_z over the last 100 periods
+             (bench/fidelity_probe, particles);
+  patterns = rolls of `shakelab patterns`' mean flow (/patterns/rolls) over 12 periods
+             of rendered frames at 2000 frames/s.
+F = 6, Gamma = 50, exact sine, stated coefficients, 400 periods.
+
+Run:  /usr/bin/python3 docs/fidelity_rolls_plot.py   -> docs/images/fidelity_rolls_vs_steel.png
+"""
+import os
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+
+steel_pct = [1, 2, 5]
+study = [6, 4, 2]
+# (label, probe counts, patterns counts) at 1 / 2 / 5 % steel
+runs = [
+    ("L = 100 d, A = 3 d (sec. 7)", [4, 4, 4], [2, 4, 4]),
+    ("L = 150 d, A = 3 d (sec. 12.2)", [6, 6, 4], [4, 6, 2]),
+    ("L = 100 d, A = 5 d (sec. 13.4)", [4, 4, 4], [4, 4, 2]),
+    ("L = 150 d, A = 5 d (sec. 14.3)", [6, 6, 6], [2, 6, 4]),
+]
+styles = [("tab:blue", "o", "-"), ("tab:orange", "s", "--"), ("tab:green", "^", "-"), ("tab:red", "D", "--")]
+
+fig, axes = plt.subplots(1, 2, figsize=(9.5, 4.6), sharey=True)
+pos = [0, 1, 2]  # the three steel fractions, evenly spaced
+for ax, which, title in ((axes[0], 1, "particles (probe, 100 periods)"),
+                         (axes[1], 2, "`patterns` mean flow (12 periods of frames)")):
+    ax.plot(pos, study, color="black", lw=2.5, marker="*", ms=12, label="study (L = 100 d)")
+    for k, (run, (c, m, ls)) in enumerate(zip(runs, styles)):
+        # a small horizontal offset so that equal counts stay visible
+        x = [p + 0.04 * (k - 1.5) for p in pos]
+        ax.plot(x, run[which], color=c, marker=m, ls=ls, label=run[0])
+    ax.set_xticks(pos)
+    ax.set_xticklabels([f"{s} %" for s in steel_pct])
+    ax.set_xlabel("steel fraction")
+    ax.set_title(title, fontsize=10)
+    ax.set_yticks([0, 2, 4, 6, 8])
+    ax.set_ylim(0, 8)
+    ax.grid(alpha=0.3)
+axes[0].set_ylabel("convection rolls")
+handles, labels = axes[0].get_legend_handles_labels()
+fig.legend(handles, labels, fontsize=8, loc="lower center", ncol=3)
+fig.suptitle("F = 6, Γ = 50, sine: roll count against steel fraction", fontsize=11)
+fig.tight_layout(rect=(0, 0.12, 1, 1))
+out = os.path.join(os.path.dirname(os.path.abspath(__file__)), "images", "fidelity_rolls_vs_steel.png")
+fig.savefig(out, dpi=110)
+print(out)
