@@ -43,17 +43,24 @@ set_target_properties(shakelab_media PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE
 add_dependencies(shakelab_vision shakelab_media)
 target_compile_definitions(shakelab_vision PRIVATE SHAKELAB_MEDIA_MODULE_BUILD_PATH="$<TARGET_FILE:shakelab_media>")
 
-# Grey PNG/TIFF reading and PNG writing on libpng and libtiff alone (media.hpp,
-# issue 14): a one-pair `shakelab piv a.png b.png` then loads a few libraries, not
-# the codec module's ~190. Optional at run time: without it the codec module
-# decodes everything.
+# Grey PNG reading and PNG writing on libpng alone, grey TIFF reading on libtiff
+# alone (media.hpp, issue 14): a one-pair `shakelab piv a.png b.png` then loads
+# libpng and zlib, not the codec module's ~190 libraries, nor libtiff's codecs
+# (JPEG, WebP, ZSTD, LZMA, JBIG, LERC). Optional at run time: without them the
+# codec module decodes everything.
 find_package(PNG REQUIRED)
 find_package(TIFF REQUIRED)
-add_library(shakelab_imageio MODULE media/imageio_module.cpp)
-target_include_directories(shakelab_imageio PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_compile_features(shakelab_imageio PRIVATE cxx_std_20)
-target_compile_options(shakelab_imageio PRIVATE ${SHAKELAB_WARNINGS})
-target_link_libraries(shakelab_imageio PRIVATE opencv_core PNG::PNG TIFF::TIFF)
-set_target_properties(shakelab_imageio PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
-add_dependencies(shakelab_vision shakelab_imageio)
-target_compile_definitions(shakelab_vision PRIVATE SHAKELAB_IMAGEIO_MODULE_BUILD_PATH="$<TARGET_FILE:shakelab_imageio>")
+add_library(shakelab_imageio MODULE media/png_module.cpp)
+target_link_libraries(shakelab_imageio PRIVATE opencv_core PNG::PNG)
+add_library(shakelab_tiffio MODULE media/tiff_module.cpp)
+target_link_libraries(shakelab_tiffio PRIVATE opencv_core TIFF::TIFF)
+foreach(io IN ITEMS shakelab_imageio shakelab_tiffio)
+  target_include_directories(${io} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+  target_compile_features(${io} PRIVATE cxx_std_20)
+  target_compile_options(${io} PRIVATE ${SHAKELAB_WARNINGS})
+  set_target_properties(${io} PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+  add_dependencies(shakelab_vision ${io})
+endforeach()
+target_compile_definitions(shakelab_vision PRIVATE
+  SHAKELAB_IMAGEIO_MODULE_BUILD_PATH="$<TARGET_FILE:shakelab_imageio>"
+  SHAKELAB_TIFFIO_MODULE_BUILD_PATH="$<TARGET_FILE:shakelab_tiffio>")

@@ -1,14 +1,20 @@
 // The one CLI::App of shakelab (see app.hpp).
 #include "app.hpp"
 
+#include <algorithm>
+#include <cctype>
+#include <cstdio>
 #include <cstdlib>
 #include <iostream>
 #include <opencv2/core/utils/logger.hpp>
+#include <thread>
 
 #include "common.hpp"
 #include "guard.hpp"
+#include "shakelab/core/hdf5_handle.hpp"
 #include "shakelab/core/output_file.hpp"
 #include "shakelab/vision/hdf5_io.hpp"
+#include "shakelab/vision/media.hpp"
 
 namespace shakelab::tools {
 namespace {
@@ -21,6 +27,76 @@ void add_common_flags(CLI::App& app, AppFlags& flags) {
     if (sub->get_option_no_throw("--verbose") == nullptr)
       sub->add_flag("--verbose", flags.verbose, "Show the log lines of OpenCV and FFmpeg");
   }
+}
+
+// Start-up prefetch (issue 14). libhdf5 and the ~40 libraries it pulls in take
+// 10-20 ms to load, and a command that writes or reads an .h5 file loads them on its
+// first HDF5 call (hdf5_api.hpp), after it has read its images and set up its work.
+// As soon as the command line is parsed we know which files it will touch, so a
+// background thread loads them then, while the command reads its inputs, plans its
+// FFTs and runs its analysis. The dynamic loader serialises dlopen calls (one lock),
+// so the thread first loads the image modules the inputs need (their first use
+// would wait behind libhdf5 otherwise; media::imread then finds them loaded), then
+// libhdf5. Results are unchanged: every use still goes through the same
+// std::call_once / static initialisation and waits for the load in progress; a
+// failure is swallowed here and reported by the first real use.
+class Prefetch {
+ public:
+  void start(std::vector<std::string> images, bool hdf5) {
+    // Image modules alone are not worth a thread: the command's first imread,
+    // right after this, loads them.
+    if (!hdf5) return;
+    thread_ = std::thread([images = std::move(images)] {
+      for (const auto& p : images) shakelab::vision::media::preload_reader_for(p);
+      core::hdf5_preload();
+    });
+  }
+  void wait() {
+    if (thread_.joinable()) thread_.join();
+  }
+  ~Prefetch() { wait(); }  // a run that ends without final_callback (never a detached loader at exit)
+
+ private:
+  std::thread thread_;
+};
+Prefetch g_prefetch;
+
+bool has_hdf5_extension(const std::string& path) {
+  const auto dot = path.rfind('.');
+  if (dot == std::string::npos) return false;
+  std::string e = path.substr(dot + 1);
+  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return e == "h5" || e == "hdf5" || e == "he5";
+}
+
+// Whether `path` is an HDF5 file by its signature at offset 0 (HDF5 File Format
+// Specification, superblock; files with a user block put it further on and are then
+// found by their extension, or not prefetched).
+bool has_hdf5_signature(const std::string& path) {
+  static constexpr unsigned char kSig[8] = {0x89, 'H', 'D', 'F', '\r', '\n', 0x1a, '\n'};
+  unsigned char sig[8] = {};
+  std::size_t got = 0;
+  if (std::FILE* f = std::fopen(path.c_str(), "rb")) {
+    got = std::fread(sig, 1, sizeof sig, f);
+    std::fclose(f);
+  }
+  return got == sizeof sig && std::equal(sig, sig + 8, kSig);
+}
+
+void start_prefetch(const std::vector<PathUse>& uses) {
+  std::vector<std::string> images;
+  bool hdf5 = false;
+  for (const auto& u : uses) {
+    if (u.role == PathRole::kOutput) {
+      hdf5 = hdf5 || has_hdf5_extension(u.path);
+    } else if (u.role == PathRole::kInput) {
+      if (has_hdf5_extension(u.path) || has_hdf5_signature(u.path))
+        hdf5 = true;
+      else
+        images.push_back(u.path);  // preload_reader_for ignores files that are not PNG or TIFF
+    }
+  }
+  g_prefetch.start(std::move(images), hdf5);
 }
 
 }  // namespace
@@ -37,7 +113,11 @@ void before_command(CLI::App& app, const AppFlags& flags) {
     std::cerr.rdbuf(nullptr);
   }
   core::set_overwrite_partial(flags.overwrite_partial);
-  for (CLI::App* sub : app.get_subcommands()) check_paths(sub->get_name(), collect_paths(sub->get_name(), *sub));
+  for (CLI::App* sub : app.get_subcommands()) {
+    const auto uses = collect_paths(sub->get_name(), *sub);
+    check_paths(sub->get_name(), uses);
+    start_prefetch(uses);
+  }
 }
 
 void build_app(CLI::App& app, AppFlags& flags) {
@@ -71,6 +151,8 @@ void build_app(CLI::App& app, AppFlags& flags) {
   add_common_flags(app, flags);
   add_numeric_guards(app);
   app.parse_complete_callback([&app, &flags] { before_command(app, flags); });
+  // The prefetch thread ends before the process does (it has long finished by then).
+  app.final_callback([] { g_prefetch.wait(); });
 }
 
 }  // namespace shakelab::tools

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 #include <vector>
 
@@ -18,6 +19,25 @@ double zoom_for(int w, int h) { return std::clamp(900.0 / std::max(w, h), 0.25, 
 // Draw every `thin`-th vector so that arrows are at least 20 screen px apart.
 int thin_for(const piv::VectorField& f, double zoom) {
   return std::max(1, static_cast<int>(std::ceil(20.0 / (std::max(1, f.step_px) * zoom))));
+}
+
+// Pictures are drawn on the calling thread. OpenCV's parallel_for_ (resize, colour
+// conversion, colour maps) would otherwise start TBB at the first picture of a
+// process: a worker thread with its stack, libtbbmalloc, and TBB's search for libirml
+// and libiomp5, which cost more than the picture itself for a one-pair `piv` (issue
+// 14, start-up). The pixels are the same: these functions split rows between
+// threads, and no row's result depends on the split. cv::setNumThreads(0) is
+// OpenCV's "run everything sequentially" (1 or -1 would initialise a TBB arena). The
+// count is process-wide and stays 0 after the first picture: it is not put back,
+// because putting back OpenCV's default initialises TBB all the same; in the
+// commands that draw these pictures (`piv`, `compare`) the analyses run on their own
+// threads, not OpenCV's.
+void draw_serially() {
+  static const bool done = [] {
+    cv::setNumThreads(0);
+    return true;
+  }();
+  (void)done;
 }
 
 }  // namespace
@@ -88,6 +108,7 @@ cv::Mat vorticity_picture(const piv::VectorField& f) {
 // Arrows coloured by speed over the frame, beside a vorticity map.
 cv::Mat render_field(const piv::FloatImage& frame, const piv::VectorField& f, const std::string& title,
                      double arrow_scale) {
+  draw_serially();
   const int w = frame.width(), h = frame.height();
   const double zoom = zoom_for(w, h);
   cv::Mat grey(h, w, CV_8UC1);

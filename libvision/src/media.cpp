@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <mutex>
@@ -18,6 +19,7 @@ namespace {
 
 constexpr const char* kModuleName = "libshakelab_media.so";
 constexpr const char* kImageIoName = "libshakelab_imageio.so";
+constexpr const char* kTiffIoName = "libshakelab_tiffio.so";
 
 fs::path executable_dir() {
   std::error_code ec;
@@ -74,6 +76,11 @@ constexpr const char* kImageIoBuildPath = SHAKELAB_IMAGEIO_MODULE_BUILD_PATH;
 #else
 constexpr const char* kImageIoBuildPath = nullptr;
 #endif
+#ifdef SHAKELAB_TIFFIO_MODULE_BUILD_PATH
+constexpr const char* kTiffIoBuildPath = SHAKELAB_TIFFIO_MODULE_BUILD_PATH;
+#else
+constexpr const char* kTiffIoBuildPath = nullptr;
+#endif
 
 std::once_flag g_once;
 const Api* g_api = nullptr;
@@ -92,19 +99,48 @@ void load() {
             " (needed to read or write image and video files; set SHAKELAB_MEDIA_MODULE to its path). Tried:" + why;
 }
 
-// The light PNG/TIFF module: optional. When it is missing (or disabled with
-// SHAKELAB_NO_IMAGEIO=1), every file goes to the codec module, with the same result.
-std::once_flag g_io_once;
-const detail::ImageIoApi* g_io = nullptr;
+// The light PNG and TIFF modules: optional. When one is missing (or both are
+// disabled with SHAKELAB_NO_IMAGEIO=1), its files go to the codec module, with the
+// same result.
+bool light_modules_off() {
+  const char* off = std::getenv("SHAKELAB_NO_IMAGEIO");
+  return off && *off && std::string(off) != "0";
+}
 
-const detail::ImageIoApi* imageio() {
-  std::call_once(g_io_once, [] {
-    if (const char* off = std::getenv("SHAKELAB_NO_IMAGEIO"); off && *off && std::string(off) != "0") return;
+std::once_flag g_png_once, g_tiff_once;
+const detail::ImageIoApi* g_png = nullptr;
+const detail::ImageIoApi* g_tiff = nullptr;
+
+const detail::ImageIoApi* png_module() {
+  std::call_once(g_png_once, [] {
+    if (light_modules_off()) return;
     std::string why;
-    g_io = open_module<detail::ImageIoApi>(kImageIoName, "SHAKELAB_IMAGEIO_MODULE", kImageIoBuildPath,
-                                           "shakelab_imageio_api_v1", detail::kImageIoApiVersion, why);
+    g_png = open_module<detail::ImageIoApi>(kImageIoName, "SHAKELAB_IMAGEIO_MODULE", kImageIoBuildPath,
+                                            "shakelab_imageio_api_v1", detail::kImageIoApiVersion, why);
   });
-  return g_io;
+  return g_png;
+}
+
+const detail::ImageIoApi* tiff_module() {
+  std::call_once(g_tiff_once, [] {
+    if (light_modules_off()) return;
+    std::string why;
+    g_tiff = open_module<detail::ImageIoApi>(kTiffIoName, "SHAKELAB_TIFFIO_MODULE", kTiffIoBuildPath,
+                                             "shakelab_tiffio_api_v1", detail::kImageIoApiVersion, why);
+  });
+  return g_tiff;
+}
+
+// The kind of image file by its first bytes (kOther when it cannot be read: the
+// codec module then reports it as OpenCV does).
+detail::ImageKind file_kind(const std::string& path) {
+  unsigned char sig[8] = {};
+  std::size_t got = 0;
+  if (std::FILE* f = std::fopen(path.c_str(), "rb")) {
+    got = std::fread(sig, 1, sizeof sig, f);
+    std::fclose(f);
+  }
+  return detail::image_kind(sig, got);
 }
 
 }  // namespace
@@ -117,10 +153,29 @@ const Api& api() {
 
 bool loaded() { return g_loaded; }
 
-bool imageio_available() { return imageio() != nullptr; }
+bool imageio_available() { return png_module() != nullptr; }
+
+bool tiffio_available() { return tiff_module() != nullptr; }
+
+void preload_reader_for(const std::string& path) {
+  switch (file_kind(path)) {
+    case detail::ImageKind::kPng:
+      png_module();
+      break;
+    case detail::ImageKind::kTiff:
+      tiff_module();
+      break;
+    case detail::ImageKind::kOther:
+      break;
+  }
+}
 
 cv::Mat imread(const std::string& path, int flags) {
-  if (const auto* io = imageio()) {
+  const detail::ImageKind kind = file_kind(path);
+  const detail::ImageIoApi* io = kind == detail::ImageKind::kPng    ? png_module()
+                                 : kind == detail::ImageKind::kTiff ? tiff_module()
+                                                                    : nullptr;
+  if (io) {
     cv::Mat out;
     if (io->imread(path, flags, out) == detail::kDone) return out;
   }
@@ -128,7 +183,7 @@ cv::Mat imread(const std::string& path, int flags) {
 }
 
 bool imwrite(const std::string& path, const cv::Mat& image, const std::vector<int>& params) {
-  if (const auto* io = imageio())
+  if (const auto* io = png_module())
     if (io->imwrite_png(path, image, params) == detail::kDone) return true;
   return api().imwrite(path, image, params);
 }

@@ -3,6 +3,10 @@
 // that touch no HDF5 file never load them; a command that writes HDF5 does; and a
 // library that cannot be loaded is a clear error naming it, with no output left.
 // The loader's own trace (glibc's LD_DEBUG=files) tells which libraries a run loads.
+// Session 7: a PNG needs only the PNG module (libpng, zlib), a TIFF only the TIFF
+// module (libtiff and its codecs), neither the codec module; and a command that will
+// write an .h5 file loads libhdf5 on a background thread right after the image
+// module its inputs need, not before it.
 #include <gtest/gtest.h>
 
 #include <cstdlib>
@@ -10,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "shakelab/vision/media.hpp"
 #include "test_support.hpp"
 
 namespace shakelab {
@@ -67,6 +72,78 @@ TEST(StartUp, AnUnloadableHdf5LibraryIsAClearError) {
   EXPECT_NE(r.output.find(missing), std::string::npos) << r.output;  // the file tried, with dlopen's reason
   EXPECT_EQ(r.output.find("internal error"), std::string::npos) << r.output;
   EXPECT_EQ(test::list_dir(dir), before) << "output left behind";
+}
+
+// Where the loader maps `name` in a trace ("file=...name"), npos if it does not.
+std::size_t mapped_at(const std::string& trace, const std::string& name) {
+  for (std::size_t at = trace.find("file="); at != std::string::npos; at = trace.find("file=", at + 1)) {
+    const std::size_t end = trace.find_first_of(" \n", at);
+    if (trace.compare(at, end - at, "file=" + name) == 0 ||
+        trace.substr(at, end - at).find("/" + name) != std::string::npos)
+      return at;
+  }
+  return std::string::npos;
+}
+
+std::vector<std::string> one_pair(const std::string& a, const std::string& b, const std::string& out) {
+  return {"piv", a, b, "-o", out, "-q", "--threads", "1", "--no-pictures"};
+}
+
+TEST(StartUp, APngPairLoadsNoTiffAndNoCodecModule) {
+  const auto dir = test::scratch_dir();
+  const std::string base = (dir / "pair").string();
+  ASSERT_EQ(test::run_cli({"piv-synth", "-o", base, "--width", "64", "--height", "64", "--flow", "uniform"}).exit_code, 0);
+  const auto r = run_with_env("LD_DEBUG", "files", one_pair(base + "_a.png", base + "_b.png", (dir / "f.h5").string()));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  if (!loader_trace_works(r.output)) GTEST_SKIP() << "LD_DEBUG=files gives no loader trace here (not glibc?)";
+  if (!shakelab::vision::media::imageio_available()) GTEST_SKIP() << "libshakelab_imageio.so not found";
+  EXPECT_NE(mapped_at(r.output, "libshakelab_imageio.so"), std::string::npos) << "the PNG module was not used";
+  EXPECT_NE(mapped_at(r.output, "libpng16.so"), std::string::npos);
+  for (const char* lib : {"libtiff.so", "libshakelab_tiffio.so", "libshakelab_media.so", "libjpeg.so", "libwebp.so",
+                          "libLerc.so", "libjbig.so"})
+    EXPECT_EQ(mapped_at(r.output, lib), std::string::npos) << "a PNG pair loaded " << lib;
+}
+
+TEST(StartUp, ATiffPairLoadsTheTiffModuleNotTheCodecModule) {
+  if (!shakelab::vision::media::tiffio_available()) GTEST_SKIP() << "libshakelab_tiffio.so not found";
+  const auto dir = test::scratch_dir();
+  // Two 64x64 8-bit grey TIFFs of a shifted pattern (written by the codec module in
+  // this test process; the CLI run below is another process).
+  cv::Mat a(64, 64, CV_8UC1), b(64, 64, CV_8UC1);
+  for (int y = 0; y < 64; ++y)
+    for (int x = 0; x < 64; ++x) {
+      a.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>((x * 37 + y * 91 + (x * y) % 13) % 251);
+      b.at<std::uint8_t>(y, x) = a.at<std::uint8_t>(y, (x + 63) % 64);
+    }
+  const std::string pa = (dir / "a.tif").string(), pb = (dir / "b.tif").string();
+  ASSERT_TRUE(shakelab::vision::media::imwrite(pa, a));
+  ASSERT_TRUE(shakelab::vision::media::imwrite(pb, b));
+  const auto r = run_with_env("LD_DEBUG", "files", one_pair(pa, pb, (dir / "f.h5").string()));
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  if (!loader_trace_works(r.output)) GTEST_SKIP() << "LD_DEBUG=files gives no loader trace here (not glibc?)";
+  EXPECT_NE(mapped_at(r.output, "libshakelab_tiffio.so"), std::string::npos) << "the TIFF module was not used";
+  EXPECT_NE(mapped_at(r.output, "libtiff.so"), std::string::npos);
+  EXPECT_EQ(mapped_at(r.output, "libshakelab_media.so"), std::string::npos) << "a grey TIFF pair loaded the codec module";
+  EXPECT_EQ(mapped_at(r.output, "libshakelab_imageio.so"), std::string::npos) << "a TIFF pair loaded the PNG module";
+}
+
+// libhdf5 is loaded (on the prefetch thread) only after the image module the inputs
+// need: the loader runs one dlopen at a time, and the other order would make the
+// first image read wait for libhdf5's ~40 libraries.
+TEST(StartUp, Hdf5IsLoadedAfterTheImageModule) {
+  if (!shakelab::vision::media::imageio_available()) GTEST_SKIP() << "libshakelab_imageio.so not found";
+  const auto dir = test::scratch_dir();
+  const std::string base = (dir / "pair").string();
+  ASSERT_EQ(test::run_cli({"piv-synth", "-o", base, "--width", "64", "--height", "64", "--flow", "uniform"}).exit_code, 0);
+  for (int run = 0; run < 3; ++run) {  // the order is fixed by the thread's code, not by timing
+    const auto r = run_with_env("LD_DEBUG", "files", one_pair(base + "_a.png", base + "_b.png", (dir / "f.h5").string()));
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    if (!loader_trace_works(r.output)) GTEST_SKIP() << "LD_DEBUG=files gives no loader trace here (not glibc?)";
+    const auto png = mapped_at(r.output, "libshakelab_imageio.so"), h5 = mapped_at(r.output, "libhdf5");
+    ASSERT_NE(png, std::string::npos);
+    ASSERT_NE(h5, std::string::npos);
+    EXPECT_LT(png, h5) << "libhdf5 was loaded before the PNG module";
+  }
 }
 
 }  // namespace

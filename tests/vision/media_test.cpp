@@ -116,6 +116,38 @@ TEST(Media, GreyPngNeedsNoCodecModule) {
   std::filesystem::remove(tmp("media_lazy_colour.png"));
 }
 
+// A grey TIFF goes to the TIFF module (libtiff alone), not to the codec module; a
+// PNG never to the TIFF module (tests/tools/startup_test.cpp checks with the loader's
+// trace that a PNG pair does not load libtiff at all). Same freshness rule as above.
+TEST(Media, GreyTiffNeedsNoCodecModule) {
+  if (!media::tiffio_available()) GTEST_SKIP() << "libshakelab_tiffio.so not found";
+  if (media::loaded()) GTEST_SKIP() << "codec module already loaded by an earlier test in this process";
+  for (int type : {CV_8UC1, CV_16UC1}) {
+    const std::string path = tmp("media_lazy_" + std::to_string(type) + ".tif");
+    const cv::Mat img = random_image(21, 34, type, 11 + static_cast<std::uint64_t>(type));
+    ASSERT_TRUE(cv::imwrite(path, img));  // OpenCV's own writer, in this process
+    expect_same(media::imread(path, cv::IMREAD_UNCHANGED), img, path);
+    std::filesystem::remove(path);
+  }
+  EXPECT_FALSE(media::loaded());
+}
+
+// The kind of a file is decided by its first bytes, not by its name, as OpenCV does:
+// a PNG named .tif and a TIFF named .png read as what they are.
+TEST(Media, FormatByContentNotByName) {
+  const cv::Mat img = random_image(13, 27, CV_16UC1, 21);
+  const std::string png_as_tif = tmp("media_png_named.tif"), tif_as_png = tmp("media_tif_named.png");
+  ASSERT_TRUE(cv::imwrite(tmp("media_src.png"), img));
+  ASSERT_TRUE(cv::imwrite(tmp("media_src.tif"), img));
+  std::filesystem::rename(tmp("media_src.png"), png_as_tif);
+  std::filesystem::rename(tmp("media_src.tif"), tif_as_png);
+  for (const auto& p : {png_as_tif, tif_as_png}) {
+    expect_same(media::imread(p, cv::IMREAD_UNCHANGED), img, p);
+    expect_same(media::imread(p, cv::IMREAD_UNCHANGED), cv::imread(p, cv::IMREAD_UNCHANGED), p + " as OpenCV");
+    std::filesystem::remove(p);
+  }
+}
+
 TEST(Media, UnreadableFilesGiveEmptyResultsAsOpenCv) {
   EXPECT_TRUE(media::imread(tmp("no_such_image.png"), cv::IMREAD_UNCHANGED).empty());
   // A truncated PNG: declined by the light reader, reported empty by OpenCV.

@@ -100,6 +100,15 @@ const Hdf5Api& hdf5_api() {
 
 bool hdf5_loaded() { return g_loaded.load(std::memory_order_acquire); }
 
+bool hdf5_preload() noexcept {
+  try {
+    hdf5_api();
+    return true;
+  } catch (...) {
+    return false;  // reported by the first real use, which tries again
+  }
+}
+
 herr_t hdf5_close(hid_t id) noexcept {
   if (id < 0 || !hdf5_loaded()) return -1;  // no library: no identifier to close
   const Hdf5Api& h = hdf5_api();

@@ -9,11 +9,13 @@
 // stacks, simulations and the analyses never load it.
 //
 // Grey PNG and TIFF files (8/16-bit, the frames of PIV and of image sequences)
-// are read, and PNG files written, by a second, light module,
-// libshakelab_imageio.so (libpng and libtiff only: a few ms to load), whenever the
-// result is the same as OpenCV's; anything else (colour read as grey, palettes,
-// transparency, EXIF orientation, other formats) goes to the codec module. It is
-// looked for as the codec module is ($SHAKELAB_IMAGEIO_MODULE first);
+// are read, and PNG files written, by two light modules whenever the result is the
+// same as OpenCV's: libshakelab_imageio.so (PNG, on libpng alone) and
+// libshakelab_tiffio.so (TIFF, on libtiff alone, whose codecs bring another ~10
+// libraries), each loaded the first time a file of its kind (by its first bytes)
+// is read; anything else (colour read as grey, palettes, transparency, EXIF
+// orientation, other formats) goes to the codec module. They are looked for as the
+// codec module is ($SHAKELAB_IMAGEIO_MODULE / $SHAKELAB_TIFFIO_MODULE first);
 // SHAKELAB_NO_IMAGEIO=1 sends everything to the codec module.
 //
 // The module is looked for in this order: $SHAKELAB_MEDIA_MODULE (a path to the
@@ -69,8 +71,14 @@ inline constexpr int kApiVersion = 1;
 const Api& api();
 // Whether the module has been loaded in this process (for tests of laziness).
 bool loaded();
-// Whether the light PNG/TIFF module is in use (found, and not disabled).
+// Whether the light PNG / TIFF module is in use (found, and not disabled); loads it.
 bool imageio_available();
+bool tiffio_available();
+// Loads now the light module that would read `path` (by its first bytes; nothing
+// for other or unreadable files), so that a later imread finds it loaded: the
+// start-up prefetch of tools/app.cpp calls it on a background thread. Never
+// throws; thread-safe (the same std::call_once as imread).
+void preload_reader_for(const std::string& path);
 
 // As cv::imread / cv::imwrite: an empty Mat / false when the file cannot be read /
 // written (the module itself missing throws Error).

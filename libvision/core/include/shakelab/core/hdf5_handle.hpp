@@ -32,6 +32,13 @@ R h5_check(R r, const char* call) {
 // H5Sclose, ...). Returns the call's result; negative when it failed.
 herr_t hdf5_close(hid_t id) noexcept;
 
+// Loads libhdf5 now (hdf5_api.hpp), as its first use would, and swallows a failure
+// (the first real use then tries again and reports it). For a background thread
+// started as soon as a command knows it will touch an HDF5 file (tools/app.cpp), so
+// that the ~40 libraries load while the command reads its inputs. Returns whether
+// the library is loaded.
+bool hdf5_preload() noexcept;
+
 // An owned libhdf5 identifier (file, group, dataset, dataspace, datatype, attribute,
 // property list), closed when the handle goes. Invalid (-1) by default or when made
 // from a failed call's result.

@@ -1,44 +1,23 @@
-// libshakelab_imageio.so: grey PNG / TIFF reading and PNG writing on libpng and
-// libtiff alone (see imageio_api.hpp for the contract and why it exists). Every
-// function mirrors what OpenCV 4.6's PNG and TIFF codecs (Debian 12) do for the
-// cases it accepts, and declines the rest.
+// libshakelab_imageio.so: grey PNG reading and PNG writing on libpng alone (see
+// imageio_api.hpp for the contract and why it exists; TIFF files are read by
+// libshakelab_tiffio.so, so that a PNG never loads libtiff and its codecs). Every
+// function mirrors what OpenCV 4.6's PNG codec (Debian 12) does for the cases it
+// accepts, and declines the rest.
 #include <png.h>
-#include <tiffio.h>
 
 #include <algorithm>
 #include <cctype>
 #include <csetjmp>
 #include <cstdio>
-#include <mutex>
-#include <opencv2/imgcodecs.hpp>  // the cv::IMREAD_* / IMWRITE_* constants only (header, no library)
 
 #include "imageio_api.hpp"
+#include "imageio_common.hpp"
 
 namespace {
 namespace d = shakelab::vision::media::detail;
-
-// Which of cv::imread's flags a grey image of `bits` bits can be read under with
-// no conversion: IMREAD_UNCHANGED, or any combination of ANYDEPTH, ANYCOLOR and
-// IGNORE_ORIENTATION (IMREAD_GRAYSCALE = 0 included), where 16-bit data needs
-// ANYDEPTH (without it OpenCV scales to 8 bits).
-bool flags_allow(int flags, int bits) {
-  if (flags == cv::IMREAD_UNCHANGED) return true;
-  if (flags < 0 || (flags & ~(cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR | cv::IMREAD_IGNORE_ORIENTATION)) != 0) return false;
-  return bits == 8 || (flags & cv::IMREAD_ANYDEPTH) != 0;
-}
-
-bool little_endian() {
-  const std::uint16_t one = 1;
-  return *reinterpret_cast<const std::uint8_t*>(&one) == 1;
-}
-
-struct File {
-  std::FILE* f = nullptr;
-  explicit File(const std::string& path, const char* mode) : f(std::fopen(path.c_str(), mode)) {}
-  ~File() {
-    if (f) std::fclose(f);
-  }
-};
+using d::File;
+using d::flags_allow;
+using d::little_endian;
 
 // libpng reports through these: silent (a file it cannot read is declined, and OpenCV
 // then reports it), and back to the setjmp point on errors.
@@ -93,51 +72,6 @@ int read_png(std::FILE* f, int flags, cv::Mat& out) {
   return status;
 }
 
-// ---- TIFF reading ---------------------------------------------------------------
-
-void tiff_quiet(const char*, const char*, va_list) {}
-
-int read_tiff(const std::string& path, int flags, cv::Mat& out) {
-  // libtiff prints warnings (unknown tags, ...) and errors to stderr by default;
-  // anything that fails here is declined and OpenCV reports it.
-  static std::once_flag quiet;
-  std::call_once(quiet, [] {
-    TIFFSetWarningHandler(&tiff_quiet);
-    TIFFSetErrorHandler(&tiff_quiet);
-  });
-  TIFF* t = TIFFOpen(path.c_str(), "r");
-  if (!t) return d::kNotHandled;
-  int status = d::kNotHandled;
-  std::uint32_t w = 0, h = 0;
-  std::uint16_t spp = 1, bits = 1, format = SAMPLEFORMAT_UINT, photometric = 0, orientation = ORIENTATION_TOPLEFT,
-                compression = COMPRESSION_NONE;
-  const bool ok = TIFFGetField(t, TIFFTAG_IMAGEWIDTH, &w) == 1 && TIFFGetField(t, TIFFTAG_IMAGELENGTH, &h) == 1 &&
-                  TIFFGetField(t, TIFFTAG_PHOTOMETRIC, &photometric) == 1;
-  TIFFGetFieldDefaulted(t, TIFFTAG_SAMPLESPERPIXEL, &spp);
-  TIFFGetFieldDefaulted(t, TIFFTAG_BITSPERSAMPLE, &bits);
-  TIFFGetFieldDefaulted(t, TIFFTAG_SAMPLEFORMAT, &format);
-  TIFFGetFieldDefaulted(t, TIFFTAG_COMPRESSION, &compression);
-  const bool has_orientation = TIFFGetField(t, TIFFTAG_ORIENTATION, &orientation) == 1;
-  const bool plain_grey = ok && w > 0 && h > 0 && w <= 0x7fffffffu && h <= 0x7fffffffu && spp == 1 &&
-                          (bits == 8 || bits == 16) && format == SAMPLEFORMAT_UINT &&
-                          photometric == PHOTOMETRIC_MINISBLACK && !TIFFIsTiled(t) &&
-                          (!has_orientation || orientation == ORIENTATION_TOPLEFT) &&
-                          TIFFIsCODECConfigured(compression) &&
-                          TIFFScanlineSize(t) == static_cast<tmsize_t>(w) * (bits / 8);
-  if (plain_grey && flags_allow(flags, bits)) {
-    cv::Mat img(static_cast<int>(h), static_cast<int>(w), bits == 16 ? CV_16UC1 : CV_8UC1);
-    bool read_all = true;
-    for (std::uint32_t y = 0; y < h && read_all; ++y)
-      read_all = TIFFReadScanline(t, img.ptr(static_cast<int>(y)), y, 0) == 1;  // samples in host byte order
-    if (read_all) {
-      out = img;
-      status = d::kDone;
-    }
-  }
-  TIFFClose(t);
-  return status;
-}
-
 bool has_extension(const std::string& path, std::initializer_list<const char*> exts) {
   const auto dot = path.rfind('.');
   if (dot == std::string::npos) return false;
@@ -149,23 +83,13 @@ bool has_extension(const std::string& path, std::initializer_list<const char*> e
 }
 
 int imread(const std::string& path, int flags, cv::Mat& out) {
-  // Decided by content, not by name, as OpenCV does; the name only picks which
-  // signature to look for first.
+  // Decided by content, not by name, as OpenCV does.
+  File f(path, "rb");
+  if (!f.f) return d::kNotHandled;
   unsigned char sig[8] = {};
-  std::size_t got = 0;
-  {
-    File f(path, "rb");
-    if (!f.f) return d::kNotHandled;
-    got = std::fread(sig, 1, sizeof sig, f.f);
-    if (got == 8 && png_sig_cmp(sig, 0, 8) == 0) {
-      std::rewind(f.f);
-      return read_png(f.f, flags, out);
-    }
-  }
-  const bool tiff_sig = got >= 4 && ((sig[0] == 'I' && sig[1] == 'I' && sig[2] == 42 && sig[3] == 0) ||
-                                     (sig[0] == 'M' && sig[1] == 'M' && sig[2] == 0 && sig[3] == 42));
-  if (tiff_sig) return read_tiff(path, flags, out);
-  return d::kNotHandled;
+  if (std::fread(sig, 1, sizeof sig, f.f) != sizeof sig || png_sig_cmp(sig, 0, 8) != 0) return d::kNotHandled;
+  std::rewind(f.f);
+  return read_png(f.f, flags, out);
 }
 
 // ---- PNG writing ----------------------------------------------------------------
