@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
+#include <malloc.h>
 #include <opencv2/core/utils/logger.hpp>
 #include <thread>
 
@@ -121,6 +122,16 @@ void before_command(CLI::App& app, const AppFlags& flags) {
 }
 
 void build_app(CLI::App& app, AppFlags& flags) {
+  // Freed memory stays in the heap for reuse instead of going back to the kernel and
+  // being faulted in again: on the development machine (a virtual machine with shadow
+  // page tables) a page fault costs 10-15 us, and a one-pair `piv` takes ~2 700 of
+  // them (issue 14, start-up). glibc's defaults trim the heap top above 128 KiB and
+  // map every block of 128 KiB or more on its own: each HDF5 chunk compressed
+  // (zlib's ~256 KiB of state) then faulted its pages in afresh. With these, blocks
+  // up to 32 MiB (glibc's ceiling for this setting on 64-bit) come from the heap, and
+  // up to 64 MiB of free heap top is kept: fewer faults, the same peak memory.
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 64 << 20);
   app.description(
       "shakelab: high-speed video analysis and event-driven simulation of vibrated granular matter.\n"
       "Run 'shakelab COMMAND --help' for the options of a command.\n"

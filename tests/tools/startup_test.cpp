@@ -74,13 +74,15 @@ TEST(StartUp, AnUnloadableHdf5LibraryIsAClearError) {
   EXPECT_EQ(test::list_dir(dir), before) << "output left behind";
 }
 
-// Where the loader maps `name` in a trace ("file=...name"), npos if it does not.
+// Where the loader's trace first names a file called `name`, or beginning so
+// ("file=libpng16.so.16" or "file=/dir/libpng16.so.16" for "libpng16.so"), npos if
+// it never does.
 std::size_t mapped_at(const std::string& trace, const std::string& name) {
   for (std::size_t at = trace.find("file="); at != std::string::npos; at = trace.find("file=", at + 1)) {
     const std::size_t end = trace.find_first_of(" \n", at);
-    if (trace.compare(at, end - at, "file=" + name) == 0 ||
-        trace.substr(at, end - at).find("/" + name) != std::string::npos)
-      return at;
+    const std::string file = trace.substr(at + 5, end == std::string::npos ? std::string::npos : end - at - 5);
+    const std::string base = file.substr(file.rfind('/') == std::string::npos ? 0 : file.rfind('/') + 1);
+    if (base.compare(0, name.size(), name) == 0) return at;
   }
   return std::string::npos;
 }

@@ -235,12 +235,15 @@ cv::Mat render(const Heatmap& map) {
   // Fit the data into the allowed size (nearest-neighbour: pixels stay honest).
   const cv::Rect box = heatmap_data_box(map);
   const int w = box.width, h = box.height;
-  cv::Mat scaled;
-  cv::resize(colored, scaled, cv::Size(w, h), 0, 0, (w < map.cols || h < map.rows) ? cv::INTER_AREA : cv::INTER_NEAREST);
   cv::Mat img(h + 110, w + 200, CV_8UC3, kWhite);
   Axes ax{box, map.x_min, map.x_max, map.y_down ? map.y_max : map.y_min,
           map.y_down ? map.y_min : map.y_max};
-  scaled.copyTo(img(ax.box));
+  // Scaled straight into the picture (no separate scaled copy: fresh pages are the
+  // dearest part of a small picture on a virtual machine, issue 14).
+  cv::Mat data_area = img(ax.box);
+  cv::resize(colored, data_area, cv::Size(w, h), 0, 0,
+             (w < map.cols || h < map.rows) ? cv::INTER_AREA : cv::INTER_NEAREST);
+  CV_Assert(data_area.data == img.ptr(ax.box.y) + 3 * ax.box.x);  // drawn in place, not reallocated
   // Axis ticks: for y_down the values grow downward.
   {
     const auto xt = nice_ticks(map.x_min, map.x_max);
