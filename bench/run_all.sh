@@ -85,6 +85,20 @@ if command -v perf >/dev/null 2>&1 && perf stat -e task-clock true >/dev/null 2>
     echo "| $bin | $c0 | $ch | $(over "$ch" "$c0") | $(over "$cs" "$c0") | $(over "$ci" "$c0") | $cp | $cn | $(over "$cn" "$c0") |"
   done
 fi
+# Page faults (perf stat, mean of 10): on the development machine (a virtual machine
+# with shadow page tables) each costs 10-15 us of CPU, and unlike CPU time their count
+# does not move with the machine's load, so they compare two builds on a busy machine.
+if command -v perf >/dev/null 2>&1 && perf stat -e page-faults true >/dev/null 2>&1; then
+  faults() { perf stat -x, -r 10 -e page-faults "$@" 2>&1 >/dev/null | awk -F, '/page-faults/ {printf "%d", $1}'; }
+  echo
+  echo "### start-up page faults (perf stat, mean of 10)"
+  echo "| binary | /bin/true | --help | info a.png | one 128^2 pair piv | same, --no-pictures |"
+  echo "|---|---|---|---|---|---|"
+  for bin in "$B/shakelab" $REF; do
+    # shellcheck disable=SC2086
+    echo "| $bin | $(faults /bin/true) | $(faults "$bin" --help) | $(faults "$bin" info "$T/small_a.png") | $(faults "$bin" $PAIR) | $(faults "$bin" $PAIR --no-pictures) |"
+  done
+fi
 [ "${STARTUP_ONLY:-0}" = 1 ] && { echo "load at end: $(uptime | sed 's/.*load average: //')"; exit 0; }
 
 # Twice, alternating builds: on a shared machine one sample can be disturbed.

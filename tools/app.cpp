@@ -47,6 +47,8 @@ class Prefetch {
     // Image modules alone are not worth a thread: the command's first imread,
     // right after this, loads them.
     if (!hdf5) return;
+    // SHAKELAB_NO_PREFETCH=1: no thread (measurements of what it saves; a fallback).
+    if (const char* off = std::getenv("SHAKELAB_NO_PREFETCH"); off && *off && std::string(off) != "0") return;
     thread_ = std::thread([images = std::move(images)] {
       for (const auto& p : images) shakelab::vision::media::preload_reader_for(p);
       core::hdf5_preload();
