@@ -85,8 +85,8 @@ if command -v perf >/dev/null 2>&1 && perf stat -e task-clock true >/dev/null 2>
     echo "| $bin | $c0 | $ch | $(over "$ch" "$c0") | $(over "$cs" "$c0") | $(over "$ci" "$c0") | $cp | $cn | $(over "$cn" "$c0") |"
   done
 fi
-# Page faults (perf stat, mean of 10): on the development machine (a virtual machine
-# with shadow page tables) each costs 10-15 us of CPU, and unlike CPU time their count
+# Page faults (perf stat, mean of 10): on the development machine (a virtual machine)
+# each costs 10-15 us of CPU, and unlike CPU time their count
 # does not move with the machine's load, so they compare two builds on a busy machine.
 if command -v perf >/dev/null 2>&1 && perf stat -e page-faults true >/dev/null 2>&1; then
   faults() { perf stat -x, -r 10 -e page-faults "$@" 2>&1 >/dev/null | awk -F, '/page-faults/ {printf "%d", $1}'; }

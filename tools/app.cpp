@@ -123,15 +123,67 @@ void before_command(CLI::App& app, const AppFlags& flags) {
   }
 }
 
-void build_app(CLI::App& app, AppFlags& flags) {
+namespace {
+// Every command with the function that registers it (one function may register two).
+struct CommandEntry {
+  const char* name;
+  void (*add)(CLI::App&);
+};
+constexpr CommandEntry kCommands[] = {
+    {"info", add_info_command},
+    {"base", add_base_command},
+    {"binarize", add_binarize_command},
+    {"profile", add_profile_command},
+    {"synth-bed", add_synth_bed_command},
+    {"symmetry", add_symmetry_command},
+    {"patterns", add_patterns_command},
+    {"piv", add_piv_command},
+    {"piv-synth", add_piv_synth_command},
+    {"piv-eval", add_piv_eval_command},
+    // libsim commands
+    {"simulate", add_simulate_command},
+    {"segregation", add_segregation_command},
+    // renderer commands (issue 5)
+    {"render", add_render_command},
+    {"compare", add_compare_command},
+    // parameter sweeps (issue 12)
+    {"sweep", add_sweep_command},
+    {"sweep-task", add_sweep_command},
+    {"phase-diagram", add_phase_diagram_command},
+};
+
+bool has_command(CLI::App& app, const char* name) {
+  return !app.get_subcommands([name](CLI::App* s) { return s->get_name() == name; }).empty();
+}
+
+// Registers the command named `command` only, when there is one and it registers
+// that name; otherwise every command, in the order of kCommands (the order of
+// `shakelab --help`).
+void add_commands(CLI::App& app, const char* command) {
+  if (command != nullptr)
+    for (const auto& c : kCommands)
+      if (std::string(c.name) == command) {
+        c.add(app);
+        if (has_command(app, command)) return;
+        for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) app.remove_subcommand(sub);
+        break;
+      }
+  void (*last)(CLI::App&) = nullptr;
+  for (const auto& c : kCommands)
+    if (c.add != last) c.add(app), last = c.add;
+}
+}  // namespace
+
+void build_app(CLI::App& app, AppFlags& flags, const char* command) {
   // Freed memory stays in the heap for reuse instead of going back to the kernel and
-  // being faulted in again: on the development machine (a virtual machine with shadow
-  // page tables) a page fault costs 10-15 us, and a one-pair `piv` takes ~2 700 of
-  // them (issue 14, start-up). glibc's defaults trim the heap top above 128 KiB and
+  // being faulted in again: on the development machine (a virtual machine) a page
+  // fault costs 10-15 us (first touch of fresh anonymous pages, measured), and a
+  // one-pair `piv` takes ~2 600 of them (issue 14, start-up). glibc's defaults trim the heap top above 128 KiB and
   // map every block of 128 KiB or more on its own: each HDF5 chunk compressed
   // (zlib's ~256 KiB of state) then faulted its pages in afresh. With these, blocks
   // up to 32 MiB (glibc's ceiling for this setting on 64-bit) come from the heap, and
-  // up to 64 MiB of free heap top is kept: fewer faults, the same peak memory.
+  // up to 64 MiB of free heap top is kept: 120 fewer faults in a one-pair `piv`; a
+  // process may hold up to 64 MiB of freed memory until it ends.
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
   mallopt(M_TRIM_THRESHOLD, 64 << 20);
   app.description(
@@ -142,25 +194,7 @@ void build_app(CLI::App& app, AppFlags& flags) {
   app.set_version_flag("--version", std::string("shakelab ") + vision::shakelab_version());
   app.require_subcommand(1);
   app.fallthrough(false);
-  add_info_command(app);
-  add_base_command(app);
-  add_binarize_command(app);
-  add_profile_command(app);
-  add_synth_bed_command(app);
-  add_symmetry_command(app);
-  add_patterns_command(app);
-  add_piv_command(app);
-  add_piv_synth_command(app);
-  add_piv_eval_command(app);
-  // libsim commands
-  add_simulate_command(app);
-  add_segregation_command(app);
-  // renderer commands (issue 5)
-  add_render_command(app);
-  add_compare_command(app);
-  // parameter sweeps (issue 12)
-  add_sweep_command(app);
-  add_phase_diagram_command(app);
+  add_commands(app, command);
   add_common_flags(app, flags);
   add_numeric_guards(app);
   app.parse_complete_callback([&app, &flags] { before_command(app, flags); });

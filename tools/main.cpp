@@ -45,7 +45,7 @@ int main(int argc, char** argv) {
   tools::set_command_line(argc, argv);
   CLI::App app;
   tools::AppFlags flags;
-  tools::build_app(app, flags);
+  tools::build_app(app, flags, argc > 1 ? argv[1] : nullptr);  // only the command named (app.hpp)
   tools::install_interrupt_handler();
   try {
     app.parse(argc, argv);

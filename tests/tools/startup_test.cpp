@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "app.hpp"
 #include "shakelab/vision/media.hpp"
 #include "test_support.hpp"
 
@@ -146,6 +147,36 @@ TEST(StartUp, Hdf5IsLoadedAfterTheImageModule) {
     ASSERT_NE(h5, std::string::npos);
     EXPECT_LT(png, h5) << "libhdf5 was loaded before the PNG module";
   }
+}
+
+// `shakelab COMMAND ...` registers only COMMAND (tools/app.hpp): its options, help
+// and flags are those of the full command line, for every command; a name that is
+// no command gets every command.
+TEST(StartUp, OneCommandRegisteredAsInTheFullCommandLine) {
+  CLI::App full;
+  tools::AppFlags full_flags;
+  tools::build_app(full, full_flags);
+  const auto all = full.get_subcommands([](CLI::App*) { return true; });
+  ASSERT_GE(all.size(), 17u);
+  for (const CLI::App* want : all) {
+    const std::string name = want->get_name();
+    CLI::App one;
+    tools::AppFlags flags;
+    tools::build_app(one, flags, name.c_str());
+    const auto named = one.get_subcommands([&name](CLI::App* s) { return s->get_name() == name; });
+    ASSERT_EQ(named.size(), 1u) << name;
+    const CLI::App* got = named.front();
+    EXPECT_LE(one.get_subcommands([](CLI::App*) { return true; }).size(), 2u) << name << ": more than its own";
+    EXPECT_EQ(got->help(), want->help()) << name;
+    EXPECT_EQ(got->get_options().size(), want->get_options().size()) << name;
+  }
+  CLI::App typo;
+  tools::AppFlags flags;
+  tools::build_app(typo, flags, "pvi");
+  EXPECT_EQ(typo.get_subcommands([](CLI::App*) { return true; }).size(), all.size());
+  CLI::App help;
+  tools::build_app(help, flags, "--help");
+  EXPECT_EQ(help.help(), full.help());
 }
 
 }  // namespace
