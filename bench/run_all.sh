@@ -9,7 +9,9 @@
 # PIV analysis per pair vs the FFT floor on 1 and 2 threads; movie throughput; the
 # simulator's events/s and collisions/s for the fluid (N = 10^3 ... 10^5) and the
 # study's cases; the load again at the end. Takes about 3-5 minutes on 2 cores.
-# STARTUP_ONLY=1: only the start-up tables (wall and CPU), about a minute.
+# STARTUP_ONLY=1: only the start-up tables (wall, CPU, page faults): about a minute,
+# four with a reference build (its run-by-run alternating CPU table; STARTUP_ALTERNATE=N
+# rounds, default 40, 0 = off).
 set -eu
 B=${1:-build/release}
 R=${2:-}
@@ -84,6 +86,33 @@ if command -v perf >/dev/null 2>&1 && perf stat -e task-clock true >/dev/null 2>
     cn=$(RUNS=20 cpu_ms "$bin" $PAIR --no-pictures)
     echo "| $bin | $c0 | $ch | $(over "$ch" "$c0") | $(over "$cs" "$c0") | $(over "$ci" "$c0") | $cp | $cn | $(over "$cn" "$c0") |"
   done
+fi
+# With a reference build: CPU time with the two builds alternating run by run
+# (STARTUP_ALTERNATE rounds, default 40; 0 = off), medians. On a loaded machine the
+# means above drift with the other work by +-25 % between one binary's 20-100 runs
+# and the next's; alternating puts both under the same load (--help, the same code
+# in both, then measures the same).
+ALT=${STARTUP_ALTERNATE:-40}
+if [ -n "$REF" ] && [ "$ALT" -gt 0 ] && command -v perf >/dev/null 2>&1 && perf stat -e task-clock true >/dev/null 2>&1; then
+  one_ms() { perf stat -x, -e task-clock "$@" 2>&1 >/dev/null | awk -F, '/task-clock/ {print $1}'; }
+  median() { sort -n "$1" | awk '{a[NR] = $1} END {printf "%.1f", a[int((NR + 1) / 2)]}'; }
+  for i in $(seq "$ALT"); do
+    for k in 1 2; do
+      bin=$([ $k = 1 ] && echo "$B/shakelab" || echo "$REF")
+      one_ms "$bin" --help >> "$T/alt_h$k"
+      # shellcheck disable=SC2086
+      one_ms "$bin" $PAIR >> "$T/alt_p$k"
+      # shellcheck disable=SC2086
+      one_ms "$bin" $PAIR --no-pictures >> "$T/alt_n$k"
+    done
+    one_ms /bin/true >> "$T/alt_t"
+  done
+  echo
+  echo "### start-up CPU ms, the two builds alternating run by run (medians of $ALT)"
+  echo "| binary | /bin/true | --help | one 128^2 pair piv | same, --no-pictures |"
+  echo "|---|---|---|---|---|"
+  echo "| $B/shakelab | $(median "$T/alt_t") | $(median "$T/alt_h1") | $(median "$T/alt_p1") | $(median "$T/alt_n1") |"
+  echo "| $REF | $(median "$T/alt_t") | $(median "$T/alt_h2") | $(median "$T/alt_p2") | $(median "$T/alt_n2") |"
 fi
 # Page faults (perf stat, mean of 10): on the development machine (a virtual machine)
 # each costs 10-15 us of CPU, and unlike CPU time their count
