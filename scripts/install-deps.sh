@@ -4,7 +4,7 @@ set -euo pipefail
 pkgs=(build-essential cmake ninja-build pkg-config
       libopencv-dev libeigen3-dev libfftw3-dev libhdf5-dev zlib1g-dev
       libgtest-dev libbenchmark-dev libcli11-dev libtomlplusplus-dev
-      libpng-dev libtiff-dev  # the light PNG/TIFF module (libvision/media/imageio_module.cpp)
+      libpng-dev libtiff-dev  # the light PNG and TIFF modules (libvision/media/png_module.cpp, tiff_module.cpp)
       slurm-wlm munge  # the one-node cluster of the sweep tests (scripts/slurm-local.sh)
       clang)           # the libFuzzer targets (tests/fuzz, issue 15)
 missing=()
