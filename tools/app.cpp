@@ -49,8 +49,13 @@ class Prefetch {
     if (!hdf5) return;
     // SHAKELAB_NO_PREFETCH=1: no thread (measurements of what it saves; a fallback).
     if (const char* off = std::getenv("SHAKELAB_NO_PREFETCH"); off && *off && std::string(off) != "0") return;
+    wait();  // an earlier parse in the same process (the tests) whose command threw
     thread_ = std::thread([images = std::move(images)] {
-      for (const auto& p : images) shakelab::vision::media::preload_reader_for(p);
+      try {
+        for (const auto& p : images) shakelab::vision::media::preload_reader_for(p);
+      } catch (...) {
+        // (out of memory) the command's own imread reports what goes wrong
+      }
       core::hdf5_preload();
     });
   }
@@ -178,9 +183,10 @@ void build_app(CLI::App& app, AppFlags& flags, const char* command) {
   // Freed memory stays in the heap for reuse instead of going back to the kernel and
   // being faulted in again: on the development machine (a virtual machine) a page
   // fault costs 10-15 us (first touch of fresh anonymous pages, measured), and a
-  // one-pair `piv` takes ~2 600 of them (issue 14, start-up). glibc's defaults trim the heap top above 128 KiB and
-  // map every block of 128 KiB or more on its own: each HDF5 chunk compressed
-  // (zlib's ~256 KiB of state) then faulted its pages in afresh. With these, blocks
+  // one-pair `piv` takes ~2 500 of them (issue 14, start-up). glibc's defaults trim
+  // the heap top above 128 KiB and map every block of 128 KiB or more on its own:
+  // each HDF5 chunk compressed (zlib's ~256 KiB of state) then faulted its pages in
+  // afresh. With these, blocks
   // up to 32 MiB (glibc's ceiling for this setting on 64-bit) come from the heap, and
   // up to 64 MiB of free heap top is kept: 120 fewer faults in a one-pair `piv`; a
   // process may hold up to 64 MiB of freed memory until it ends.
