@@ -1,14 +1,21 @@
 // The one CLI::App of shakelab (see app.hpp).
 #include "app.hpp"
 
+#include <algorithm>
+#include <cctype>
+#include <cstdio>
 #include <cstdlib>
 #include <iostream>
+#include <malloc.h>
 #include <opencv2/core/utils/logger.hpp>
+#include <thread>
 
 #include "common.hpp"
 #include "guard.hpp"
+#include "shakelab/core/hdf5_handle.hpp"
 #include "shakelab/core/output_file.hpp"
 #include "shakelab/vision/hdf5_io.hpp"
+#include "shakelab/vision/media.hpp"
 
 namespace shakelab::tools {
 namespace {
@@ -21,6 +28,83 @@ void add_common_flags(CLI::App& app, AppFlags& flags) {
     if (sub->get_option_no_throw("--verbose") == nullptr)
       sub->add_flag("--verbose", flags.verbose, "Show the log lines of OpenCV and FFmpeg");
   }
+}
+
+// Start-up prefetch (issue 14). libhdf5 and the ~40 libraries it pulls in take
+// 10-20 ms to load, and a command that writes or reads an .h5 file loads them on its
+// first HDF5 call (hdf5_api.hpp), after it has read its images and set up its work.
+// As soon as the command line is parsed we know which files it will touch, so a
+// background thread loads them then, while the command reads its inputs, plans its
+// FFTs and runs its analysis. The dynamic loader serialises dlopen calls (one lock),
+// so the thread first loads the image modules the inputs need (their first use
+// would wait behind libhdf5 otherwise; media::imread then finds them loaded), then
+// libhdf5. Results are unchanged: every use still goes through the same
+// std::call_once / static initialisation and waits for the load in progress; a
+// failure is swallowed here and reported by the first real use.
+class Prefetch {
+ public:
+  void start(std::vector<std::string> images, bool hdf5) {
+    // Image modules alone are not worth a thread: the command's first imread,
+    // right after this, loads them.
+    if (!hdf5) return;
+    // SHAKELAB_NO_PREFETCH=1: no thread (measurements of what it saves; a fallback).
+    if (const char* off = std::getenv("SHAKELAB_NO_PREFETCH"); off && *off && std::string(off) != "0") return;
+    wait();  // an earlier parse in the same process (the tests) whose command threw
+    thread_ = std::thread([images = std::move(images)] {
+      try {
+        for (const auto& p : images) shakelab::vision::media::preload_reader_for(p);
+      } catch (...) {
+        // (out of memory) the command's own imread reports what goes wrong
+      }
+      core::hdf5_preload();
+    });
+  }
+  void wait() {
+    if (thread_.joinable()) thread_.join();
+  }
+  ~Prefetch() { wait(); }  // a run that ends without final_callback (never a detached loader at exit)
+
+ private:
+  std::thread thread_;
+};
+Prefetch g_prefetch;
+
+bool has_hdf5_extension(const std::string& path) {
+  const auto dot = path.rfind('.');
+  if (dot == std::string::npos) return false;
+  std::string e = path.substr(dot + 1);
+  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return e == "h5" || e == "hdf5" || e == "he5";
+}
+
+// Whether `path` is an HDF5 file by its signature at offset 0 (HDF5 File Format
+// Specification, superblock; files with a user block put it further on and are then
+// found by their extension, or not prefetched).
+bool has_hdf5_signature(const std::string& path) {
+  static constexpr unsigned char kSig[8] = {0x89, 'H', 'D', 'F', '\r', '\n', 0x1a, '\n'};
+  unsigned char sig[8] = {};
+  std::size_t got = 0;
+  if (std::FILE* f = std::fopen(path.c_str(), "rb")) {
+    got = std::fread(sig, 1, sizeof sig, f);
+    std::fclose(f);
+  }
+  return got == sizeof sig && std::equal(sig, sig + 8, kSig);
+}
+
+void start_prefetch(const std::vector<PathUse>& uses) {
+  std::vector<std::string> images;
+  bool hdf5 = false;
+  for (const auto& u : uses) {
+    if (u.role == PathRole::kOutput) {
+      hdf5 = hdf5 || has_hdf5_extension(u.path);
+    } else if (u.role == PathRole::kInput) {
+      if (has_hdf5_extension(u.path) || has_hdf5_signature(u.path))
+        hdf5 = true;
+      else
+        images.push_back(u.path);  // preload_reader_for ignores files that are not PNG or TIFF
+    }
+  }
+  g_prefetch.start(std::move(images), hdf5);
 }
 
 }  // namespace
@@ -37,10 +121,77 @@ void before_command(CLI::App& app, const AppFlags& flags) {
     std::cerr.rdbuf(nullptr);
   }
   core::set_overwrite_partial(flags.overwrite_partial);
-  for (CLI::App* sub : app.get_subcommands()) check_paths(sub->get_name(), collect_paths(sub->get_name(), *sub));
+  for (CLI::App* sub : app.get_subcommands()) {
+    const auto uses = collect_paths(sub->get_name(), *sub);
+    check_paths(sub->get_name(), uses);
+    start_prefetch(uses);
+  }
 }
 
-void build_app(CLI::App& app, AppFlags& flags) {
+namespace {
+// Every command with the function that registers it (one function may register two).
+struct CommandEntry {
+  const char* name;
+  void (*add)(CLI::App&);
+};
+constexpr CommandEntry kCommands[] = {
+    {"info", add_info_command},
+    {"base", add_base_command},
+    {"binarize", add_binarize_command},
+    {"profile", add_profile_command},
+    {"synth-bed", add_synth_bed_command},
+    {"symmetry", add_symmetry_command},
+    {"patterns", add_patterns_command},
+    {"piv", add_piv_command},
+    {"piv-synth", add_piv_synth_command},
+    {"piv-eval", add_piv_eval_command},
+    // libsim commands
+    {"simulate", add_simulate_command},
+    {"segregation", add_segregation_command},
+    // renderer commands (issue 5)
+    {"render", add_render_command},
+    {"compare", add_compare_command},
+    // parameter sweeps (issue 12)
+    {"sweep", add_sweep_command},
+    {"sweep-task", add_sweep_command},
+    {"phase-diagram", add_phase_diagram_command},
+};
+
+bool has_command(CLI::App& app, const char* name) {
+  return !app.get_subcommands([name](CLI::App* s) { return s->get_name() == name; }).empty();
+}
+
+// Registers the command named `command` only, when there is one and it registers
+// that name; otherwise every command, in the order of kCommands (the order of
+// `shakelab --help`).
+void add_commands(CLI::App& app, const char* command) {
+  if (command != nullptr)
+    for (const auto& c : kCommands)
+      if (std::string(c.name) == command) {
+        c.add(app);
+        if (has_command(app, command)) return;
+        for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) app.remove_subcommand(sub);
+        break;
+      }
+  void (*last)(CLI::App&) = nullptr;
+  for (const auto& c : kCommands)
+    if (c.add != last) c.add(app), last = c.add;
+}
+}  // namespace
+
+void build_app(CLI::App& app, AppFlags& flags, const char* command) {
+  // Freed memory stays in the heap for reuse instead of going back to the kernel and
+  // being faulted in again: on the development machine (a virtual machine) a page
+  // fault costs 10-15 us (first touch of fresh anonymous pages, measured), and a
+  // one-pair `piv` takes ~2 500 of them (issue 14, start-up). glibc's defaults trim
+  // the heap top above 128 KiB and map every block of 128 KiB or more on its own:
+  // each HDF5 chunk compressed (zlib's ~256 KiB of state) then faulted its pages in
+  // afresh. With these, blocks
+  // up to 32 MiB (glibc's ceiling for this setting on 64-bit) come from the heap, and
+  // up to 64 MiB of free heap top is kept: 120 fewer faults in a one-pair `piv`; a
+  // process may hold up to 64 MiB of freed memory until it ends.
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 64 << 20);
   app.description(
       "shakelab: high-speed video analysis and event-driven simulation of vibrated granular matter.\n"
       "Run 'shakelab COMMAND --help' for the options of a command.\n"
@@ -49,28 +200,12 @@ void build_app(CLI::App& app, AppFlags& flags) {
   app.set_version_flag("--version", std::string("shakelab ") + vision::shakelab_version());
   app.require_subcommand(1);
   app.fallthrough(false);
-  add_info_command(app);
-  add_base_command(app);
-  add_binarize_command(app);
-  add_profile_command(app);
-  add_synth_bed_command(app);
-  add_symmetry_command(app);
-  add_patterns_command(app);
-  add_piv_command(app);
-  add_piv_synth_command(app);
-  add_piv_eval_command(app);
-  // libsim commands
-  add_simulate_command(app);
-  add_segregation_command(app);
-  // renderer commands (issue 5)
-  add_render_command(app);
-  add_compare_command(app);
-  // parameter sweeps (issue 12)
-  add_sweep_command(app);
-  add_phase_diagram_command(app);
+  add_commands(app, command);
   add_common_flags(app, flags);
   add_numeric_guards(app);
   app.parse_complete_callback([&app, &flags] { before_command(app, flags); });
+  // The prefetch thread ends before the process does (it has long finished by then).
+  app.final_callback([] { g_prefetch.wait(); });
 }
 
 }  // namespace shakelab::tools
