@@ -3,7 +3,11 @@
 // pair (shakelab piv A.png B.png), or an ensemble (summed-correlation) average.
 #include <algorithm>
 #include <cmath>
+#include <condition_variable>
 #include <cstdio>
+#include <exception>
+#include <mutex>
+#include <thread>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -168,7 +172,8 @@ struct PivRun {
   }
 
   // Stores one pair's field, in px per recording frame.
-  void handle(const piv::FloatImage& a, piv::VectorField f, const piv::PivSummary& s, std::int64_t ia,
+  // `a`: the background of the per-pair picture (--plot); last_a is the caller's.
+  void handle(const piv::FloatImage* a, piv::VectorField f, const piv::PivSummary& s, std::int64_t ia,
               std::int64_t ib, bool pictures) {
     const double frames = static_cast<double>(ib - ia);
     if (frames != 1 && frames > 0)
@@ -181,15 +186,14 @@ struct PivRun {
       if (warnings.empty()) warnings = s.warnings;
       ++pairs_warned;
     }
-    if (pictures && o.plot) {
+    if (pictures && o.plot && a) {
       // The names the up-front path check knows (side_outputs(): OUTPUT_pair%06d.png);
       // only the constant suffix is a printf format (an -o holding '%' stays literal).
       char buf[64];
       std::snprintf(buf, sizeof buf, "_pair%06lld.png", static_cast<long long>(ia));
       write_png(sibling(o.output, "") + buf,
-                        render_field(a, f, "pair " + std::to_string(ia) + "-" + std::to_string(ib), o.arrow_scale));
+                        render_field(*a, f, "pair " + std::to_string(ia) + "-" + std::to_string(ib), o.arrow_scale));
     }
-    last_a = a;
     last_match = s.match;
     last_passes = s.passes_run;
   }
@@ -201,19 +205,125 @@ LoopResult analyze_image_pair(PivRun& run, const vision::Frame& fa, const vision
   piv::to_float(fb.pixels.view(), fb.bit_depth, b);
   piv::PivSummary s;
   const auto f = run.analyzer.analyze(a, b, run.mask_for(a, b), &s);
-  run.handle(a, f, s, 0, 1, false);
+  run.last_a = a;
+  run.handle(&a, f, s, 0, 1, false);
   return {1, true};
 }
 
+// One thread per core asked for: with --threads 1 the frames are decoded, analysed
+// and written on this thread, one after the other (a one-core run); with more, a
+// movie's frames are decoded ahead on a prefetch thread and each pair's output is
+// written on a writer thread while the next pair is analysed (decoding of frame
+// k + 1, analysis of pair k and writing of pair k - 1 overlap). Same output either
+// way: the writer takes the pairs in order.
+int pipeline_threads(const PivCliOpts& o) {
+  return o.piv.threads > 0 ? o.piv.threads : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+}
+
+// Writes pairs on its own thread, one pair in hand and one waiting at most (the
+// analysis runs at most one pair ahead of the file). An error there (HDF5, a
+// picture) is rethrown on the analysing thread at the next submit() or at finish().
+class AsyncHandler {
+ public:
+  explicit AsyncHandler(PivRun& run) : run_(run), thread_([this] { loop(); }) {}
+  ~AsyncHandler() {
+    {
+      std::lock_guard<std::mutex> lock(m_);
+      stop_ = true;
+    }
+    cv_.notify_all();
+    if (thread_.joinable()) thread_.join();
+  }
+  // Queues one pair (waits while one is already waiting).
+  void submit(const piv::FloatImage* picture_a, piv::VectorField f, const piv::PivSummary& s, std::int64_t ia,
+              std::int64_t ib) {
+    std::unique_lock<std::mutex> lock(m_);
+    cv_.wait(lock, [&] { return !waiting_ || error_; });
+    if (error_) std::rethrow_exception(error_);
+    job_.has_picture = picture_a != nullptr;
+    if (picture_a) job_.a = *picture_a;  // reuses the job's buffer
+    job_.f = std::move(f);
+    job_.s = s;
+    job_.ia = ia;
+    job_.ib = ib;
+    waiting_ = true;
+    cv_.notify_all();
+  }
+  // Waits until every submitted pair is written; rethrows the writer's error.
+  void finish() {
+    std::unique_lock<std::mutex> lock(m_);
+    cv_.wait(lock, [&] { return (!waiting_ && !busy_) || error_; });
+    if (error_) std::rethrow_exception(error_);
+  }
+
+ private:
+  struct Job {
+    piv::FloatImage a;
+    bool has_picture = false;
+    piv::VectorField f;
+    piv::PivSummary s;
+    std::int64_t ia = 0, ib = 0;
+  };
+  void loop() {
+    Job mine;
+    for (;;) {
+      {
+        std::unique_lock<std::mutex> lock(m_);
+        cv_.wait(lock, [&] { return waiting_ || stop_; });
+        if (!waiting_) return;  // stop_ and nothing left
+        std::swap(mine, job_);
+        waiting_ = false;
+        busy_ = true;
+      }
+      cv_.notify_all();
+      std::exception_ptr err;
+      try {
+        run_.handle(mine.has_picture ? &mine.a : nullptr, std::move(mine.f), mine.s, mine.ia, mine.ib, true);
+      } catch (...) {
+        err = std::current_exception();
+      }
+      {
+        std::lock_guard<std::mutex> lock(m_);
+        busy_ = false;
+        if (err && !error_) error_ = err;
+      }
+      cv_.notify_all();
+      if (err) return;
+    }
+  }
+  PivRun& run_;
+  std::mutex m_;
+  std::condition_variable cv_;
+  Job job_;
+  bool waiting_ = false, busy_ = false, stop_ = false;
+  std::exception_ptr error_;
+  std::thread thread_;  // last: started once the members above exist
+};
+
 LoopResult analyze_pairs(PivRun& run, piv::PairStream& pairs) {
   piv::PivWorkspace ws;
-  return run_loop({"piv", pairs.expected_pairs(), "pairs", run.o.in.quiet}, [&] {
+  const bool pictures = run.o.plot;
+  if (pipeline_threads(run.o) <= 1) {
+    return run_loop({"piv", pairs.expected_pairs(), "pairs", run.o.in.quiet}, [&] {
+      if (!pairs.next()) return false;
+      piv::PivSummary s;
+      auto f = run.analyzer.analyze(pairs.a(), pairs.b(), run.mask_for(pairs.a(), pairs.b()), &s, &ws);
+      run.last_a = pairs.a();
+      run.handle(&pairs.a(), std::move(f), s, pairs.frame_a(), pairs.frame_b(), true);
+      return true;
+    });
+  }
+  AsyncHandler writer(run);
+  const LoopResult r = run_loop({"piv", pairs.expected_pairs(), "pairs", run.o.in.quiet}, [&] {
     if (!pairs.next()) return false;
     piv::PivSummary s;
-    const auto f = run.analyzer.analyze(pairs.a(), pairs.b(), run.mask_for(pairs.a(), pairs.b()), &s, &ws);
-    run.handle(pairs.a(), f, s, pairs.frame_a(), pairs.frame_b(), true);
+    auto f = run.analyzer.analyze(pairs.a(), pairs.b(), run.mask_for(pairs.a(), pairs.b()), &s, &ws);
+    run.last_a = pairs.a();  // the background of the final picture (copied into its buffer)
+    writer.submit(pictures ? &pairs.a() : nullptr, std::move(f), s, pairs.frame_a(), pairs.frame_b());
     return true;
   });
+  writer.finish();
+  return r;
 }
 
 // --mask auto with --ensemble: the union of the auto masks of all pairs (one extra
@@ -263,7 +373,8 @@ LoopResult analyze_ensemble(PivRun& run, piv::PairStream& pairs) {
   pairs.rewind();
   if (!pairs.next()) throw Error("'" + run.o.in.path + "': no frames");
   // Stored as the first pair's frames; the attributes give the whole span.
-  run.handle(pairs.a(), f, s, first_a, first_a + pair_frames, false);
+  run.last_a = pairs.a();
+  run.handle(&pairs.a(), f, s, first_a, first_a + pair_frames, false);
   run.writer.set_attributes({{"ensemble_pairs", std::int64_t{used}}, {"ensemble_first_frame", first_a},
                              {"ensemble_last_frame", last_b}});
   return {1, true};
@@ -305,8 +416,12 @@ void run_piv(PivCliOpts& o) {
   if (two_images)
     read_image_pair(o, fa, fb);
   else
-    pairs = std::make_unique<piv::PairStream>([&o] { return vision::prefetch(open_input(o.in)); }, o.gap,
-                                              o.ensemble ? piv::PairStream::kDefaultCacheBytes : 0);
+    pairs = std::make_unique<piv::PairStream>(
+        [&o] {
+          // --threads 1: decoded on this thread too (pipeline_threads).
+          return pipeline_threads(o) <= 1 ? open_input(o.in) : vision::prefetch(open_input(o.in));
+        },
+        o.gap, o.ensemble ? piv::PairStream::kDefaultCacheBytes : 0);
   const int w = two_images ? fa.width() : pairs->width(), h = two_images ? fa.height() : pairs->height();
   try {
     p.validate_for(w, h);
@@ -409,7 +524,7 @@ void add_piv_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--min-texture", o->piv.min_texture,
                   "Mask windows whose s.d. (fraction of full scale) is below this (0 = off)")->capture_default_str();
-  cmd->add_option("--threads", o->piv.threads, "Worker threads (0 = all cores)")->capture_default_str();
+  cmd->add_option("--threads", o->piv.threads, "Threads (0 = all cores; 1 = decoding, analysis and writing on one thread)")->capture_default_str();
   cmd->add_option("--gap", o->gap, "Pair frames i and i+gap of the selected range")->capture_default_str();
   cmd->add_flag("--ensemble", o->ensemble, "Ensemble PIV: sum the correlation planes of all pairs (one field)");
   cmd->add_option("--px-per-mm", o->px_per_mm, "Scale, px per mm (gives m/s with --fps)");

@@ -36,9 +36,17 @@ bool PairStream::pull(Entry& e) {
 }
 
 bool PairStream::next() {
-  if (static_cast<int>(ring_.size()) > gap_) ring_.pop_front();
+  // The frame that leaves the ring lends its image buffer to the next one converted:
+  // a fresh 4 MB float image per frame (1024^2) is mapped and page-faulted anew by
+  // the kernel and zero-filled by the vector before to_float overwrites it.
+  Entry spare{0, {}};
+  if (static_cast<int>(ring_.size()) > gap_) {
+    spare = std::move(ring_.front());
+    ring_.pop_front();
+  }
   while (static_cast<int>(ring_.size()) <= gap_) {
-    Entry e;
+    Entry e = std::move(spare);
+    spare = Entry{0, {}};
     if (!pull(e)) return false;
     ring_.push_back(std::move(e));
   }
