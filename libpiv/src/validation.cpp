@@ -12,6 +12,10 @@
 #include <emmintrin.h>
 #endif
 #include <limits>
+#if defined(__GNUC__) && defined(__x86_64__)
+#include <immintrin.h>
+#endif
+#include <cstdlib>
 
 #include "shakelab/vision/error.hpp"
 
@@ -258,6 +262,132 @@ bool median_residual2(const VectorField& f, int ix, int iy, int radius, double e
 #endif
 }
 
+#if defined(__GNUC__) && defined(__x86_64__)
+#define SHAKELAB_PIV_MEDIAN4 1
+// median_residual of four vectors at once, (ix .. ix + 3, iy), when all four and
+// every vector of their neighbourhoods (3x3 or 5x5 each) are kValid and inside the
+// grid: the interior of a clean field, where nearly all the tests are. Then each of
+// the four lists holds exactly N = 8 or 24 values, and neighbour q of the four
+// vectors sits at the same offset from each: one 4-float load gives its u for the
+// four vectors, one more its v (no gathering). The eight lists (u and v of four
+// vectors, eight float lanes) are sorted by a branch-free network whose comparators
+// are compile-time indices (unrolled, the values stay in registers); the medians of
+// the residuals are taken without a merge walk: for values sorted ascending and m
+// their median, the K-th smallest |s_q - m| is min over j of max(|s_j - m|,
+// |s_{j+K-1} - m|) (|s - m| is V-shaped in s, so the K smallest residuals are K
+// consecutive sorted values and the largest of a run is at one of its ends), every
+// index fixed, in four double lanes. Every value is computed as median_residual
+// computes it (the same sorted floats, the same double medians, residuals and
+// quotients: min and max choose, they do not round), so the results are identical.
+template <int N>
+struct FixedNetwork {
+  int count = 0;
+  std::uint8_t a[191] = {}, b[191] = {};
+  constexpr FixedNetwork() {
+    const int full = N <= 8 ? 8 : 32;
+    for (int p = 1; p < full; p <<= 1)
+      for (int k = p; k >= 1; k >>= 1)
+        for (int j = k % p; j + k < full; j += 2 * k)
+          for (int i = 0; i < k && i + j + k < full; ++i)
+            if ((i + j) / (2 * p) == (i + j + k) / (2 * p) && i + j + k < N) {  // pruned as PrunedNetworks
+              a[count] = static_cast<std::uint8_t>(i + j);
+              b[count++] = static_cast<std::uint8_t>(i + j + k);
+            }
+  }
+};
+
+template <int N>
+__attribute__((target("avx2"))) inline void sort8_lanes(__m256* x) {
+  static constexpr FixedNetwork<N> net{};
+#pragma GCC unroll 200
+  for (int c = 0; c < net.count; ++c) {
+    const __m256 p = x[net.a[c]], q = x[net.b[c]];
+    x[net.a[c]] = _mm256_min_ps(p, q);
+    x[net.b[c]] = _mm256_max_ps(p, q);
+  }
+}
+
+// K-th smallest (1-based) of r[0..N) for r the residuals of a sorted list (above).
+template <int N, int K>
+__attribute__((target("avx2"))) inline __m256d kth_residual(const __m256d* r) {
+  __m256d best = _mm256_max_pd(r[0], r[K - 1]);
+#pragma GCC unroll 32
+  for (int j = 1; j + K - 1 < N; ++j) best = _mm256_min_pd(best, _mm256_max_pd(r[j], r[j + K - 1]));
+  return best;
+}
+
+template <int R>
+__attribute__((target("avx2"))) void median_residual4_fixed(const VectorField& f, int ix, int iy, double eps,
+                                                            double* out) {
+  constexpr int kSide = 2 * R + 1, N = kSide * kSide - 1;
+  __m256 x[N];
+  int q = 0;
+  for (int dy = -R; dy <= R; ++dy)
+    for (int dx = -R; dx <= R; ++dx) {
+      if (!dx && !dy) continue;
+      const std::size_t j = f.at(ix + dx, iy + dy);
+      x[q++] = _mm256_set_m128(_mm_loadu_ps(f.v.data() + j), _mm_loadu_ps(f.u.data() + j));
+    }
+  sort8_lanes<N>(x);
+  // Lanes 0-3: u of the four vectors; 4-7: v. Medians (N even): the mean of the
+  // middle two, in double, as median_sorted.
+  const __m256d half = _mm256_set1_pd(0.5);
+  const __m256d mu = _mm256_mul_pd(half, _mm256_add_pd(_mm256_cvtps_pd(_mm256_castps256_ps128(x[N / 2 - 1])),
+                                                       _mm256_cvtps_pd(_mm256_castps256_ps128(x[N / 2]))));
+  const __m256d mv = _mm256_mul_pd(half, _mm256_add_pd(_mm256_cvtps_pd(_mm256_extractf128_ps(x[N / 2 - 1], 1)),
+                                                       _mm256_cvtps_pd(_mm256_extractf128_ps(x[N / 2], 1))));
+  const __m256d sign = _mm256_set1_pd(-0.0);
+  __m256d ru[N], rv[N];
+  for (int k = 0; k < N; ++k) {
+    ru[k] = _mm256_andnot_pd(sign, _mm256_sub_pd(_mm256_cvtps_pd(_mm256_castps256_ps128(x[k])), mu));
+    rv[k] = _mm256_andnot_pd(sign, _mm256_sub_pd(_mm256_cvtps_pd(_mm256_extractf128_ps(x[k], 1)), mv));
+  }
+  // Median of the residuals (N even): the mean of the N/2-th and (N/2 + 1)-th smallest.
+  const __m256d rmu = _mm256_mul_pd(half, _mm256_add_pd(kth_residual<N, N / 2>(ru), kth_residual<N, N / 2 + 1>(ru)));
+  const __m256d rmv = _mm256_mul_pd(half, _mm256_add_pd(kth_residual<N, N / 2>(rv), kth_residual<N, N / 2 + 1>(rv)));
+  const std::size_t i = f.at(ix, iy);
+  const __m256d e = _mm256_set1_pd(eps);
+  const __m256d qu = _mm256_div_pd(_mm256_andnot_pd(sign, _mm256_sub_pd(_mm256_cvtps_pd(_mm_loadu_ps(f.u.data() + i)), mu)),
+                                   _mm256_add_pd(rmu, e));
+  const __m256d qv = _mm256_div_pd(_mm256_andnot_pd(sign, _mm256_sub_pd(_mm256_cvtps_pd(_mm_loadu_ps(f.v.data() + i)), mv)),
+                                   _mm256_add_pd(rmv, e));
+  alignas(32) double a[4], b[4];
+  _mm256_store_pd(a, qu);
+  _mm256_store_pd(b, qv);
+  for (int k = 0; k < 4; ++k) out[k] = std::max(a[k], b[k]);
+}
+
+bool median_has_avx2() {
+  static const bool yes = !std::getenv("SHAKELAB_NO_AVX2") && __builtin_cpu_supports("avx2");
+  return yes;
+}
+
+// Whether (ix .. ix + 3, iy) and their radius-R neighbourhoods are all kValid and
+// inside the grid (and the four are to be tested).
+bool block_valid(const VectorField& f, const std::vector<std::uint8_t>& suspect, int ix, int iy, int radius) {
+  if (ix - radius < 0 || ix + 3 + radius >= f.nx || iy - radius < 0 || iy + radius >= f.ny) return false;
+  const std::size_t i = f.at(ix, iy);
+  if (!(suspect[i] && suspect[i + 1] && suspect[i + 2] && suspect[i + 3])) return false;
+  for (int jy = iy - radius; jy <= iy + radius; ++jy) {
+    const Flag* fl = f.flag.data() + f.at(ix - radius, jy);
+    for (int k = 0; k < 4 + 2 * radius; ++k)
+      if (fl[k] != Flag::kValid) return false;
+  }
+  return true;
+}
+
+// median_residual of (ix .. ix + 3, iy) into out[0..4) where the fast path applies.
+bool median_residual4(const VectorField& f, const std::vector<std::uint8_t>& suspect, int ix, int iy, int radius,
+                      double eps, double* out) {
+  if ((radius != 1 && radius != 2) || !median_has_avx2() || !block_valid(f, suspect, ix, iy, radius)) return false;
+  if (radius == 1)
+    median_residual4_fixed<1>(f, ix, iy, eps, out);
+  else
+    median_residual4_fixed<2>(f, ix, iy, eps, out);
+  return true;
+}
+#endif
+
 void reject(VectorField& f, std::size_t i) {
   f.flag[i] = Flag::kInvalid;
   f.u[i] = f.v[i] = 0;
@@ -289,6 +419,14 @@ std::size_t median_pass(VectorField& f, int radius, double threshold, double eps
         for (int ix = 0; ix < f.nx; ++ix) {
           const std::size_t i = f.at(ix, iy);
           const bool test = suspect[i] && f.flag[i] == Flag::kValid;
+#ifdef SHAKELAB_PIV_MEDIAN4
+          // Four in a row with full neighbourhoods: all at once (same values).
+          if (test && median_residual4(f, suspect, ix, iy, radius, eps, res.data() + i)) {
+            for (int k = 0; k < 4; ++k) suspect[i + k] = res[i + k] > threshold;
+            ix += 3;
+            continue;
+          }
+#endif
           // Two neighbours to test in a row: both at once (same values).
           if (test && ix + 1 < f.nx && suspect[i + 1] && f.flag[i + 1] == Flag::kValid &&
               median_residual2(f, ix, iy, radius, eps, res[i], res[i + 1])) {

@@ -674,3 +674,107 @@ TEST(ImageMatch, FastZnccAgreesWithTheDefinition) {
   // sums over <= 1024 values in [0, 1] gives ~1e-6.
   EXPECT_LT(worst, 1e-4);
 }
+
+namespace {
+// The normalised median test as its definition states it (Westerweel & Scarano
+// 2005; the iterative rounds and the cluster pass as field.hpp describes them), with
+// std::sort for every median: the reference for the vectorised residuals of
+// validation.cpp (networks, four vectors at once, the residual median by windows).
+double reference_residual(const sp::VectorField& f, int ix, int iy, int r, double eps) {
+  std::vector<float> u, v;
+  for (int jy = std::max(0, iy - r); jy <= std::min(f.ny - 1, iy + r); ++jy)
+    for (int jx = std::max(0, ix - r); jx <= std::min(f.nx - 1, ix + r); ++jx) {
+      const auto j = f.at(jx, jy);
+      if ((jx == ix && jy == iy) || f.flag[j] != sp::Flag::kValid) continue;
+      u.push_back(f.u[j]);
+      v.push_back(f.v[j]);
+    }
+  const std::size_t n = u.size();
+  if (n < 2) return -1;
+  const auto median = [](std::vector<double> s) {
+    std::sort(s.begin(), s.end());
+    const std::size_t m = s.size() / 2;
+    return s.size() % 2 ? s[m] : 0.5 * (s[m - 1] + s[m]);
+  };
+  double q = 0;
+  for (const auto* w : {&u, &v}) {
+    std::vector<float> s = *w;
+    std::sort(s.begin(), s.end());
+    const double m = n % 2 ? s[n / 2] : 0.5 * (static_cast<double>(s[n / 2 - 1]) + static_cast<double>(s[n / 2]));
+    std::vector<double> res;
+    for (float x : s) res.push_back(std::abs(x - m));
+    const double self = w == &u ? f.u[f.at(ix, iy)] : f.v[f.at(ix, iy)];
+    q = std::max(q, std::abs(self - m) / (median(res) + eps));
+  }
+  return q;
+}
+
+void reference_pass(sp::VectorField& f, int r, double threshold, double eps) {
+  std::vector<double> res(f.size(), -1);
+  std::vector<char> suspect(f.size());
+  for (std::size_t i = 0; i < f.size(); ++i) suspect[i] = f.flag[i] == sp::Flag::kValid;
+  for (;;) {
+    for (int iy = 0; iy < f.ny; ++iy)
+      for (int ix = 0; ix < f.nx; ++ix) {
+        const auto i = f.at(ix, iy);
+        res[i] = suspect[i] && f.flag[i] == sp::Flag::kValid ? reference_residual(f, ix, iy, r, eps) : -1;
+        suspect[i] = res[i] > threshold;
+      }
+    std::vector<std::size_t> out;
+    for (int iy = 0; iy < f.ny; ++iy)
+      for (int ix = 0; ix < f.nx; ++ix) {
+        const auto i = f.at(ix, iy);
+        if (!suspect[i]) continue;
+        bool worst = true;
+        for (int dy = -r; dy <= r; ++dy)
+          for (int dx = -r; dx <= r; ++dx) {
+            const int jx = ix + dx, jy = iy + dy;
+            if ((!dx && !dy) || jx < 0 || jy < 0 || jx >= f.nx || jy >= f.ny) continue;
+            const auto j = f.at(jx, jy);
+            if (res[j] > res[i] || (res[j] == res[i] && j < i)) worst = false;
+          }
+        if (worst) out.push_back(i);
+      }
+    if (out.empty()) return;
+    for (auto i : out) f.flag[i] = sp::Flag::kInvalid, f.u[i] = f.v[i] = 0, suspect[i] = 0;
+  }
+}
+}  // namespace
+
+// The fast median tests give exactly the flags of the definition on fields whose
+// residuals straddle both thresholds: a sheared flow with noise of the size of
+// median_eps (so r_med + eps varies from vector to vector), 3 % spikes and 2 % holes
+// (invalid vectors: neighbourhoods of every size from 0 to 24), on grids of odd and
+// even widths (groups of four at every offset from the edges).
+TEST(MedianTests, FastResidualsGiveTheFlagsOfTheDefinition) {
+  const unsigned seed = shakelab::test::test_seed(77);
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> noise(0.0f, 0.15f);
+  std::uniform_real_distribution<float> uni(0.0f, 1.0f);
+  std::size_t rejected_total = 0;
+  for (int nx : {37, 64, 127}) {
+    sp::VectorField f;
+    f.resize(nx, 41);
+    for (int iy = 0; iy < f.ny; ++iy)
+      for (int ix = 0; ix < f.nx; ++ix) {
+        const auto i = f.at(ix, iy);
+        f.u[i] = 0.05f * iy + noise(rng);
+        f.v[i] = 0.5f * std::sin(0.3f * ix) + noise(rng);
+        const float p = uni(rng);
+        if (p < 0.02f) f.flag[i] = sp::Flag::kInvalid, f.u[i] = f.v[i] = 0;
+        else if (p < 0.05f) f.u[i] += 3 * (uni(rng) - 0.5f), f.v[i] -= 2 * uni(rng);
+      }
+    sp::ValidationOptions opt;
+    opt.min_peak_ratio = opt.min_correlation = 0;  // the field has no peaks
+    sp::VectorField fast = f, ref = f;
+    const std::size_t rejected = sp::detect_outliers(fast, opt, 2);
+    reference_pass(ref, 1, opt.median_threshold, opt.median_eps_px);
+    reference_pass(ref, opt.cluster_radius, opt.cluster_threshold, opt.median_eps_px);
+    std::size_t differ = 0;
+    for (std::size_t i = 0; i < f.size(); ++i) differ += fast.flag[i] != ref.flag[i];
+    EXPECT_EQ(differ, 0u) << "nx " << nx << ", seed " << seed;
+    rejected_total += rejected;
+  }
+  // The case must exercise the test: spikes and borderline noise rejected.
+  EXPECT_GT(rejected_total, 100u) << "seed " << seed;
+}
