@@ -352,6 +352,94 @@ void prefilter_rows(float* const* r, int count, int n) {
     for (int j = 0; j < count; ++j) r[j][k] = z * (r[j][k + 1] - r[j][k]);
 }
 
+#if defined(__GNUC__) && defined(__x86_64__)
+#define SHAKELAB_PIV_PREFILTER_AVX2 1
+// 8 x 8 transpose of eight registers (rows in, columns out).
+__attribute__((target("avx2"))) inline void transpose8(__m256* r) {
+  const __m256 t0 = _mm256_unpacklo_ps(r[0], r[1]), t1 = _mm256_unpackhi_ps(r[0], r[1]);
+  const __m256 t2 = _mm256_unpacklo_ps(r[2], r[3]), t3 = _mm256_unpackhi_ps(r[2], r[3]);
+  const __m256 t4 = _mm256_unpacklo_ps(r[4], r[5]), t5 = _mm256_unpackhi_ps(r[4], r[5]);
+  const __m256 t6 = _mm256_unpacklo_ps(r[6], r[7]), t7 = _mm256_unpackhi_ps(r[6], r[7]);
+  const __m256 s0 = _mm256_shuffle_ps(t0, t2, 0x44), s1 = _mm256_shuffle_ps(t0, t2, 0xEE);
+  const __m256 s2 = _mm256_shuffle_ps(t1, t3, 0x44), s3 = _mm256_shuffle_ps(t1, t3, 0xEE);
+  const __m256 s4 = _mm256_shuffle_ps(t4, t6, 0x44), s5 = _mm256_shuffle_ps(t4, t6, 0xEE);
+  const __m256 s6 = _mm256_shuffle_ps(t5, t7, 0x44), s7 = _mm256_shuffle_ps(t5, t7, 0xEE);
+  r[0] = _mm256_permute2f128_ps(s0, s4, 0x20);
+  r[1] = _mm256_permute2f128_ps(s1, s5, 0x20);
+  r[2] = _mm256_permute2f128_ps(s2, s6, 0x20);
+  r[3] = _mm256_permute2f128_ps(s3, s7, 0x20);
+  r[4] = _mm256_permute2f128_ps(s0, s4, 0x31);
+  r[5] = _mm256_permute2f128_ps(s1, s5, 0x31);
+  r[6] = _mm256_permute2f128_ps(s2, s6, 0x31);
+  r[7] = _mm256_permute2f128_ps(s3, s7, 0x31);
+}
+
+// prefilter_rows for exactly 8 rows of n >= 8 values, the rows in the eight lanes of
+// one AVX register: transposed into t (n x 8 floats, 8 x 8 tiles; the last tile
+// overlaps the one before when n is not a multiple of 8), the same multiplies and
+// adds per row in the same order (no FMA: the same values), transposed back. The
+// scalar version waited on the add latency of each row's recursion in turn.
+__attribute__((target("avx2"))) inline void tile_to(float* const* r, int x, float* t) {
+  __m256 v[8];
+  for (int j = 0; j < 8; ++j) v[j] = _mm256_loadu_ps(r[j] + x);
+  transpose8(v);
+  for (int k = 0; k < 8; ++k) _mm256_storeu_ps(t + 8 * (x + k), v[k]);
+}
+__attribute__((target("avx2"))) inline void tile_from(float* const* r, int x, const float* t) {
+  __m256 v[8];
+  for (int k = 0; k < 8; ++k) v[k] = _mm256_loadu_ps(t + 8 * (x + k));
+  transpose8(v);
+  for (int j = 0; j < 8; ++j) _mm256_storeu_ps(r[j] + x, v[j]);
+}
+
+__attribute__((target("avx2"))) void prefilter_rows8_avx2(float* const* r, int n, float* t) {
+  const float z = kPole;
+  for (int x = 0;; x += 8) {
+    tile_to(r, std::min(x, n - 8), t);
+    if (x + 8 >= n) break;
+  }
+  const __m256 six = _mm256_set1_ps(6.0f), vz = _mm256_set1_ps(z);
+#define at(k) (t + 8 * (k))
+  for (int k = 0; k < n; ++k) _mm256_storeu_ps(at(k), _mm256_mul_ps(_mm256_loadu_ps(at(k)), six));
+  {
+    __m256 sum = _mm256_loadu_ps(at(0));
+    float zk = z;
+    for (int k = 1; k < std::min(n, kInitTerms); ++k, zk *= z)
+      sum = _mm256_add_ps(sum, _mm256_mul_ps(_mm256_set1_ps(zk), _mm256_loadu_ps(at(k))));
+    _mm256_storeu_ps(at(0), sum);
+  }
+  __m256 prev = _mm256_loadu_ps(at(0));
+  for (int k = 1; k < n; ++k) {
+    prev = _mm256_add_ps(_mm256_loadu_ps(at(k)), _mm256_mul_ps(vz, prev));
+    _mm256_storeu_ps(at(k), prev);
+  }
+  {
+    const __m256 g = _mm256_set1_ps(z / (z * z - 1));
+    prev = _mm256_mul_ps(g, _mm256_add_ps(_mm256_loadu_ps(at(n - 1)), _mm256_mul_ps(vz, _mm256_loadu_ps(at(n - 2)))));
+    _mm256_storeu_ps(at(n - 1), prev);
+  }
+  for (int k = n - 2; k >= 0; --k) {
+    prev = _mm256_mul_ps(vz, _mm256_sub_ps(prev, _mm256_loadu_ps(at(k))));
+    _mm256_storeu_ps(at(k), prev);
+  }
+  for (int x = 0;; x += 8) {
+    tile_from(r, std::min(x, n - 8), t);
+    if (x + 8 >= n) break;
+  }
+#undef at
+}
+
+bool prefilter_has_avx2() {
+  static const bool yes = !std::getenv("SHAKELAB_NO_AVX2") && __builtin_cpu_supports("avx2");
+  return yes;
+}
+#endif
+
+// Whole rows at a time: the loops over x vectorise (eight lanes in the AVX2 clone, no
+// FMA in either, so the same values).
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+__attribute__((target_clones("avx2", "default")))
+#endif
 void prefilter_columns(FloatImage& c) {
   const int w = c.width(), h = c.height();
   if (h < 2) return;
@@ -390,10 +478,17 @@ void bspline_prefilter(const FloatImage& img, FloatImage& coeffs) {
   coeffs.resize(img.width(), img.height());  // reuses the allocation
   std::copy(img.data(), img.data() + img.size(), coeffs.data());
   constexpr int kRows = 8;
+  std::vector<float> tile(8 * static_cast<std::size_t>(coeffs.width()));  // transposed rows (AVX2 path)
   for (int y = 0; y < coeffs.height(); y += kRows) {
     float* rows[kRows];
     const int count = std::min(kRows, coeffs.height() - y);
     for (int j = 0; j < count; ++j) rows[j] = coeffs.row(y + j);
+#ifdef SHAKELAB_PIV_PREFILTER_AVX2
+    if (count == kRows && coeffs.width() >= 8 && prefilter_has_avx2()) {
+      prefilter_rows8_avx2(rows, coeffs.width(), tile.data());
+      continue;
+    }
+#endif
     prefilter_rows(rows, count, coeffs.width());
   }
   prefilter_columns(coeffs);
