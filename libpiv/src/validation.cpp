@@ -653,6 +653,67 @@ void sample_window_float(const vision::Image<float>& img, double xc, double yc, 
   }
 }
 
+#if defined(__GNUC__) && defined(__x86_64__)
+#define SHAKELAB_PIV_SAMPLE_FMA 1
+// sample_window_float for n a multiple of 8 and a footprint inside the image, eight
+// samples per AVX2 + FMA operation (fused multiply-adds: within a float rounding of
+// the plain version; the check's guard band is 1e-3, its worst error ~1e-6, tested
+// by ImageMatch.FastZnccAgreesWithTheDefinition). Returns false where it does not
+// apply (the caller then takes the generic path).
+__attribute__((target("avx2,fma"))) bool sample_window_float_fma(const vision::Image<float>& img, double xc, double yc,
+                                                                 double sx, double sy, int n, float* rows, float* out) {
+  if (n % 8 != 0) return false;
+  const double x0 = xc - 0.5 * n + 0.5 + sx - 0.5, y0 = yc - 0.5 * n + 0.5 + sy - 0.5;
+  const double fx = std::floor(x0), fy = std::floor(y0);
+  const int ix0 = static_cast<int>(fx) - 1, iy0 = static_cast<int>(fy) - 1;
+  if (!(ix0 >= 0 && ix0 + n + 2 < img.width() && iy0 >= 0 && iy0 + n + 2 < img.height())) return false;
+  double wxd[4], wyd[4];
+  keys_weights(x0 - fx, wxd);
+  keys_weights(y0 - fy, wyd);
+  const __m256 wx0 = _mm256_set1_ps(static_cast<float>(wxd[0])), wx1 = _mm256_set1_ps(static_cast<float>(wxd[1])),
+               wx2 = _mm256_set1_ps(static_cast<float>(wxd[2])), wx3 = _mm256_set1_ps(static_cast<float>(wxd[3]));
+  const __m256 wy0 = _mm256_set1_ps(static_cast<float>(wyd[0])), wy1 = _mm256_set1_ps(static_cast<float>(wyd[1])),
+               wy2 = _mm256_set1_ps(static_cast<float>(wyd[2])), wy3 = _mm256_set1_ps(static_cast<float>(wyd[3]));
+  for (int j = 0; j < n + 3; ++j) {
+    const float* s = img.row(iy0 + j) + ix0;
+    float* t = rows + static_cast<std::ptrdiff_t>(j) * n;
+    for (int i = 0; i < n; i += 8) {
+      __m256 acc = _mm256_mul_ps(wx0, _mm256_loadu_ps(s + i));
+      acc = _mm256_fmadd_ps(wx1, _mm256_loadu_ps(s + i + 1), acc);
+      acc = _mm256_fmadd_ps(wx2, _mm256_loadu_ps(s + i + 2), acc);
+      acc = _mm256_fmadd_ps(wx3, _mm256_loadu_ps(s + i + 3), acc);
+      _mm256_storeu_ps(t + i, acc);
+    }
+  }
+  for (int j = 0; j < n; ++j) {
+    const float* t0 = rows + static_cast<std::ptrdiff_t>(j) * n;
+    float* o = out + static_cast<std::ptrdiff_t>(j) * n;
+    for (int i = 0; i < n; i += 8) {
+      __m256 acc = _mm256_mul_ps(wy0, _mm256_loadu_ps(t0 + i));
+      acc = _mm256_fmadd_ps(wy1, _mm256_loadu_ps(t0 + i + n), acc);
+      acc = _mm256_fmadd_ps(wy2, _mm256_loadu_ps(t0 + i + 2 * n), acc);
+      acc = _mm256_fmadd_ps(wy3, _mm256_loadu_ps(t0 + i + 3 * n), acc);
+      _mm256_storeu_ps(o + i, acc);
+    }
+  }
+  return true;
+}
+
+bool sample_has_fma() {
+  static const bool yes = !std::getenv("SHAKELAB_NO_AVX2") && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return yes;
+}
+#endif
+
+// sample_window_float, by the fused path where it applies.
+void sample_window_fast(const vision::Image<float>& img, double xc, double yc, double sx, double sy, int n, float* rows,
+                        float* out) {
+#ifdef SHAKELAB_PIV_SAMPLE_FMA
+  if (sample_has_fma() && sample_window_float_fma(img, xc, yc, sx, sy, n, rows, out)) return;
+#endif
+  sample_window_float(img, xc, yc, sx, sy, n, rows, out);
+}
+
 // ZNCC of two float windows: means first, then the centred sums, each in eight
 // partial sums (float sums of <= 64^2 values in [0, 1]: relative error ~1e-6).
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
@@ -707,8 +768,8 @@ double window_zncc_float(const vision::Image<float>& a, const vision::Image<floa
   rows.resize(static_cast<std::size_t>(n + 3) * static_cast<std::size_t>(n));
   wa.resize(static_cast<std::size_t>(n) * n);
   wb.resize(wa.size());
-  sample_window_float(a, x, y, -0.5 * u, -0.5 * v, n, rows.data(), wa.data());
-  sample_window_float(b, x, y, +0.5 * u, +0.5 * v, n, rows.data(), wb.data());
+  sample_window_fast(a, x, y, -0.5 * u, -0.5 * v, n, rows.data(), wa.data());
+  sample_window_fast(b, x, y, +0.5 * u, +0.5 * v, n, rows.data(), wb.data());
   return zncc_float(wa.data(), wb.data(), wa.size());
 }
 
