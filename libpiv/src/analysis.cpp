@@ -159,6 +159,23 @@ struct PassSetup {
   std::vector<int> sx, sy;  // integer window offsets (b relative to a); empty = none
 };
 
+// Where window i of the pass lies in a (xa, ya) and in b (xb, yb).
+void window_origins(const PassSetup& ps, int i, const FloatImage& a, const FloatImage& b, int& xa, int& ya, int& xb,
+                    int& yb) {
+  const WindowGrid& g = ps.g;
+  const int n = g.n, ix = i % g.nx, iy = i / g.nx;
+  xa = g.x0(ix), ya = g.y0(iy), xb = xa, yb = ya;
+  if (!ps.sx.empty()) {
+    const int sx = ps.sx[static_cast<std::size_t>(i)], sy = ps.sy[static_cast<std::size_t>(i)];
+    // Symmetric offset: a moves back by half, b forward by the rest.
+    const int hx = static_cast<int>(std::floor(sx / 2.0)), hy = static_cast<int>(std::floor(sy / 2.0));
+    xa = std::clamp(xa - hx, 0, a.width() - n);
+    ya = std::clamp(ya - hy, 0, a.height() - n);
+    xb = std::clamp(g.x0(ix) + sx - hx, 0, b.width() - n);
+    yb = std::clamp(g.y0(iy) + sy - hy, 0, b.height() - n);
+  }
+}
+
 // Correlates every unmasked window of the pass. With `sum_planes`, adds each raw
 // plane into it and the window energies into `sum_energy` (2 per window: a, b), so
 // that the ensemble is normalised once, by sqrt(sum ea * sum eb) (windows with more
@@ -188,17 +205,8 @@ void correlate_windows(const FloatImage& a, const FloatImage& b, PassSetup& ps, 
     for (int c; (c = next.fetch_add(kChunk)) < count;)
       for (int i = c; i < std::min(c + kChunk, count); ++i) {
         if (ps.masked[static_cast<std::size_t>(i)]) continue;
-        const int ix = i % g.nx, iy = i / g.nx;
-        int xa = g.x0(ix), ya = g.y0(iy), xb = xa, yb = ya;
-        if (!ps.sx.empty()) {
-          const int sx = ps.sx[static_cast<std::size_t>(i)], sy = ps.sy[static_cast<std::size_t>(i)];
-          // Symmetric offset: a moves back by half, b forward by the rest.
-          const int hx = static_cast<int>(std::floor(sx / 2.0)), hy = static_cast<int>(std::floor(sy / 2.0));
-          xa = std::clamp(xa - hx, 0, a.width() - n);
-          ya = std::clamp(ya - hy, 0, a.height() - n);
-          xb = std::clamp(g.x0(ix) + sx - hx, 0, b.width() - n);
-          yb = std::clamp(g.y0(iy) + sy - hy, 0, b.height() - n);
-        }
+        int xa, ya, xb, yb;
+        window_origins(ps, i, a, b, xa, ya, xb, yb);
         eff_x[static_cast<std::size_t>(i)] = xb - xa;
         eff_y[static_cast<std::size_t>(i)] = yb - ya;
         const double ea = extract(a, xa, ya, n, wa);
@@ -228,6 +236,47 @@ void correlate_windows(const FloatImage& a, const FloatImage& b, PassSetup& ps, 
       }
   });
 }
+
+// The image-matching candidates of window i of the last pass (the primary peak and
+// two secondary ones, as displacements; NaN = none), correlated again on demand:
+// the same windows, plans and peak search as the pass (find_peak_scaled gives the
+// same primary peak with or without the secondary ones), so the same values the
+// pass would have stored for every window. Thread-safe (its own correlator per call).
+struct LazyCandidates {
+  const FloatImage* ia = nullptr;
+  const FloatImage* ib = nullptr;
+  PassSetup ps;
+  bool deform = false;
+  std::vector<float> bu, bv;  // the pass's predictor
+  std::shared_ptr<const FftPlans> plans;
+  double min_texture = 0;
+  SubpixelMethod method = SubpixelMethod::kGauss3;
+
+  void operator()(std::size_t i, float* u, float* v) const {
+    for (int k = 0; k < 3; ++k) u[k] = v[k] = std::nanf("");
+    if (!ia || i >= ps.masked.size() || ps.masked[i]) return;
+    const int n = ps.g.n;
+    const std::size_t nn = static_cast<std::size_t>(n) * n;
+    int xa, ya, xb, yb;
+    window_origins(ps, static_cast<int>(i), *ia, *ib, xa, ya, xb, yb);
+    FftCorrelator corr(plans);
+    const double ea = extract(*ia, xa, ya, n, corr.window_a());
+    if (min_texture > 0 && ea < min_texture * min_texture * static_cast<double>(nn)) return;
+    const double eb = extract(*ib, xb, yb, n, corr.window_b());
+    if (!(ea > 1e-10 * static_cast<double>(nn)) || !(eb > 1e-10 * static_cast<double>(nn))) return;
+    corr.correlate_inputs();
+    const float norm = static_cast<float>(1.0 / std::sqrt(ea * eb));
+    Peak alt[2];
+    const Peak p = find_peak_scaled(corr.plane(), n, norm, method, alt);
+    const double base_u = (deform ? bu[i] : 0.0) + (xb - xa), base_v = (deform ? bv[i] : 0.0) + (yb - ya);
+    const Peak* pk[3] = {&p, &alt[0], &alt[1]};
+    for (int k = 0; k < 3; ++k)
+      if (pk[k]->found) {
+        u[k] = static_cast<float>(base_u + pk[k]->dx);
+        v[k] = static_cast<float>(base_v + pk[k]->dy);
+      }
+  }
+};
 
 VectorField empty_field(const WindowGrid& g) {
   VectorField f;
@@ -691,16 +740,12 @@ template <bool kBSpline>
 __attribute__((target("avx2,fma"))) inline void weights8(__m256 t, __m256& w0, __m256& w1, __m256& w2, __m256& w3) {
   const __m256 t2 = _mm256_mul_ps(t, t), t3 = _mm256_mul_ps(t2, t);
   if constexpr (kBSpline) {
-    const __m256 sixth = _mm256_set1_ps(1.0f / 6), m = _mm256_sub_ps(_mm256_set1_ps(1), t);
+    // Horner forms with fused multiply-adds (12 operations instead of 20; the same
+    // cubics within a float rounding): w1 = 2/3 - t^2 + t^3/2, w2 = 1/6 + t/2 + t^2/2 - t^3/2.
+    const __m256 sixth = _mm256_set1_ps(1.0f / 6), half = _mm256_set1_ps(0.5f), m = _mm256_sub_ps(_mm256_set1_ps(1), t);
     w0 = _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(m, m), m), sixth);
-    w1 = _mm256_mul_ps(_mm256_add_ps(_mm256_sub_ps(_mm256_mul_ps(_mm256_set1_ps(3), t3), _mm256_mul_ps(_mm256_set1_ps(6), t2)),
-                                     _mm256_set1_ps(4)),
-                       sixth);
-    w2 = _mm256_mul_ps(
-        _mm256_add_ps(_mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(_mm256_set1_ps(-3), t3), _mm256_mul_ps(_mm256_set1_ps(3), t2)),
-                                    _mm256_mul_ps(_mm256_set1_ps(3), t)),
-                      _mm256_set1_ps(1)),
-        sixth);
+    w1 = _mm256_fmadd_ps(t2, _mm256_fmsub_ps(t, half, _mm256_set1_ps(1)), _mm256_set1_ps(2.0f / 3));
+    w2 = _mm256_fmadd_ps(t, _mm256_fmadd_ps(t, _mm256_fnmadd_ps(t, half, half), half), sixth);
     w3 = _mm256_mul_ps(t3, sixth);
   } else {  // Keys, a = -0.5
     w0 = _mm256_sub_ps(_mm256_add_ps(_mm256_mul_ps(_mm256_set1_ps(-0.5f), t3), t2), _mm256_mul_ps(_mm256_set1_ps(0.5f), t));
@@ -1040,11 +1085,11 @@ VectorField PivAnalyzer::analyze(const FloatImage& a, const FloatImage& b, const
     });
   }
   const bool match = opt_.validation.match_margin > 0;
-  std::vector<Peak>& alternatives = ws.alternatives;
   MatchCandidates& cand = ws.candidates;
   cand.per_vector = 0;
   cand.u.clear();
   cand.v.clear();
+  LazyCandidates last;
   VectorField out = run_passes(opt_, w, h, mask, sum, [&](int run, PassSetup& ps, const VectorField& base, bool deform) {
     // The image-matching candidates are only used from the pass returned, which is
     // never one before the last window size: those passes skip them (their peak
@@ -1059,26 +1104,30 @@ VectorField PivAnalyzer::analyze(const FloatImage& a, const FloatImage& b, const
       ib = &db;
     }
     correlate_windows(*ia, *ib, ps, opt_.min_texture, plans_ptr(ps.g.n), opt_.subpixel, threads, &peaks, ex, ey, nullptr,
-                      nullptr, candidates ? &alternatives : nullptr);
+                      nullptr, nullptr);
     if (candidates) {
-      // Candidates of this pass (the last one run is the one returned): the primary
-      // peak as measured (before validation) and two secondary peaks.
-      cand.per_vector = 3;
-      cand.u.assign(3 * peaks.size(), std::nanf(""));
-      cand.v.assign(3 * peaks.size(), std::nanf(""));
-      for (std::size_t i = 0; i < peaks.size(); ++i) {
-        const double bu = (deform ? base.u[i] : 0.0) + ex[i], bv = (deform ? base.v[i] : 0.0) + ey[i];
-        const Peak* pk[3] = {&peaks[i], &alternatives[2 * i], &alternatives[2 * i + 1]};
-        for (int k = 0; k < 3; ++k)
-          if (pk[k]->found) {
-            cand.u[3 * i + static_cast<std::size_t>(k)] = static_cast<float>(bu + pk[k]->dx);
-            cand.v[3 * i + static_cast<std::size_t>(k)] = static_cast<float>(bv + pk[k]->dy);
-          }
-      }
+      // The image-matching candidates of this pass (the last one run is the one
+      // returned): the primary peak as measured (before validation) and two secondary
+      // peaks, found on demand (LazyCandidates) for the few vectors the check's first
+      // question does not clear, from this pass's windows as correlated here.
+      last.ia = ia;
+      last.ib = ib;
+      last.ps = ps;
+      last.deform = deform;
+      last.bu = base.u;
+      last.bv = base.v;
     }
     return assemble(ps, base, deform, peaks, ex, ey, opt_, run, sum);
   });
-  if (match) sum.match = image_match_check(a, b, out, cand, opt_.validation, threads);
+  if (match) {
+    last.plans = plans_ptr(last.ps.g.n);
+    last.min_texture = opt_.min_texture;
+    last.method = opt_.subpixel;
+    cand.per_vector = 3;
+    cand.lazy = [&last](std::size_t i, float* u, float* v) { last(i, u, v); };
+    sum.match = image_match_check(a, b, out, cand, opt_.validation, threads);
+    cand.lazy = nullptr;
+  }
   return out;
 }
 

@@ -808,9 +808,16 @@ MatchSummary image_match_check(const vision::Image<float>& a, const vision::Imag
     const double own = window_zncc(a, b, xc, yc, u0, v0, n);
     if (own >= 1 - opt.match_margin) return false;
     std::vector<std::pair<double, double>> c;
-    for (int k = 0; k < cand.per_vector; ++k) {
-      const std::size_t q = i * static_cast<std::size_t>(cand.per_vector) + static_cast<std::size_t>(k);
-      if (q < cand.u.size() && std::isfinite(cand.u[q]) && std::isfinite(cand.v[q])) c.emplace_back(cand.u[q], cand.v[q]);
+    if (cand.lazy && cand.per_vector > 0) {
+      std::vector<float> lu(static_cast<std::size_t>(cand.per_vector)), lv(lu.size());
+      cand.lazy(i, lu.data(), lv.data());
+      for (std::size_t k = 0; k < lu.size(); ++k)
+        if (std::isfinite(lu[k]) && std::isfinite(lv[k])) c.emplace_back(lu[k], lv[k]);
+    } else {
+      for (int k = 0; k < cand.per_vector; ++k) {
+        const std::size_t q = i * static_cast<std::size_t>(cand.per_vector) + static_cast<std::size_t>(k);
+        if (q < cand.u.size() && std::isfinite(cand.u[q]) && std::isfinite(cand.v[q])) c.emplace_back(cand.u[q], cand.v[q]);
+      }
     }
     double mu, mv;
     if (neighbour_median(f, ix, iy, 1, mu, mv)) c.emplace_back(mu, mv);
