@@ -755,6 +755,30 @@ __attribute__((target("avx2,fma"))) inline void weights8(__m256 t, __m256& w0, _
   }
 }
 
+// For deform_row_avx2: whether the eight 4x4 footprints (tap origins fx, fy) sit at
+// column fx0 + lane + dx with dx in {-1, 0, 1} and at row fymin + dy with dy in
+// {0, 1}, all inside the image with a pixel to spare (columns fx0 - 1 .. fx0 + 11,
+// rows fymin .. fymin + 4); then the lane masks of dx = -1, dx = +1 and dy = 1.
+__attribute__((target("avx2,fma"))) inline bool near_rows_ok(__m256i fx, __m256i fy, __m256i lane, int fx0, int w, int h,
+                                                            int& fymin, __m256& dxm, __m256& dxp, __m256& dy1) {
+  if (fx0 < 1 || fx0 + 12 > w) return false;
+  const __m256i dx = _mm256_sub_epi32(fx, _mm256_add_epi32(_mm256_set1_epi32(fx0), lane));
+  const __m256i one = _mm256_set1_epi32(1), mone = _mm256_set1_epi32(-1);
+  if (_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_or_si256(_mm256_cmpgt_epi32(dx, one), _mm256_cmpgt_epi32(mone, dx)))))
+    return false;
+  __m256i m = _mm256_min_epi32(fy, _mm256_permute2x128_si256(fy, fy, 1));
+  m = _mm256_min_epi32(m, _mm256_shuffle_epi32(m, 0x4E));
+  m = _mm256_min_epi32(m, _mm256_shuffle_epi32(m, 0xB1));
+  fymin = _mm256_cvtsi256_si32(m);
+  if (fymin < 0 || fymin + 4 >= h) return false;
+  const __m256i dy = _mm256_sub_epi32(fy, m);
+  if (_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpgt_epi32(dy, one)))) return false;
+  dxm = _mm256_castsi256_ps(_mm256_cmpeq_epi32(dx, mone));
+  dxp = _mm256_castsi256_ps(_mm256_cmpeq_epi32(dx, one));
+  dy1 = _mm256_castsi256_ps(_mm256_cmpeq_epi32(dy, one));
+  return true;
+}
+
 // One output row of the deformation, eight pixels per step, positions, weights and
 // taps in registers (no per-row weight arrays). Sample position of pixel x:
 // (x - s u(x, y), y - s v(x, y)), the predictor interpolated bilinearly: along y
@@ -819,6 +843,8 @@ __attribute__((target("avx2,fma"))) void deform_row_avx2(const FloatImage& img, 
                                           _mm256_cmpeq_epi32(fy, _mm256_set1_epi32(fy0)));
     const bool plain = _mm256_movemask_ps(_mm256_castsi256_ps(same)) == 0xff && fx0 >= 0 && fx0 + 10 < w && fy0 >= 0 &&
                        fy0 + 3 < h;
+    int fymin;
+    __m256 dxm, dxp, dy1;
     __m256 acc;
     if (plain) {
       const float* r = base + static_cast<std::ptrdiff_t>(fy0) * st + fx0;
@@ -828,6 +854,25 @@ __attribute__((target("avx2,fma"))) void deform_row_avx2(const FloatImage& img, 
         s[j] = _mm256_fmadd_ps(wx[1], _mm256_loadu_ps(r + 1), s[j]);
         s[j] = _mm256_fmadd_ps(wx[2], _mm256_loadu_ps(r + 2), s[j]);
         s[j] = _mm256_fmadd_ps(wx[3], _mm256_loadu_ps(r + 3), s[j]);
+      }
+      acc = _mm256_mul_ps(wy[0], s[0]);
+      for (int j = 1; j < 4; ++j) acc = _mm256_fmadd_ps(wy[j], s[j], acc);
+    } else if (near_rows_ok(fx, fy, lane, fx0, w, h, fymin, dxm, dxp, dy1)) {
+      // The footprints lie on two neighbouring row sets and shift by at most one
+      // column against consecutive ones (the displacement crosses a pixel boundary
+      // within the group: most of the groups that are not plain). The taps are
+      // plain loads of rows fymin .. fymin + 4 at column offsets -1 .. +4, chosen
+      // per lane by blends: the same values the gathers below would fetch, in the
+      // same sums (a gather costs about as much as a whole plain group).
+      __m256 s[4];
+      const float* r = base + static_cast<std::ptrdiff_t>(fymin) * st + fx0 - 1;
+      for (int j = 0; j < 4; ++j, r += st) {
+        __m256 rv[6];
+        for (int q = 0; q < 6; ++q) rv[q] = _mm256_blendv_ps(_mm256_loadu_ps(r + q), _mm256_loadu_ps(r + st + q), dy1);
+        for (int i = 0; i < 4; ++i) {
+          const __m256 v = _mm256_blendv_ps(_mm256_blendv_ps(rv[i + 1], rv[i], dxm), rv[i + 2], dxp);
+          s[j] = i == 0 ? _mm256_mul_ps(wx[0], v) : _mm256_fmadd_ps(wx[i], v, s[j]);
+        }
       }
       acc = _mm256_mul_ps(wy[0], s[0]);
       for (int j = 1; j < 4; ++j) acc = _mm256_fmadd_ps(wy[j], s[j], acc);
