@@ -17,6 +17,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "shakelab/piv/analysis.hpp"
@@ -47,6 +48,29 @@ Timing best_of(int reps, const F& f) {
     best.cpu_ms = std::min(best.cpu_ms, cpu);
   }
   return best;
+}
+
+// Two things timed in turns (f, g, f, g, ...), best of `reps` each: on a shared
+// machine the load changes from second to second, and timing all of one and then all
+// of the other let the two minima come from differently loaded periods (ratios moved
+// by 0.1-0.2 between runs); in turns, both minima are sampled over the same periods.
+template <class F, class G>
+std::pair<Timing, Timing> best_of_alternating(int reps, const F& f, const G& g) {
+  Timing bf, bg;
+  f();
+  g();
+  for (int r = 0; r < reps; ++r)
+    for (int k = 0; k < 2; ++k) {
+      const auto t0 = std::chrono::steady_clock::now();
+      const std::clock_t c0 = std::clock();
+      if (k == 0) f(); else g();
+      const double cpu = 1e3 * static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
+      const double wall = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      Timing& b = k == 0 ? bf : bg;
+      b.wall_ms = std::min(b.wall_ms, wall);
+      b.cpu_ms = std::min(b.cpu_ms, cpu);
+    }
+  return {bf, bg};
 }
 
 template <class F>
@@ -138,9 +162,10 @@ int main(int argc, char** argv) {
     const sp::PivAnalyzer piv(o);
     sp::PivSummary s;
     sp::PivWorkspace ws;  // reused from pair to pair, as the CLI does
-    const Timing t = best_of(reps, [&] { piv.analyze(speed_pair.a, speed_pair.b, nullptr, &s, &ws); });
+    // The analysis and the floor in turns (best_of_alternating).
+    const auto [t, f] = best_of_alternating(
+        reps, [&] { piv.analyze(speed_pair.a, speed_pair.b, nullptr, &s, &ws); }, [&] { piv.fft_only(size, size, 0); });
     const int repeats = s.passes_run - static_cast<int>(o.windows_px.size());
-    const Timing f = best_of(reps, [&] { piv.fft_only(size, size, 0); });
     const Timing fr = repeats > 0 ? best_of(reps, [&] { piv.fft_only(size, size, repeats); }) : f;
     if (threads == 1) t_one = t.wall_ms;
     std::printf("| %d | %.1f | %.1f | %.1f | %.1f | **%.2f** | %.2f | %d | %.1f | %.2f |\n", threads, t.wall_ms, t.cpu_ms,
