@@ -5,6 +5,7 @@ add_library(shakelab_piv
   src/evaluate.cpp
   src/field.cpp
   src/validation.cpp
+  src/worker_pool.cpp
   src/field_io.cpp
   src/pair_stream.cpp
   src/synthetic_flow.cpp

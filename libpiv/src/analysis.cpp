@@ -11,6 +11,7 @@
 #endif
 
 #include "shakelab/vision/error.hpp"
+#include "worker_pool.hpp"
 
 namespace shakelab::piv {
 namespace detail {
@@ -22,11 +23,7 @@ void run_workers(int threads, const Work& work) {
     work(0);
     return;
   }
-  std::vector<std::thread> pool;
-  pool.reserve(static_cast<std::size_t>(threads - 1));
-  for (int t = 1; t < threads; ++t) pool.emplace_back([&work, t] { work(t); });
-  work(0);
-  for (auto& th : pool) th.join();
+  run_on_workers(threads, std::function<void(int)>(std::cref(work)));  // parked pool threads (worker_pool.hpp)
 }
 
 constexpr int kChunk = 32;  // windows per work item

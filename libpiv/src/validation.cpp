@@ -18,6 +18,7 @@
 #include <cstdlib>
 
 #include "shakelab/vision/error.hpp"
+#include "worker_pool.hpp"
 
 namespace shakelab::piv {
 
@@ -44,10 +45,7 @@ void parallel(int threads, const Work& work) {
     work();
     return;
   }
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back([&work] { work(); });
-  work();
-  for (auto& th : pool) th.join();
+  detail::run_on_workers(threads, [&work](int) { work(); });  // parked pool threads (worker_pool.hpp)
 }
 
 // Neighbourhoods hold at most (2 * 5 + 1)^2 - 1 = 120 values (cluster_radius <= 5).
