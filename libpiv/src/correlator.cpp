@@ -510,7 +510,8 @@ Peak find_peak_scaled(float* raw, int n, float scale, SubpixelMethod method, Pea
   // max(0, values outside) either way, and the first index holding a positive
   // maximum is outside the box.
   const Box first(n, ix, iy, std::min(2, (n - 1) / 2));
-  const Box around_p(n, static_cast<int>(std::lround(p.dx)), static_cast<int>(std::lround(p.dy)), 2);
+  // (The box around the sub-pixel peak only matters for the candidates.)
+  const Box around_p = alternatives ? Box(n, static_cast<int>(std::lround(p.dx)), static_cast<int>(std::lround(p.dy)), 2) : first;
   const bool same_box = alternatives && n >= 5 && around_p.rows[0] == first.rows[0] && around_p.cols[0] == first.cols[0];
   Blanked blanked;
   float second_raw;
@@ -525,7 +526,7 @@ Peak find_peak_scaled(float* raw, int n, float scale, SubpixelMethod method, Pea
     int unused;
     second_raw = search(0.0f, unused);
     blanked.restore(raw);
-    changed(first);
+    if (alternatives) changed(first);  // the row maxima are needed again only for the candidates
   }
   const float second = second_raw * scale;
   p.peak_ratio = second > 0 ? std::min(1000.0, static_cast<double>(top) / second) : 1000.0;
