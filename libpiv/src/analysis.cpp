@@ -1166,9 +1166,11 @@ VectorField PivAnalyzer::analyze(const FloatImage& a, const FloatImage& b, const
     last.min_texture = opt_.min_texture;
     last.method = opt_.subpixel;
     cand.per_vector = 3;
-    cand.lazy = [&last](std::size_t i, float* u, float* v) { last(i, u, v); };
+    cand.lazy = [](const void* c, std::size_t i, float* u, float* v) { (*static_cast<const LazyCandidates*>(c))(i, u, v); };
+    cand.lazy_context = &last;
     sum.match = image_match_check(a, b, out, cand, opt_.validation, threads);
     cand.lazy = nullptr;
+    cand.lazy_context = nullptr;
   }
   return out;
 }

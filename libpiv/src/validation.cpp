@@ -808,7 +808,7 @@ MatchSummary image_match_check(const vision::Image<float>& a, const vision::Imag
     std::vector<std::pair<double, double>> c;
     if (cand.lazy && cand.per_vector > 0) {
       std::vector<float> lu(static_cast<std::size_t>(cand.per_vector)), lv(lu.size());
-      cand.lazy(i, lu.data(), lv.data());
+      cand.lazy(cand.lazy_context, i, lu.data(), lv.data());
       for (std::size_t k = 0; k < lu.size(); ++k)
         if (std::isfinite(lu[k]) && std::isfinite(lv[k])) c.emplace_back(lu[k], lv[k]);
     } else {

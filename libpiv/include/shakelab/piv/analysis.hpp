@@ -102,11 +102,11 @@ WindowGrid make_grid(int width, int height, int n, int step);
 // pair. One workspace per concurrent analyze() call.
 struct PivWorkspace {
   vision::Image<float> coeff_a, coeff_b, deformed_a, deformed_b;
-  // Per-window results of a pass (peaks, secondary peaks, offsets, candidates of the
-  // image-matching check: about 2 MB for 16 129 windows). Kept here so that every
-  // pass and pair reuses them: fresh allocations of this size are mapped and
-  // page-faulted anew each time (glibc mmap).
-  std::vector<Peak> peaks, alternatives;
+  // Per-window results of a pass (peaks and offsets: about 1 MB for 16 129 windows).
+  // Kept here so that every pass and pair reuses them: fresh allocations of this size
+  // are mapped and page-faulted anew each time (glibc mmap). The candidates of the
+  // image-matching check are found on demand (analysis.cpp, LazyCandidates).
+  std::vector<Peak> peaks;
   std::vector<int> ex, ey;
   MatchCandidates candidates;
 };

@@ -10,7 +10,6 @@
 // that the analysis had at hand. A vector that a candidate beats by more than
 // match_margin is not reported as a value.
 #include <cstddef>
-#include <functional>
 #include <vector>
 
 #include "shakelab/piv/field.hpp"
@@ -36,11 +35,13 @@ double window_zncc_float(const vision::Image<float>& a, const vision::Image<floa
 struct MatchCandidates {
   int per_vector = 0;
   std::vector<float> u, v;
-  // Or, when set, computed on demand: lazy(i, u, v) writes vector i's per_vector
-  // candidates (NaN = none) into u and v (the check asks only for the few vectors its
-  // first question does not clear, so the analysis need not find them for all).
-  // Called from the check's worker threads at once: must be thread-safe.
-  std::function<void(std::size_t, float*, float*)> lazy;
+  // Or, when `lazy` is set, computed on demand: lazy(lazy_context, i, u, v) writes
+  // vector i's per_vector candidates (NaN = none) into u and v (the check asks only for
+  // the few vectors its first question does not clear, so the analysis need not find
+  // them for all). Called from the check's worker threads at once: must be
+  // thread-safe. (A plain function pointer and context: no std::function to copy.)
+  void (*lazy)(const void* context, std::size_t i, float* u, float* v) = nullptr;
+  const void* lazy_context = nullptr;
 };
 
 struct MatchSummary {
