@@ -11,6 +11,7 @@
 #endif
 
 #include "shakelab/vision/error.hpp"
+#include "worker_pool.hpp"
 
 namespace shakelab::piv {
 namespace detail {
@@ -22,11 +23,7 @@ void run_workers(int threads, const Work& work) {
     work(0);
     return;
   }
-  std::vector<std::thread> pool;
-  pool.reserve(static_cast<std::size_t>(threads - 1));
-  for (int t = 1; t < threads; ++t) pool.emplace_back([&work, t] { work(t); });
-  work(0);
-  for (auto& th : pool) th.join();
+  run_on_workers(threads, std::function<void(int)>(std::cref(work)));  // parked pool threads (worker_pool.hpp)
 }
 
 constexpr int kChunk = 32;  // windows per work item
@@ -159,6 +156,23 @@ struct PassSetup {
   std::vector<int> sx, sy;  // integer window offsets (b relative to a); empty = none
 };
 
+// Where window i of the pass lies in a (xa, ya) and in b (xb, yb).
+void window_origins(const PassSetup& ps, int i, const FloatImage& a, const FloatImage& b, int& xa, int& ya, int& xb,
+                    int& yb) {
+  const WindowGrid& g = ps.g;
+  const int n = g.n, ix = i % g.nx, iy = i / g.nx;
+  xa = g.x0(ix), ya = g.y0(iy), xb = xa, yb = ya;
+  if (!ps.sx.empty()) {
+    const int sx = ps.sx[static_cast<std::size_t>(i)], sy = ps.sy[static_cast<std::size_t>(i)];
+    // Symmetric offset: a moves back by half, b forward by the rest.
+    const int hx = static_cast<int>(std::floor(sx / 2.0)), hy = static_cast<int>(std::floor(sy / 2.0));
+    xa = std::clamp(xa - hx, 0, a.width() - n);
+    ya = std::clamp(ya - hy, 0, a.height() - n);
+    xb = std::clamp(g.x0(ix) + sx - hx, 0, b.width() - n);
+    yb = std::clamp(g.y0(iy) + sy - hy, 0, b.height() - n);
+  }
+}
+
 // Correlates every unmasked window of the pass. With `sum_planes`, adds each raw
 // plane into it and the window energies into `sum_energy` (2 per window: a, b), so
 // that the ensemble is normalised once, by sqrt(sum ea * sum eb) (windows with more
@@ -188,17 +202,8 @@ void correlate_windows(const FloatImage& a, const FloatImage& b, PassSetup& ps, 
     for (int c; (c = next.fetch_add(kChunk)) < count;)
       for (int i = c; i < std::min(c + kChunk, count); ++i) {
         if (ps.masked[static_cast<std::size_t>(i)]) continue;
-        const int ix = i % g.nx, iy = i / g.nx;
-        int xa = g.x0(ix), ya = g.y0(iy), xb = xa, yb = ya;
-        if (!ps.sx.empty()) {
-          const int sx = ps.sx[static_cast<std::size_t>(i)], sy = ps.sy[static_cast<std::size_t>(i)];
-          // Symmetric offset: a moves back by half, b forward by the rest.
-          const int hx = static_cast<int>(std::floor(sx / 2.0)), hy = static_cast<int>(std::floor(sy / 2.0));
-          xa = std::clamp(xa - hx, 0, a.width() - n);
-          ya = std::clamp(ya - hy, 0, a.height() - n);
-          xb = std::clamp(g.x0(ix) + sx - hx, 0, b.width() - n);
-          yb = std::clamp(g.y0(iy) + sy - hy, 0, b.height() - n);
-        }
+        int xa, ya, xb, yb;
+        window_origins(ps, i, a, b, xa, ya, xb, yb);
         eff_x[static_cast<std::size_t>(i)] = xb - xa;
         eff_y[static_cast<std::size_t>(i)] = yb - ya;
         const double ea = extract(a, xa, ya, n, wa);
@@ -228,6 +233,47 @@ void correlate_windows(const FloatImage& a, const FloatImage& b, PassSetup& ps, 
       }
   });
 }
+
+// The image-matching candidates of window i of the last pass (the primary peak and
+// two secondary ones, as displacements; NaN = none), correlated again on demand:
+// the same windows, plans and peak search as the pass (find_peak_scaled gives the
+// same primary peak with or without the secondary ones), so the same values the
+// pass would have stored for every window. Thread-safe (its own correlator per call).
+struct LazyCandidates {
+  const FloatImage* ia = nullptr;
+  const FloatImage* ib = nullptr;
+  PassSetup ps;
+  bool deform = false;
+  std::vector<float> bu, bv;  // the pass's predictor
+  std::shared_ptr<const FftPlans> plans;
+  double min_texture = 0;
+  SubpixelMethod method = SubpixelMethod::kGauss3;
+
+  void operator()(std::size_t i, float* u, float* v) const {
+    for (int k = 0; k < 3; ++k) u[k] = v[k] = std::nanf("");
+    if (!ia || i >= ps.masked.size() || ps.masked[i]) return;
+    const int n = ps.g.n;
+    const std::size_t nn = static_cast<std::size_t>(n) * n;
+    int xa, ya, xb, yb;
+    window_origins(ps, static_cast<int>(i), *ia, *ib, xa, ya, xb, yb);
+    FftCorrelator corr(plans);
+    const double ea = extract(*ia, xa, ya, n, corr.window_a());
+    if (min_texture > 0 && ea < min_texture * min_texture * static_cast<double>(nn)) return;
+    const double eb = extract(*ib, xb, yb, n, corr.window_b());
+    if (!(ea > 1e-10 * static_cast<double>(nn)) || !(eb > 1e-10 * static_cast<double>(nn))) return;
+    corr.correlate_inputs();
+    const float norm = static_cast<float>(1.0 / std::sqrt(ea * eb));
+    Peak alt[2];
+    const Peak p = find_peak_scaled(corr.plane(), n, norm, method, alt);
+    const double base_u = (deform ? bu[i] : 0.0) + (xb - xa), base_v = (deform ? bv[i] : 0.0) + (yb - ya);
+    const Peak* pk[3] = {&p, &alt[0], &alt[1]};
+    for (int k = 0; k < 3; ++k)
+      if (pk[k]->found) {
+        u[k] = static_cast<float>(base_u + pk[k]->dx);
+        v[k] = static_cast<float>(base_v + pk[k]->dy);
+      }
+  }
+};
 
 VectorField empty_field(const WindowGrid& g) {
   VectorField f;
@@ -352,6 +398,94 @@ void prefilter_rows(float* const* r, int count, int n) {
     for (int j = 0; j < count; ++j) r[j][k] = z * (r[j][k + 1] - r[j][k]);
 }
 
+#if defined(__GNUC__) && defined(__x86_64__)
+#define SHAKELAB_PIV_PREFILTER_AVX2 1
+// 8 x 8 transpose of eight registers (rows in, columns out).
+__attribute__((target("avx2"))) inline void transpose8(__m256* r) {
+  const __m256 t0 = _mm256_unpacklo_ps(r[0], r[1]), t1 = _mm256_unpackhi_ps(r[0], r[1]);
+  const __m256 t2 = _mm256_unpacklo_ps(r[2], r[3]), t3 = _mm256_unpackhi_ps(r[2], r[3]);
+  const __m256 t4 = _mm256_unpacklo_ps(r[4], r[5]), t5 = _mm256_unpackhi_ps(r[4], r[5]);
+  const __m256 t6 = _mm256_unpacklo_ps(r[6], r[7]), t7 = _mm256_unpackhi_ps(r[6], r[7]);
+  const __m256 s0 = _mm256_shuffle_ps(t0, t2, 0x44), s1 = _mm256_shuffle_ps(t0, t2, 0xEE);
+  const __m256 s2 = _mm256_shuffle_ps(t1, t3, 0x44), s3 = _mm256_shuffle_ps(t1, t3, 0xEE);
+  const __m256 s4 = _mm256_shuffle_ps(t4, t6, 0x44), s5 = _mm256_shuffle_ps(t4, t6, 0xEE);
+  const __m256 s6 = _mm256_shuffle_ps(t5, t7, 0x44), s7 = _mm256_shuffle_ps(t5, t7, 0xEE);
+  r[0] = _mm256_permute2f128_ps(s0, s4, 0x20);
+  r[1] = _mm256_permute2f128_ps(s1, s5, 0x20);
+  r[2] = _mm256_permute2f128_ps(s2, s6, 0x20);
+  r[3] = _mm256_permute2f128_ps(s3, s7, 0x20);
+  r[4] = _mm256_permute2f128_ps(s0, s4, 0x31);
+  r[5] = _mm256_permute2f128_ps(s1, s5, 0x31);
+  r[6] = _mm256_permute2f128_ps(s2, s6, 0x31);
+  r[7] = _mm256_permute2f128_ps(s3, s7, 0x31);
+}
+
+// prefilter_rows for exactly 8 rows of n >= 8 values, the rows in the eight lanes of
+// one AVX register: transposed into t (n x 8 floats, 8 x 8 tiles; the last tile
+// overlaps the one before when n is not a multiple of 8), the same multiplies and
+// adds per row in the same order (no FMA: the same values), transposed back. The
+// scalar version waited on the add latency of each row's recursion in turn.
+__attribute__((target("avx2"))) inline void tile_to(float* const* r, int x, float* t) {
+  __m256 v[8];
+  for (int j = 0; j < 8; ++j) v[j] = _mm256_loadu_ps(r[j] + x);
+  transpose8(v);
+  for (int k = 0; k < 8; ++k) _mm256_storeu_ps(t + 8 * (x + k), v[k]);
+}
+__attribute__((target("avx2"))) inline void tile_from(float* const* r, int x, const float* t) {
+  __m256 v[8];
+  for (int k = 0; k < 8; ++k) v[k] = _mm256_loadu_ps(t + 8 * (x + k));
+  transpose8(v);
+  for (int j = 0; j < 8; ++j) _mm256_storeu_ps(r[j] + x, v[j]);
+}
+
+__attribute__((target("avx2"))) void prefilter_rows8_avx2(float* const* r, int n, float* t) {
+  const float z = kPole;
+  for (int x = 0;; x += 8) {
+    tile_to(r, std::min(x, n - 8), t);
+    if (x + 8 >= n) break;
+  }
+  const __m256 six = _mm256_set1_ps(6.0f), vz = _mm256_set1_ps(z);
+#define at(k) (t + 8 * (k))
+  for (int k = 0; k < n; ++k) _mm256_storeu_ps(at(k), _mm256_mul_ps(_mm256_loadu_ps(at(k)), six));
+  {
+    __m256 sum = _mm256_loadu_ps(at(0));
+    float zk = z;
+    for (int k = 1; k < std::min(n, kInitTerms); ++k, zk *= z)
+      sum = _mm256_add_ps(sum, _mm256_mul_ps(_mm256_set1_ps(zk), _mm256_loadu_ps(at(k))));
+    _mm256_storeu_ps(at(0), sum);
+  }
+  __m256 prev = _mm256_loadu_ps(at(0));
+  for (int k = 1; k < n; ++k) {
+    prev = _mm256_add_ps(_mm256_loadu_ps(at(k)), _mm256_mul_ps(vz, prev));
+    _mm256_storeu_ps(at(k), prev);
+  }
+  {
+    const __m256 g = _mm256_set1_ps(z / (z * z - 1));
+    prev = _mm256_mul_ps(g, _mm256_add_ps(_mm256_loadu_ps(at(n - 1)), _mm256_mul_ps(vz, _mm256_loadu_ps(at(n - 2)))));
+    _mm256_storeu_ps(at(n - 1), prev);
+  }
+  for (int k = n - 2; k >= 0; --k) {
+    prev = _mm256_mul_ps(vz, _mm256_sub_ps(prev, _mm256_loadu_ps(at(k))));
+    _mm256_storeu_ps(at(k), prev);
+  }
+  for (int x = 0;; x += 8) {
+    tile_from(r, std::min(x, n - 8), t);
+    if (x + 8 >= n) break;
+  }
+#undef at
+}
+
+bool prefilter_has_avx2() {
+  static const bool yes = !std::getenv("SHAKELAB_NO_AVX2") && __builtin_cpu_supports("avx2");
+  return yes;
+}
+#endif
+
+// Whole rows at a time: the loops over x vectorise (eight lanes in the AVX2 clone, no
+// FMA in either, so the same values).
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+__attribute__((target_clones("avx2", "default")))
+#endif
 void prefilter_columns(FloatImage& c) {
   const int w = c.width(), h = c.height();
   if (h < 2) return;
@@ -390,10 +524,17 @@ void bspline_prefilter(const FloatImage& img, FloatImage& coeffs) {
   coeffs.resize(img.width(), img.height());  // reuses the allocation
   std::copy(img.data(), img.data() + img.size(), coeffs.data());
   constexpr int kRows = 8;
+  std::vector<float> tile(8 * static_cast<std::size_t>(coeffs.width()));  // transposed rows (AVX2 path)
   for (int y = 0; y < coeffs.height(); y += kRows) {
     float* rows[kRows];
     const int count = std::min(kRows, coeffs.height() - y);
     for (int j = 0; j < count; ++j) rows[j] = coeffs.row(y + j);
+#ifdef SHAKELAB_PIV_PREFILTER_AVX2
+    if (count == kRows && coeffs.width() >= 8 && prefilter_has_avx2()) {
+      prefilter_rows8_avx2(rows, coeffs.width(), tile.data());
+      continue;
+    }
+#endif
     prefilter_rows(rows, count, coeffs.width());
   }
   prefilter_columns(coeffs);
@@ -596,16 +737,12 @@ template <bool kBSpline>
 __attribute__((target("avx2,fma"))) inline void weights8(__m256 t, __m256& w0, __m256& w1, __m256& w2, __m256& w3) {
   const __m256 t2 = _mm256_mul_ps(t, t), t3 = _mm256_mul_ps(t2, t);
   if constexpr (kBSpline) {
-    const __m256 sixth = _mm256_set1_ps(1.0f / 6), m = _mm256_sub_ps(_mm256_set1_ps(1), t);
+    // Horner forms with fused multiply-adds (12 operations instead of 20; the same
+    // cubics within a float rounding): w1 = 2/3 - t^2 + t^3/2, w2 = 1/6 + t/2 + t^2/2 - t^3/2.
+    const __m256 sixth = _mm256_set1_ps(1.0f / 6), half = _mm256_set1_ps(0.5f), m = _mm256_sub_ps(_mm256_set1_ps(1), t);
     w0 = _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(m, m), m), sixth);
-    w1 = _mm256_mul_ps(_mm256_add_ps(_mm256_sub_ps(_mm256_mul_ps(_mm256_set1_ps(3), t3), _mm256_mul_ps(_mm256_set1_ps(6), t2)),
-                                     _mm256_set1_ps(4)),
-                       sixth);
-    w2 = _mm256_mul_ps(
-        _mm256_add_ps(_mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(_mm256_set1_ps(-3), t3), _mm256_mul_ps(_mm256_set1_ps(3), t2)),
-                                    _mm256_mul_ps(_mm256_set1_ps(3), t)),
-                      _mm256_set1_ps(1)),
-        sixth);
+    w1 = _mm256_fmadd_ps(t2, _mm256_fmsub_ps(t, half, _mm256_set1_ps(1)), _mm256_set1_ps(2.0f / 3));
+    w2 = _mm256_fmadd_ps(t, _mm256_fmadd_ps(t, _mm256_fnmadd_ps(t, half, half), half), sixth);
     w3 = _mm256_mul_ps(t3, sixth);
   } else {  // Keys, a = -0.5
     w0 = _mm256_sub_ps(_mm256_add_ps(_mm256_mul_ps(_mm256_set1_ps(-0.5f), t3), t2), _mm256_mul_ps(_mm256_set1_ps(0.5f), t));
@@ -613,6 +750,30 @@ __attribute__((target("avx2,fma"))) inline void weights8(__m256 t, __m256& w0, _
     w2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(_mm256_set1_ps(-1.5f), t3), _mm256_mul_ps(_mm256_set1_ps(2), t2)), _mm256_mul_ps(_mm256_set1_ps(0.5f), t));
     w3 = _mm256_sub_ps(_mm256_mul_ps(_mm256_set1_ps(0.5f), t3), _mm256_mul_ps(_mm256_set1_ps(0.5f), t2));
   }
+}
+
+// For deform_row_avx2: whether the eight 4x4 footprints (tap origins fx, fy) sit at
+// column fx0 + lane + dx with dx in {-1, 0, 1} and at row fymin + dy with dy in
+// {0, 1}, all inside the image with a pixel to spare (columns fx0 - 1 .. fx0 + 11,
+// rows fymin .. fymin + 4); then the lane masks of dx = -1, dx = +1 and dy = 1.
+__attribute__((target("avx2,fma"))) inline bool near_rows_ok(__m256i fx, __m256i fy, __m256i lane, int fx0, int w, int h,
+                                                            int& fymin, __m256& dxm, __m256& dxp, __m256& dy1) {
+  if (fx0 < 1 || fx0 + 12 > w) return false;
+  const __m256i dx = _mm256_sub_epi32(fx, _mm256_add_epi32(_mm256_set1_epi32(fx0), lane));
+  const __m256i one = _mm256_set1_epi32(1), mone = _mm256_set1_epi32(-1);
+  if (_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_or_si256(_mm256_cmpgt_epi32(dx, one), _mm256_cmpgt_epi32(mone, dx)))))
+    return false;
+  __m256i m = _mm256_min_epi32(fy, _mm256_permute2x128_si256(fy, fy, 1));
+  m = _mm256_min_epi32(m, _mm256_shuffle_epi32(m, 0x4E));
+  m = _mm256_min_epi32(m, _mm256_shuffle_epi32(m, 0xB1));
+  fymin = _mm256_cvtsi256_si32(m);
+  if (fymin < 0 || fymin + 4 >= h) return false;
+  const __m256i dy = _mm256_sub_epi32(fy, m);
+  if (_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpgt_epi32(dy, one)))) return false;
+  dxm = _mm256_castsi256_ps(_mm256_cmpeq_epi32(dx, mone));
+  dxp = _mm256_castsi256_ps(_mm256_cmpeq_epi32(dx, one));
+  dy1 = _mm256_castsi256_ps(_mm256_cmpeq_epi32(dy, one));
+  return true;
 }
 
 // One output row of the deformation, eight pixels per step, positions, weights and
@@ -679,6 +840,8 @@ __attribute__((target("avx2,fma"))) void deform_row_avx2(const FloatImage& img, 
                                           _mm256_cmpeq_epi32(fy, _mm256_set1_epi32(fy0)));
     const bool plain = _mm256_movemask_ps(_mm256_castsi256_ps(same)) == 0xff && fx0 >= 0 && fx0 + 10 < w && fy0 >= 0 &&
                        fy0 + 3 < h;
+    int fymin;
+    __m256 dxm, dxp, dy1;
     __m256 acc;
     if (plain) {
       const float* r = base + static_cast<std::ptrdiff_t>(fy0) * st + fx0;
@@ -688,6 +851,25 @@ __attribute__((target("avx2,fma"))) void deform_row_avx2(const FloatImage& img, 
         s[j] = _mm256_fmadd_ps(wx[1], _mm256_loadu_ps(r + 1), s[j]);
         s[j] = _mm256_fmadd_ps(wx[2], _mm256_loadu_ps(r + 2), s[j]);
         s[j] = _mm256_fmadd_ps(wx[3], _mm256_loadu_ps(r + 3), s[j]);
+      }
+      acc = _mm256_mul_ps(wy[0], s[0]);
+      for (int j = 1; j < 4; ++j) acc = _mm256_fmadd_ps(wy[j], s[j], acc);
+    } else if (near_rows_ok(fx, fy, lane, fx0, w, h, fymin, dxm, dxp, dy1)) {
+      // The footprints lie on two neighbouring row sets and shift by at most one
+      // column against consecutive ones (the displacement crosses a pixel boundary
+      // within the group: most of the groups that are not plain). The taps are
+      // plain loads of rows fymin .. fymin + 4 at column offsets -1 .. +4, chosen
+      // per lane by blends: the same values the gathers below would fetch, in the
+      // same sums (a gather costs about as much as a whole plain group).
+      __m256 s[4];
+      const float* r = base + static_cast<std::ptrdiff_t>(fymin) * st + fx0 - 1;
+      for (int j = 0; j < 4; ++j, r += st) {
+        __m256 rv[6];
+        for (int q = 0; q < 6; ++q) rv[q] = _mm256_blendv_ps(_mm256_loadu_ps(r + q), _mm256_loadu_ps(r + st + q), dy1);
+        for (int i = 0; i < 4; ++i) {
+          const __m256 v = _mm256_blendv_ps(_mm256_blendv_ps(rv[i + 1], rv[i], dxm), rv[i + 2], dxp);
+          s[j] = i == 0 ? _mm256_mul_ps(wx[0], v) : _mm256_fmadd_ps(wx[i], v, s[j]);
+        }
       }
       acc = _mm256_mul_ps(wy[0], s[0]);
       for (int j = 1; j < 4; ++j) acc = _mm256_fmadd_ps(wy[j], s[j], acc);
@@ -945,11 +1127,11 @@ VectorField PivAnalyzer::analyze(const FloatImage& a, const FloatImage& b, const
     });
   }
   const bool match = opt_.validation.match_margin > 0;
-  std::vector<Peak>& alternatives = ws.alternatives;
   MatchCandidates& cand = ws.candidates;
   cand.per_vector = 0;
   cand.u.clear();
   cand.v.clear();
+  LazyCandidates last;
   VectorField out = run_passes(opt_, w, h, mask, sum, [&](int run, PassSetup& ps, const VectorField& base, bool deform) {
     // The image-matching candidates are only used from the pass returned, which is
     // never one before the last window size: those passes skip them (their peak
@@ -964,26 +1146,32 @@ VectorField PivAnalyzer::analyze(const FloatImage& a, const FloatImage& b, const
       ib = &db;
     }
     correlate_windows(*ia, *ib, ps, opt_.min_texture, plans_ptr(ps.g.n), opt_.subpixel, threads, &peaks, ex, ey, nullptr,
-                      nullptr, candidates ? &alternatives : nullptr);
+                      nullptr, nullptr);
     if (candidates) {
-      // Candidates of this pass (the last one run is the one returned): the primary
-      // peak as measured (before validation) and two secondary peaks.
-      cand.per_vector = 3;
-      cand.u.assign(3 * peaks.size(), std::nanf(""));
-      cand.v.assign(3 * peaks.size(), std::nanf(""));
-      for (std::size_t i = 0; i < peaks.size(); ++i) {
-        const double bu = (deform ? base.u[i] : 0.0) + ex[i], bv = (deform ? base.v[i] : 0.0) + ey[i];
-        const Peak* pk[3] = {&peaks[i], &alternatives[2 * i], &alternatives[2 * i + 1]};
-        for (int k = 0; k < 3; ++k)
-          if (pk[k]->found) {
-            cand.u[3 * i + static_cast<std::size_t>(k)] = static_cast<float>(bu + pk[k]->dx);
-            cand.v[3 * i + static_cast<std::size_t>(k)] = static_cast<float>(bv + pk[k]->dy);
-          }
-      }
+      // The image-matching candidates of this pass (the last one run is the one
+      // returned): the primary peak as measured (before validation) and two secondary
+      // peaks, found on demand (LazyCandidates) for the few vectors the check's first
+      // question does not clear, from this pass's windows as correlated here.
+      last.ia = ia;
+      last.ib = ib;
+      last.ps = ps;
+      last.deform = deform;
+      last.bu = base.u;
+      last.bv = base.v;
     }
     return assemble(ps, base, deform, peaks, ex, ey, opt_, run, sum);
   });
-  if (match) sum.match = image_match_check(a, b, out, cand, opt_.validation, threads);
+  if (match) {
+    last.plans = plans_ptr(last.ps.g.n);
+    last.min_texture = opt_.min_texture;
+    last.method = opt_.subpixel;
+    cand.per_vector = 3;
+    cand.lazy = [](const void* c, std::size_t i, float* u, float* v) { (*static_cast<const LazyCandidates*>(c))(i, u, v); };
+    cand.lazy_context = &last;
+    sum.match = image_match_check(a, b, out, cand, opt_.validation, threads);
+    cand.lazy = nullptr;
+    cand.lazy_context = nullptr;
+  }
   return out;
 }
 
