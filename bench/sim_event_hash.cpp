@@ -4,7 +4,9 @@
 // of the complete final state (every particle's r, v, w, t, counter, last collision
 // time and pending event, the time and the statistics), so that two builds can be
 // checked to process the same event sequence to the bit.
-//   build/release/bench/sim_event_hash N EVENTS [shuffled 0|1]
+//   build/release/bench/sim_event_hash N EVENTS [shuffled 0|1 [RESORT_EVERY]]
+// (RESORT_EVERY: SystemConfig::resort_every_events, -1 = automatic, the default;
+// 0 = never. The hash does not depend on it.)
 // or, for the study's three cases of sim_bench (rough, inelastic, TC model, vibrated;
 // fill and settle, then PERIODS drive periods):
 //   build/release/bench/sim_event_hash wave_gas|leidenfrost|convection PERIODS
@@ -77,7 +79,7 @@ int study(const std::string& which, int periods) {
 
 int main(int argc, char** argv) {
   if (argc < 3) {
-    std::fprintf(stderr, "usage: %s N EVENTS [shuffled 0|1]\n", argv[0]);
+    std::fprintf(stderr, "usage: %s N EVENTS [shuffled 0|1 [RESORT_EVERY]]\n", argv[0]);
     return 2;
   }
   const std::string which = argv[1];
@@ -87,6 +89,7 @@ int main(int argc, char** argv) {
   o.packing_fraction = 0.3;
   const long long events = std::atoll(argv[2]);
   o.shuffled = argc > 3 && std::atoi(argv[3]) != 0;
+  if (argc > 4) o.resort_every_events = std::atoll(argv[4]);
   if (o.n < 8 || events < 1) {
     std::fprintf(stderr, "N = %s, EVENTS = %s: expected N >= 8 and EVENTS >= 1\n", argv[1], argv[2]);
     return 2;

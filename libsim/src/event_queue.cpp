@@ -41,6 +41,11 @@ void HeapQueue::sift_down(int pos) {
     const int first = kArity * pos + 1;
     if (first >= n_) break;
     const int last = std::min(first + kArity, n_);
+    // The children's own children (one line each), fetched while this level is
+    // compared, so that the next level's line is on its way (issue 14, fourth pass:
+    // the bottom levels miss the L2 cache at large N).
+    if (kArity * (last - 1) + 1 < n_)
+      for (int c = first; c < last; ++c) __builtin_prefetch(&node(kArity * c + 1));
     int child = first;
     for (int c = first + 1; c < last; ++c) child = less(node(c), node(child)) ? c : child;
     const Node c = node(child);

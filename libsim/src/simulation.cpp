@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <sstream>
 
@@ -126,10 +127,14 @@ std::array<int, 3> Simulation::cell_of(Vec3 r) const {
 }
 
 void Simulation::clear_cells() {
-  const std::size_t nc = static_cast<std::size_t>(ncell_[0]) * ncell_[1] * ncell_[2];
-  cell_n_.assign(nc, 0);
+  ncells_ = static_cast<std::size_t>(ncell_[0]) * ncell_[1] * ncell_[2];
   // Unused places hold slot 0, so that scan_cells may copy and prefetch them freely.
-  cell_slots_.assign(nc * static_cast<std::size_t>(cell_cap_), 0);
+  // Room for the 64-byte alignment of the first record and for scan_cells' reads of
+  // a whole row's lines past the last record.
+  const std::size_t cap = static_cast<std::size_t>(cell_cap_);
+  cell_store_.assign(ncells_ * cap + 3 * cap + 16, 0);
+  const auto addr = reinterpret_cast<std::uintptr_t>(cell_store_.data());
+  cell_skip_ = (64 - addr % 64) % 64 / sizeof(int);
   cell_pos_.assign(p_.size(), 0);
 }
 
@@ -138,24 +143,26 @@ void Simulation::grow_cells() {
   // so it holds at most ~50 non-overlapping centres; kMaxCellCap leaves room.
   if (2 * cell_cap_ > kMaxCellCap)
     throw Error("cell lists: a cell of the " + std::to_string(ncell_[0]) + " x " + std::to_string(ncell_[1]) + " x " +
-                std::to_string(ncell_[2]) + " grid holds more than " + std::to_string(kMaxCellCap) +
+                std::to_string(ncell_[2]) + " grid holds more than " + std::to_string(kMaxCellCap - 1) +
                 " particles (overlapping particles?)");
-  const int old_cap = cell_cap_;
-  std::vector<int> old(std::move(cell_slots_));
+  const std::size_t old_cap = static_cast<std::size_t>(cell_cap_);
+  const std::vector<int> old(cell_rec(0), cell_rec(0) + ncells_ * old_cap);
+  const std::vector<int> pos(std::move(cell_pos_));
   cell_cap_ *= 2;
-  cell_slots_.assign(cell_n_.size() * static_cast<std::size_t>(cell_cap_), 0);
-  for (std::size_t c = 0; c < cell_n_.size(); ++c)
-    for (int k = 0; k < cell_n_[c]; ++k)
-      cell_slots_[c * static_cast<std::size_t>(cell_cap_) + static_cast<std::size_t>(k)] =
-          old[c * static_cast<std::size_t>(old_cap) + static_cast<std::size_t>(k)];
+  clear_cells();
+  cell_pos_ = pos;
+  for (std::size_t c = 0; c < ncells_; ++c)
+    std::copy(old.begin() + static_cast<std::ptrdiff_t>(c * old_cap),
+              old.begin() + static_cast<std::ptrdiff_t>((c + 1) * old_cap), cell_rec(c));
 }
 
 void Simulation::link(int i) {
   if (cfg_.search != NeighborSearch::kCells) return;  // no cells: one list of everything is never read
   const std::size_t c = cell_index(sc_[static_cast<std::size_t>(i)].cell);
-  if (cell_n_[c] == cell_cap_) grow_cells();
-  const int k = cell_n_[c]++;
-  cell_slots_[c * static_cast<std::size_t>(cell_cap_) + static_cast<std::size_t>(k)] = i;
+  if (cell_rec(c)[0] == cell_cap_ - 1) grow_cells();
+  int* rec = cell_rec(c);
+  const int k = rec[0]++;
+  rec[1 + k] = i;
   cell_pos_[static_cast<std::size_t>(i)] = k;
 }
 
@@ -163,12 +170,11 @@ void Simulation::unlink(int i) {
   if (cfg_.search != NeighborSearch::kCells) return;
   // The cell's last member takes i's place (the order within a cell is moot:
   // consider() is a total order).
-  const std::size_t c = cell_index(sc_[static_cast<std::size_t>(i)].cell);
-  const std::size_t base = c * static_cast<std::size_t>(cell_cap_);
-  const int last = --cell_n_[c];
-  const int moved = cell_slots_[base + static_cast<std::size_t>(last)];
+  int* rec = cell_rec(cell_index(sc_[static_cast<std::size_t>(i)].cell));
+  const int last = --rec[0];
+  const int moved = rec[1 + last];
   const int k = cell_pos_[static_cast<std::size_t>(i)];
-  cell_slots_[base + static_cast<std::size_t>(k)] = moved;
+  rec[1 + k] = moved;
   cell_pos_[static_cast<std::size_t>(moved)] = k;
 }
 
@@ -200,8 +206,9 @@ void Simulation::start(double t0) {
           const std::array<int, 3> c{(cx + ncell_[0]) % ncell_[0], (cy + ncell_[1]) % ncell_[1],
                                      (cz + ncell_[2]) % ncell_[2]};
           const std::size_t ci = cell_index(c);
-          for (int k = 0; k < cell_n_[ci]; ++k) {
-            const int j = cell_slots_[ci * static_cast<std::size_t>(cell_cap_) + static_cast<std::size_t>(k)];
+          const int* rec = cell_rec(ci);
+          for (int k = 0; k < rec[0]; ++k) {
+            const int j = rec[1 + k];
             if (j > i && norm2(min_image(p.r - p_[static_cast<std::size_t>(j)].r)) < (sigma_ - tol) * (sigma_ - tol))
               ++overlaps;
           }
@@ -281,7 +288,8 @@ void Simulation::scan_cells(int i, double t, Vec3 r, Vec3 v, const std::array<in
   auto wrap = [](int c, int n) { return c < 0 ? c + n : (c >= n ? c - n : c); };
   auto image = [](double d, double len) { return d > 0.5 * len ? d - len : (d < -0.5 * len ? d + len : d); };
   // Three passes (issue 14): the block's cells are copied into a buffer of slots
-  // (each cell's places are copied whole, cell_cap_ of them, and the count added:
+  // (each cell's places are copied whole, cell_cap_ ints from the one after the
+  // count, and the count added:
   // no loop whose length is the cell's occupancy, 0-2 here, which the branch
   // predictor missed at every cell), the neighbours' states are prefetched, so
   // that the cache misses of a block overlap instead of stalling one neighbour at
@@ -294,9 +302,7 @@ void Simulation::scan_cells(int i, double t, Vec3 r, Vec3 v, const std::array<in
     for (int cy = lo[1]; cy <= hi[1]; ++cy) {
       const int row = ncell_[0] * (wrap(cy, ncell_[1]) + ncell_[1] * wz);
       const auto c0 = static_cast<std::size_t>(row + wrap(lo[0], ncell_[0]));
-      __builtin_prefetch(&cell_n_[c0]);
-      __builtin_prefetch(&cell_slots_[c0 * cap]);
-      __builtin_prefetch(&cell_slots_[c0 * cap + 2 * cap - 1]);
+      prefetch_row(c0);
     }
   }
   constexpr int kChunk = 64;
@@ -347,9 +353,9 @@ void Simulation::scan_cells(int i, double t, Vec3 r, Vec3 v, const std::array<in
       const int row = ncell_[0] * (wy + ncell_[1] * wz);
       for (int cx = lo[0]; cx <= hi[0]; ++cx) {
         const auto c = static_cast<std::size_t>(row + wrap(cx, ncell_[0]));
-        const int* src = &cell_slots_[c * cap];
-        for (std::size_t q = 0; q < cap; q += 8) std::memcpy(buf + n + q, src + q, 8 * sizeof(int));
-        n += cell_n_[c];
+        const int* rec = cell_rec(c);
+        for (std::size_t q = 0; q < cap; q += 8) std::memcpy(buf + n + q, rec + 1 + q, 8 * sizeof(int));
+        n += rec[0];
         if (n >= kChunk) flush();
       }
     }
@@ -500,10 +506,13 @@ void Simulation::prefetch_next(int stage, int s) const {
   }
   const Event& e = sc_[ss].cross.t <= sc_[ss].ev.t ? sc_[ss].cross : sc_[ss].ev;
   if (e.kind == EventKind::kPair) __builtin_prefetch(&p_[static_cast<std::size_t>(e.partner)]);
+  prefetch_block(s);
+}
+
+void Simulation::prefetch_block(int s) const {
   if (cfg_.search != NeighborSearch::kCells) return;
-  // The rows of cells its prediction will scan (a row of three cells: its counts share
-  // a line, its places span two).
-  const std::array<int, 3>& c = sc_[ss].cell;
+  // The rows of cells slot s's prediction will scan (a row of three cells: two lines).
+  const std::array<int, 3>& c = sc_[static_cast<std::size_t>(s)].cell;
   auto wrap = [](int q, int n) { return q < 0 ? q + n : (q >= n ? q - n : q); };
   const int x0 = cfg_.periodic[0] ? wrap(c[0] - 1, ncell_[0]) : std::max(0, c[0] - 1);
   for (int dz = -1; dz <= 1; ++dz) {
@@ -513,9 +522,7 @@ void Simulation::prefetch_next(int stage, int s) const {
       const int y = c[1] + dy;
       if (!cfg_.periodic[1] && (y < 0 || y >= ncell_[1])) continue;
       const auto c0 = static_cast<std::size_t>(x0 + ncell_[0] * (wrap(y, ncell_[1]) + ncell_[1] * wrap(z, ncell_[2])));
-      __builtin_prefetch(&cell_n_[c0]);
-      __builtin_prefetch(&cell_slots_[c0 * static_cast<std::size_t>(cell_cap_)]);
-      __builtin_prefetch(&cell_slots_[std::min(c0 + 2, cell_n_.size() - 1) * static_cast<std::size_t>(cell_cap_)]);
+      prefetch_row(c0);
     }
   }
 }
@@ -559,6 +566,9 @@ double Simulation::kinetic_energy(std::size_t i) const {
 }
 
 void Simulation::collide_pair(int i, int j) {
+  // j's cells are scanned after i's: their lines arrive while i is predicted
+  // (issue 14, fourth pass; only where the data outgrow the L2 cache).
+  if (prefetch_) prefetch_block(j);
   advance(i, now_);
   advance(j, now_);
   const auto ii = static_cast<std::size_t>(i), jj = static_cast<std::size_t>(j);

@@ -88,7 +88,8 @@ TEST(NeighborSearch, CellsMatchBruteForce) {
 }
 
 
-// A cell over its initial capacity (8 places) must grow without losing anyone. A
+// A cell over its initial capacity (7 places; 8 before the count moved into the
+// record, issue 14 fourth pass) must grow without losing anyone. A
 // walled box 3.99 d wide has cells 1.33 d wide (1.198 d in z, whose grid reaches a
 // diameter beyond base and lid); 9 spheres, a cube's corners and its centre (cube
 // side 1.16 d: centre to corner 1.0046 d), fit in the middle cell. Cells must then

@@ -226,6 +226,7 @@ class Simulation {
   // Prefetches slot s's state and events (stage 0), then its partner and the cells its
   // prediction scans (stage 1, once the state is in the cache).
   void prefetch_next(int stage, int s) const;
+  void prefetch_block(int s) const;  // the cells slot s's prediction scans
   Particle assemble(std::size_t k) const;  // slot k's state as one record
   double kinetic_energy(std::size_t i) const;  // slot i: translation + rotation at the stored state
   void collide_pair(int i, int j);
@@ -271,12 +272,28 @@ class Simulation {
   // Cell lists: fixed lab-frame grid covering every reachable position.
   std::array<int, 3> ncell_{1, 1, 1};
   std::array<double, 3> cell_lo_{0, 0, 0}, cell_size_{1, 1, 1}, box_len_{1, 1, 1};
-  // Cell lists as arrays (issue 14): cell c holds cell_n_[c] slots at
-  // cell_slots_[c * cell_cap_ ...]; cell_pos_[slot] is the slot's place there.
-  // cell_cap_ doubles (up to kMaxCellCap) when a cell overflows.
+  // Cell lists as arrays (issue 14): cell c is a record of cell_cap_ ints at
+  // cells_ + c * cell_cap_, its count followed by its slots (fourth pass: the count
+  // beside the places, so that a row of three cells is two 64-byte lines, the first
+  // record starting a line; before, the places of a row spanned two or three lines
+  // and the counts, in an array of their own, one or two more). cell_pos_[slot] is
+  // the slot's place in its record. cell_cap_ doubles (up to kMaxCellCap) when a
+  // cell overflows.
   static constexpr int kMaxCellCap = 64;
   int cell_cap_ = 8;
-  std::vector<int> cell_n_, cell_slots_, cell_pos_;
+  std::size_t ncells_ = 0;
+  std::vector<int> cell_store_, cell_pos_;
+  std::size_t cell_skip_ = 0;  // cell_store_[cell_skip_] starts a 64-byte line
+  int* cell_rec(std::size_t c) { return cell_store_.data() + cell_skip_ + c * static_cast<std::size_t>(cell_cap_); }
+  const int* cell_rec(std::size_t c) const {
+    return cell_store_.data() + cell_skip_ + c * static_cast<std::size_t>(cell_cap_);
+  }
+  // Prefetches the records of cells c0, c0 + 1, c0 + 2 (a row of a 3 x 3 x 3 block).
+  void prefetch_row(std::size_t c0) const {
+    const int* r = cell_rec(c0);
+    for (int q = 0; q < 3 * cell_cap_; q += 16) __builtin_prefetch(r + q);
+    __builtin_prefetch(r + 3 * cell_cap_ - 1);
+  }
   bool started_ = false;
 };
 
