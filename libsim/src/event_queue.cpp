@@ -6,6 +6,13 @@
 
 namespace shakelab::sim {
 
+namespace {
+// As kPrefetchMinParticles in simulation.cpp: 16 B nodes, 0.25 MB of heap, the
+// size from which the lower levels no longer stay in the L2 cache beside the
+// particle data.
+constexpr int kPrefetchMinNodes = 16384;
+}  // namespace
+
 void HeapQueue::reset(int n) {
   n_ = n;
   // Room to shift the nodes so that node 1 starts a 64-byte line (the vector's
@@ -43,8 +50,9 @@ void HeapQueue::sift_down(int pos) {
     const int last = std::min(first + kArity, n_);
     // The children's own children (one line each), fetched while this level is
     // compared, so that the next level's line is on its way (issue 14, fourth pass:
-    // the bottom levels miss the L2 cache at large N).
-    if (kArity * (last - 1) + 1 < n_)
+    // the bottom levels miss the L2 cache at large N; below kPrefetchMinNodes the
+    // heap is cached and the hints only cost time: measured 4-8 % at N = 4 000).
+    if (n_ >= kPrefetchMinNodes && kArity * (last - 1) + 1 < n_)
       for (int c = first; c < last; ++c) __builtin_prefetch(&node(kArity * c + 1));
     int child = first;
     for (int c = first + 1; c < last; ++c) child = less(node(c), node(child)) ? c : child;
