@@ -404,7 +404,8 @@ TEST(Fuzz, DamagedHdf5FilesEndInAnErrorNamingTheFileForEveryReader) {
   std::ofstream(scene) << "[box]\nlength_d = 12\n[fill]\nglass_layers = 1.0\nsteel_layers = 1.0\nsettle_s = 0.005\n"
                           "[run]\nperiods = 2\n";
   int cases = 0;
-  for (const char* name : {"checkpoint_hdf5_segv_object_header", "checkpoint_hdf5_4gb_malloc"}) {
+  for (const char* name :
+       {"checkpoint_hdf5_segv_object_header", "checkpoint_hdf5_4gb_malloc", "checkpoint_hdf5_int_read_overflow"}) {
     const fs::path input = dir / (std::string(name) + ".h5");
     fs::copy_file(fs::path(SHAKELAB_SOURCE_DIR) / "tests/fuzz/known" / name, input);
     const std::vector<std::vector<std::string>> commands{
@@ -427,7 +428,7 @@ TEST(Fuzz, DamagedHdf5FilesEndInAnErrorNamingTheFileForEveryReader) {
     for (const char* out : {"out.h5", "r.mkv", "seg.png", "b.h5", "sym.h5"})
       EXPECT_FALSE(fs::exists(dir / out)) << out << " written from " << name;
   }
-  EXPECT_EQ(cases, 12);
+  EXPECT_EQ(cases, 18);
 }
 
 // A full disk: a 128 KiB tmpfs (we need root to mount one; skip otherwise).

@@ -16,8 +16,18 @@ ChunkCheck::ChunkCheck(hid_t ds, std::string where) : ds_(ds), where_(std::move(
   const hid_t dcpl = h.H5Dget_create_plist(ds_);
   if (dcpl < 0) return;
   const auto close_plist = [&] { h.H5Pclose(dcpl); };
-  const int nf = h.H5Pget_layout(dcpl) == H5D_CHUNKED ? h.H5Pget_nfilters(dcpl) : 0;
-  if (nf <= 0) {
+  const int nf = h.H5Pget_layout(dcpl) == H5D_CHUNKED ? h.H5Pget_nfilters(dcpl) : -1;
+  if (nf == 0) {
+    // Chunked without filters (found by fuzz_checkpoint: a damaged pipeline left
+    // none, and HDF5 1.10.8 copied 608 bytes out of the 61 the dataset stores): every
+    // allocated chunk then stores exactly the chunk's bytes, so the dataset's storage
+    // must be their number times that; the per-chunk query reports the nominal size
+    // for an unfiltered chunk, so only the total can tell.
+    close_plist();
+    refuse_short_unfiltered_storage();
+    return;
+  }
+  if (nf < 0) {
     close_plist();
     return;
   }
@@ -69,6 +79,32 @@ ChunkCheck::ChunkCheck(hid_t ds, std::string where) : ds_(ds), where_(std::move(
   elem_bytes_ = elem;
   checked_.assign(static_cast<std::size_t>(chunks), 0);
   active_ = true;
+}
+
+void ChunkCheck::refuse_short_unfiltered_storage() const {
+  const Hdf5Api& h = hdf5_api();
+  const hid_t dcpl = h.H5Dget_create_plist(ds_);
+  const hid_t space = h.H5Dget_space(ds_);
+  const hid_t type = h.H5Dget_type(ds_);
+  const int rank = space >= 0 ? h.H5Sget_simple_extent_ndims(space) : -1;
+  double bytes = type >= 0 ? static_cast<double>(h.H5Tget_size(type)) : 0.0;
+  hsize_t allocated = 0;
+  if (rank > 0 && rank <= H5S_MAX_RANK && dcpl >= 0) {
+    hsize_t chunk[H5S_MAX_RANK];
+    if (h.H5Pget_chunk(dcpl, rank, chunk) == rank) {
+      for (int d = 0; d < rank; ++d) bytes *= static_cast<double>(chunk[d]);
+      if (h.H5Dget_num_chunks(ds_, space, &allocated) < 0) allocated = 0;
+    }
+  }
+  if (type >= 0) h.H5Tclose(type);
+  if (space >= 0) h.H5Sclose(space);
+  if (dcpl >= 0) h.H5Pclose(dcpl);
+  const double stored = static_cast<double>(h.H5Dget_storage_size(ds_));
+  const double expected = bytes * static_cast<double>(allocated);
+  if (allocated > 0 && stored < expected)
+    throw Error(where_ + ": stores " + std::to_string(static_cast<long long>(stored)) + " bytes for " +
+                std::to_string(allocated) + " unfiltered chunks of " + std::to_string(static_cast<long long>(bytes)) +
+                " bytes: the file is damaged");
 }
 
 void ChunkCheck::check(const hsize_t* offset, const hsize_t* count) {

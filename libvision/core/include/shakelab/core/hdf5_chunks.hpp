@@ -9,7 +9,9 @@
 //
 // Scope: chunked datasets whose filter pipeline is deflate last, with only
 // size-preserving filters (shuffle) before it, i.e. every dataset shakelab writes.
-// Other layouts and pipelines are left to HDF5 (active() is false).
+// A chunked dataset with no filters is refused at construction when it stores fewer
+// bytes than its allocated chunks hold (a damaged pipeline; fuzz_checkpoint), and is
+// otherwise left to HDF5, as are other layouts and pipelines (active() is false).
 // Cost: each chunk is inflated twice (here and by HDF5), unless the caller takes the
 // checked bytes with read_whole_chunk() instead of reading through HDF5.
 #include "shakelab/core/hdf5_handle.hpp"
@@ -43,6 +45,9 @@ class ChunkCheck {
 
  private:
   void check_chunk(const std::vector<hsize_t>& chunk_index);
+  // Unfiltered chunked datasets: throws when the dataset stores fewer bytes than its
+  // allocated chunks hold (a damaged pipeline or index).
+  void refuse_short_unfiltered_storage() const;
   // Reads and inflates the chunk at `offset` (its name for messages). With `keep`,
   // returns the decoded bytes: `inflated_` or `raw_` (still shuffled when *shuffled
   // is set); without, only checks (the returned bytes are not the chunk).
