@@ -8,7 +8,6 @@
 #include <iostream>
 #include <malloc.h>
 #include <opencv2/core/utils/logger.hpp>
-#include <thread>
 
 #include "common.hpp"
 #include "guard.hpp"
@@ -49,23 +48,13 @@ class Prefetch {
     if (!hdf5) return;
     // SHAKELAB_NO_PREFETCH=1: no thread (measurements of what it saves; a fallback).
     if (const char* off = std::getenv("SHAKELAB_NO_PREFETCH"); off && *off && std::string(off) != "0") return;
-    wait();  // an earlier parse in the same process (the tests) whose command threw
-    thread_ = std::thread([images = std::move(images)] {
-      try {
-        for (const auto& p : images) shakelab::vision::media::preload_reader_for(p);
-      } catch (...) {
-        // (out of memory) the command's own imread reports what goes wrong
-      }
-      core::hdf5_preload();
+    // The thread is libvision core's, so that the HDF5 probe can join it before it
+    // forks (core/hdf5_probe.hpp).
+    core::hdf5_preload_in_background([images = std::move(images)] {
+      for (const auto& p : images) shakelab::vision::media::preload_reader_for(p);
     });
   }
-  void wait() {
-    if (thread_.joinable()) thread_.join();
-  }
-  ~Prefetch() { wait(); }  // a run that ends without final_callback (never a detached loader at exit)
-
- private:
-  std::thread thread_;
+  void wait() { core::hdf5_preload_join(); }
 };
 Prefetch g_prefetch;
 

@@ -8,8 +8,13 @@
 #include <H5Cpp.h>
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+
+#include <atomic>
 #include <cstdint>
+#include <cstdlib>
 #include <fstream>
+#include <thread>
 #include <vector>
 
 #include "shakelab/core/error.hpp"
@@ -105,6 +110,64 @@ TEST(Hdf5Probe, MetadataLargerThanTheMemoryBoundIsReported) {
   }
   // With the default bound the same file is fine.
   EXPECT_NO_THROW(hdf5_probe(path));
+}
+
+// A child that sleeps without using CPU is not reading the file: it is forked again,
+// and when every try stalls the error says the check could not be made, not that the
+// file is damaged. A FIFO with no writer is the one input on which opening blocks for
+// ever in a sleeping state, so it stands in for a child blocked on a lock.
+TEST(Hdf5Probe, ChildAsleepWithoutCpuIsForkedAgainThenReportedNotAsDamage) {
+  const std::string path = (test::scratch_dir() / "fifo.h5").string();
+  ASSERT_EQ(::mkfifo(path.c_str(), 0600), 0);
+  Hdf5ProbeLimits l;
+  l.stall_s = 0.3;  // far below the 20 s time limit: which limit fired shows in the message
+  l.tries = 2;
+  try {
+    hdf5_probe(path, l);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("cannot check HDF5 file '" + path + "'"), std::string::npos) << m;
+    EXPECT_NE(m.find("no CPU used for 0.3 s) in each of 2 tries"), std::string::npos) << m;
+    EXPECT_EQ(m.find("damaged"), std::string::npos) << m;
+  }
+}
+
+// Another thread allocating while the probe forks (as a movie's decoding thread
+// does): with GCC 12's AddressSanitizer about 2 children in 100 block in their first
+// malloc on a lock that thread held (hdf5_probe.hpp). Each such child is forked
+// again, so every probe of a sound file passes. (Without the retry, 20 probes meet a
+// blocked child about one run in three under ASan; in a plain build glibc's malloc
+// takes its locks around fork() and nothing blocks.)
+TEST(Hdf5Probe, AThreadAllocatingAtTheForkDoesNotFailASoundFile) {
+  const auto path = sound_file("busy.h5");
+  std::atomic<bool> stop{false};
+  std::thread busy([&stop] {
+    std::vector<void*> blocks;
+    unsigned seed = 1;
+    while (!stop.load(std::memory_order_relaxed)) {
+      for (int i = 0; i < 256; ++i) {
+        seed = seed * 1103515245u + 12345u;
+        blocks.push_back(std::malloc(16 + (seed >> 16) % 40000));  // many size classes
+      }
+      for (void* b : blocks) std::free(b);
+      blocks.clear();
+    }
+  });
+  Hdf5ProbeLimits l;
+  l.stall_s = 0.5;
+  int failures = 0;
+  std::string first;
+  for (int k = 0; k < 20; ++k) {
+    try {
+      hdf5_probe(path, l);
+    } catch (const Error& e) {
+      if (failures++ == 0) first = e.what();
+    }
+  }
+  stop = true;
+  busy.join();
+  EXPECT_EQ(failures, 0) << first;
 }
 
 }  // namespace

@@ -4,7 +4,9 @@
 
 #include <atomic>
 #include <cstdlib>
+#include <mutex>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "shakelab/core/error.hpp"
@@ -108,6 +110,40 @@ bool hdf5_preload() noexcept {
     return false;  // reported by the first real use, which tries again
   }
 }
+
+namespace {
+// The background loader of hdf5_preload_in_background. A function-local static, so
+// it exists before its first use and its destructor (which joins) runs at exit.
+struct BackgroundLoad {
+  std::mutex mutex;
+  std::thread thread;
+  void join() noexcept {
+    std::lock_guard lock(mutex);
+    if (thread.joinable() && thread.get_id() != std::this_thread::get_id()) thread.join();
+  }
+  ~BackgroundLoad() { join(); }
+};
+BackgroundLoad& background_load() {
+  static BackgroundLoad b;
+  return b;
+}
+}  // namespace
+
+void hdf5_preload_in_background(std::function<void()> first) {
+  BackgroundLoad& b = background_load();
+  b.join();  // an earlier command in the same process (the tests) whose run threw
+  std::lock_guard lock(b.mutex);
+  b.thread = std::thread([first = std::move(first)] {
+    try {
+      if (first) first();
+    } catch (...) {
+      // (out of memory) the command's own use reports what goes wrong
+    }
+    hdf5_preload();
+  });
+}
+
+void hdf5_preload_join() noexcept { background_load().join(); }
 
 herr_t hdf5_close(hid_t id) noexcept {
   if (id < 0 || !hdf5_loaded()) return -1;  // no library: no identifier to close

@@ -337,28 +337,81 @@ pid_t fork_holding_hdf5_lock(int* err) {
   return d.pid;
 }
 
-// Waits for the child until `deadline`; true when it ended (status in *st).
-bool wait_child(pid_t pid, std::chrono::steady_clock::time_point deadline, int* st) {
+// What the kernel says of the child (/proc/PID/stat): its scheduler state and the CPU
+// it has used, in clock ticks. `known` is false once the entry cannot be read.
+struct ChildProgress {
+  bool known = false;
+  char state = '?';
+  unsigned long long cpu_ticks = 0;
+};
+ChildProgress child_progress(pid_t pid) {
+  ChildProgress p;
+  char name[64];
+  std::snprintf(name, sizeof name, "/proc/%d/stat", static_cast<int>(pid));
+  const int fd = ::open(name, O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return p;
+  char buf[1024];
+  const ssize_t n = ::read(fd, buf, sizeof buf - 1);
+  ::close(fd);
+  if (n <= 0) return p;
+  buf[n] = '\0';
+  // "pid (comm) state ppid ... utime stime ...": the command name may hold spaces and
+  // parentheses, so the fields are counted from its last ')'. utime and stime are
+  // fields 14 and 15, i.e. the 12th and 13th after the state.
+  const char* c = std::strrchr(buf, ')');
+  if (c == nullptr || c[1] != ' ' || c[2] == '\0') return p;
+  p.state = c[2];
+  const char* f = c + 3;
+  unsigned long long fields[13] = {};
+  for (int i = 0; i < 13; ++i) {
+    char* end = nullptr;
+    fields[i] = std::strtoull(f, &end, 10);
+    if (end == f) return p;
+    f = end;
+  }
+  p.cpu_ticks = fields[11] + fields[12];
+  p.known = true;
+  return p;
+}
+
+enum class ChildWait { kEnded, kOutOfTime, kStalled };
+
+// Waits for the child until `deadline`; kEnded when it ended (status in *st). The
+// child is watched as it runs: asleep ('S': not runnable, not waiting on the disk) for
+// `stall_s` without using any CPU means it is not reading the file but blocked on a
+// lock that another thread of this process held at the fork (kStalled; see
+// hdf5_probe.hpp), which a fresh fork does not meet again.
+ChildWait wait_child(pid_t pid, std::chrono::steady_clock::time_point deadline, double stall_s, int* st) {
   const int pidfd = static_cast<int>(::syscall(SYS_pidfd_open, pid, 0));
+  const auto closing = [&](ChildWait w) {
+    if (pidfd >= 0) ::close(pidfd);
+    return w;
+  };
+  const auto stall = std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(stall_s));
+  auto last_progress = std::chrono::steady_clock::now();
+  unsigned long long last_ticks = 0;
   for (;;) {
     const pid_t r = ::waitpid(pid, st, WNOHANG);
-    if (r == pid) {
-      if (pidfd >= 0) ::close(pidfd);
-      return true;
-    }
+    if (r == pid) return closing(ChildWait::kEnded);
     if (r < 0 && errno != EINTR) {
-      if (pidfd >= 0) ::close(pidfd);
       *st = 0;
-      return true;  // not ours to wait for (SIGCHLD ignored): nothing more to learn
+      return closing(ChildWait::kEnded);  // not ours to wait for (SIGCHLD ignored): nothing more to learn
     }
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
-    if (left.count() <= 0) {
-      if (pidfd >= 0) ::close(pidfd);
-      return false;
+    const auto now = std::chrono::steady_clock::now();
+    const ChildProgress p = child_progress(pid);
+    if (!p.known || p.state != 'S' || p.cpu_ticks != last_ticks) {
+      last_progress = now;
+      last_ticks = p.cpu_ticks;
+    } else if (now - last_progress >= stall) {
+      return closing(ChildWait::kStalled);
     }
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - now);
+    if (left.count() <= 0) return closing(ChildWait::kOutOfTime);
+    // Woken when the child ends; otherwise every 100 ms to look at its progress.
+    const int wait_ms = static_cast<int>(std::min<long long>(left.count(), 100));
     if (pidfd >= 0) {
-      pollfd p{pidfd, POLLIN, 0};
-      ::poll(&p, 1, static_cast<int>(std::min<long long>(left.count(), 1000)));
+      pollfd pf{pidfd, POLLIN, 0};
+      ::poll(&pf, 1, wait_ms);
     } else {
       std::this_thread::sleep_for(std::chrono::microseconds(200));  // kernel without pidfd_open
     }
@@ -370,6 +423,7 @@ bool wait_child(pid_t pid, std::chrono::steady_clock::time_point deadline, int* 
 Hdf5ProbeLimits Hdf5ProbeLimits::defaults() {
   Hdf5ProbeLimits l;
   l.time_s = env_seconds("SHAKELAB_HDF5_PROBE_S", l.time_s);
+  l.stall_s = env_seconds("SHAKELAB_HDF5_PROBE_STALL_S", l.stall_s);
   return l;
 }
 
@@ -388,38 +442,54 @@ bool hdf5_walk_metadata(hid_t file, std::size_t memory_bytes, char* where, std::
 }
 
 void hdf5_probe(const std::string& path, const Hdf5ProbeLimits& limits) {
+  // The thread that loads libhdf5 in the background must have ended before the fork:
+  // it may still be freeing what it used once the library is loaded (hdf5_handle.hpp).
+  hdf5_preload_join();
   // What the child was reading when it stopped, shared with it.
   constexpr std::size_t kWhere = 512;
   void* shared = ::mmap(nullptr, kWhere, PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
   if (shared == MAP_FAILED)
     throw Error("cannot check HDF5 file '" + path + "' before reading it: mmap: " + std::strerror(errno));
   char* where = static_cast<char*>(shared);
-  where[0] = '\0';
   const auto unmap = [&] { ::munmap(shared, kWhere); };
-  const auto start = std::chrono::steady_clock::now();
-  int err = 0;
-  const pid_t pid = fork_holding_hdf5_lock(&err);
-  if (pid == 0) child_main(path.c_str(), where, kWhere, limits.memory_bytes);
-  if (pid < 0) {
-    unmap();
-    throw Error("cannot check HDF5 file '" + path + "' before reading it: fork: " + std::strerror(err));
-  }
-  const auto deadline = start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                    std::chrono::duration<double>(limits.time_s));
+  const int tries = std::max(1, limits.tries);
   int st = 0;
-  const bool ended = wait_child(pid, deadline, &st);
-  if (!ended) {
-    ::kill(pid, SIGKILL);
-    while (::waitpid(pid, &st, 0) < 0 && errno == EINTR) {
+  ChildWait outcome = ChildWait::kEnded;
+  for (int attempt = 1; attempt <= tries; ++attempt) {
+    where[0] = '\0';
+    const auto start = std::chrono::steady_clock::now();
+    int err = 0;
+    const pid_t pid = fork_holding_hdf5_lock(&err);
+    if (pid == 0) child_main(path.c_str(), where, kWhere, limits.memory_bytes);
+    if (pid < 0) {
+      unmap();
+      throw Error("cannot check HDF5 file '" + path + "' before reading it: fork: " + std::strerror(err));
     }
+    const auto deadline = start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                      std::chrono::duration<double>(limits.time_s));
+    outcome = wait_child(pid, deadline, limits.stall_s, &st);
+    if (outcome != ChildWait::kEnded) {
+      ::kill(pid, SIGKILL);
+      while (::waitpid(pid, &st, 0) < 0 && errno == EINTR) {
+      }
+    }
+    if (outcome != ChildWait::kStalled) break;
   }
   const std::string at = where[0] != '\0' ? std::string(" at ") + std::string(where, ::strnlen(where, kWhere)) : "";
   unmap();
+  char seconds[32];
+  if (outcome == ChildWait::kStalled) {
+    // Not the file's fault as far as anyone can tell: say so rather than "damaged".
+    std::snprintf(seconds, sizeof seconds, "%g s", limits.stall_s);
+    throw Error("cannot check HDF5 file '" + path + "' before reading it: the checking process stopped (asleep, no CPU used for " +
+                seconds + ") in each of " + std::to_string(tries) + " tries" + at +
+                ": a file system that does not answer, a file that is not a regular file, or a lock held by another "
+                "thread at each fork (SHAKELAB_HDF5_PROBE_STALL_S sets the wait)");
+  }
   const std::string head = "damaged HDF5 file '" + path + "': libhdf5 ";
-  char limit[32];
-  std::snprintf(limit, sizeof limit, "%g s", limits.time_s);
-  if (!ended)
-    throw Error(head + "did not finish reading its object headers within " + limit + at +
+  std::snprintf(seconds, sizeof seconds, "%g s", limits.time_s);
+  if (outcome == ChildWait::kOutOfTime)
+    throw Error(head + "did not finish reading its object headers within " + seconds + at +
                 " (killed; SHAKELAB_HDF5_PROBE_S sets the limit)");
   if (WIFSIGNALED(st))
     throw Error(head + "failed reading its object headers (signal " + std::to_string(WTERMSIG(st)) + ": " +

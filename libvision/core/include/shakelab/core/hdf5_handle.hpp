@@ -7,6 +7,7 @@
 // hsize_t), so the headers of the HDF5 helpers can include it without the whole API.
 #include <H5Ipublic.h>
 
+#include <functional>
 #include <stdexcept>
 #include <string>
 
@@ -38,6 +39,15 @@ herr_t hdf5_close(hid_t id) noexcept;
 // that the ~40 libraries load while the command reads its inputs. Returns whether
 // the library is loaded.
 bool hdf5_preload() noexcept;
+
+// Runs `first` (may be empty; its exceptions are swallowed), then hdf5_preload, on a
+// background thread owned here: a command calls it once it knows it will touch an
+// HDF5 file. Joins the previous such thread first. hdf5_probe joins the thread
+// before it forks (hdf5_probe.hpp: a child forked while this thread frees what it used
+// could block under AddressSanitizer), and so does the end of the process.
+void hdf5_preload_in_background(std::function<void()> first);
+// Waits for the background thread (if any, and if not called from it).
+void hdf5_preload_join() noexcept;
 
 // An owned libhdf5 identifier (file, group, dataset, dataspace, datatype, attribute,
 // property list), closed when the handle goes. Invalid (-1) by default or when made

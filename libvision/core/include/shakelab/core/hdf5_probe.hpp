@@ -27,6 +27,15 @@
 // The child only calls libhdf5, malloc and write-free system calls, never returns
 // into the caller (it leaves with _exit, so no atexit handler, HDF5 close or
 // sanitizer leak check runs in it), and has stderr on /dev/null.
+// Other threads may be allocating at the fork (a movie's decoding thread, the
+// background load of libhdf5). glibc's malloc takes its locks around fork(), but
+// GCC 12's AddressSanitizer allocator does not (libasan 8 has no fork interceptor):
+// a child forked while another thread holds one of its locks blocks in its first
+// malloc for ever (seen once in CI; 2 children in 100 beside a thread allocating in a
+// loop, docs/formats.md). The parent therefore watches the
+// child: asleep without using CPU for `stall_s` it is killed and forked again, up to
+// `tries` times; only then is it reported, and not as damage. The background loader
+// is joined before the fork (hdf5_preload_join).
 // Cost: one fork and a metadata walk, about 12 ms of CPU (mostly the child's page
 // faults) and 30-70 ms of wall time on a loaded 2-core machine, against 0.1 ms for the
 // open alone (docs/benchmarks.md, "Damaged-HDF5 probe"): once per input file opened.
@@ -45,6 +54,12 @@ struct Hdf5ProbeLimits {
   // the largest attribute or string value the walk reads. Under ASan only the latter:
   // ASan's allocator blocks instead of failing when the address space runs out.
   std::size_t memory_bytes = std::size_t{512} << 20;
+  // A child asleep ('S' in /proc) for this long without using any CPU is not reading
+  // the file (a walk of a local file never sleeps that long: it is running or waiting
+  // on the disk) and is forked again, up to `tries` children in all. Default 2 s or
+  // SHAKELAB_HDF5_PROBE_STALL_S.
+  double stall_s = 2.0;
+  int tries = 3;
   static Hdf5ProbeLimits defaults();
 };
 
@@ -57,7 +72,8 @@ struct Hdf5ProbeLimits {
 bool hdf5_walk_metadata(hid_t file, std::size_t memory_bytes, char* where, std::size_t where_size);
 
 // Runs hdf5_walk_metadata on `path` in a child process; throws shakelab::Error
-// ("damaged HDF5 file '...': ...") when it fails as described above. A file that
+// ("damaged HDF5 file '...': ...") when it fails as described above, or ("cannot
+// check HDF5 file '...'") when every child stalled. A file that
 // libhdf5 cannot open at all (missing, not HDF5, locked by a writer) passes: the
 // caller's own open reports that with its reason.
 void hdf5_probe(const std::string& path, const Hdf5ProbeLimits& limits = Hdf5ProbeLimits::defaults());
