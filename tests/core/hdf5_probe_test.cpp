@@ -136,9 +136,11 @@ TEST(Hdf5Probe, ChildAsleepWithoutCpuIsForkedAgainThenReportedNotAsDamage) {
 // Another thread allocating while the probe forks (as a movie's decoding thread
 // does): with GCC 12's AddressSanitizer about 2 children in 100 block in their first
 // malloc on a lock that thread held (hdf5_probe.hpp). Each such child is forked
-// again, so every probe of a sound file passes. (Without the retry, 20 probes meet a
-// blocked child about one run in three under ASan; in a plain build glibc's malloc
-// takes its locks around fork() and nothing blocks.)
+// again, so every probe of a sound file passes. The race cannot be forced: in five
+// runs of this test under ASan with the retry switched off (tries = 1) none of the 100
+// children blocked, so this test shows that probing beside a busy thread works, and
+// the retry itself is shown on the FIFO above. (In a plain build glibc's malloc takes
+// its locks around fork() and nothing blocks.)
 TEST(Hdf5Probe, AThreadAllocatingAtTheForkDoesNotFailASoundFile) {
   const auto path = sound_file("busy.h5");
   std::atomic<bool> stop{false};
