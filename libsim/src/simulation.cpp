@@ -128,41 +128,42 @@ std::array<int, 3> Simulation::cell_of(Vec3 r) const {
 
 void Simulation::clear_cells() {
   ncells_ = static_cast<std::size_t>(ncell_[0]) * ncell_[1] * ncell_[2];
-  // Unused places hold slot 0, so that scan_cells may copy and prefetch them freely.
-  // Room for the 64-byte alignment of the first record and for scan_cells' reads of
-  // a whole row's lines past the last record.
-  const std::size_t cap = static_cast<std::size_t>(cell_cap_);
-  cell_store_.assign(ncells_ * cap + 3 * cap + 16, 0);
+  // Unused places hold slot 0 (harmless if copied). Room for the 64-byte alignment
+  // of the first record and for scan_cells' copy of a record's places one int past
+  // the last record.
+  cell_store_.assign(ncells_ * kCellRec + 2 * kCellRec + 16, 0);
   const auto addr = reinterpret_cast<std::uintptr_t>(cell_store_.data());
   cell_skip_ = (64 - addr % 64) % 64 / sizeof(int);
   cell_pos_.assign(p_.size(), 0);
-}
-
-void Simulation::grow_cells() {
-  // A cell is at least one diameter and less than two wide (see the constructor),
-  // so it holds at most ~50 non-overlapping centres; kMaxCellCap leaves room.
-  if (2 * cell_cap_ > kMaxCellCap)
-    throw Error("cell lists: a cell of the " + std::to_string(ncell_[0]) + " x " + std::to_string(ncell_[1]) + " x " +
-                std::to_string(ncell_[2]) + " grid holds more than " + std::to_string(kMaxCellCap - 1) +
-                " particles (overlapping particles?)");
-  const std::size_t old_cap = static_cast<std::size_t>(cell_cap_);
-  const std::vector<int> old(cell_rec(0), cell_rec(0) + ncells_ * old_cap);
-  const std::vector<int> pos(std::move(cell_pos_));
-  cell_cap_ *= 2;
-  clear_cells();
-  cell_pos_ = pos;
-  for (std::size_t c = 0; c < ncells_; ++c)
-    std::copy(old.begin() + static_cast<std::ptrdiff_t>(c * old_cap),
-              old.begin() + static_cast<std::ptrdiff_t>((c + 1) * old_cap), cell_rec(c));
+  cell_pool_.clear();
+  cell_free_.clear();
 }
 
 void Simulation::link(int i) {
   if (cfg_.search != NeighborSearch::kCells) return;  // no cells: one list of everything is never read
-  const std::size_t c = cell_index(sc_[static_cast<std::size_t>(i)].cell);
-  if (cell_rec(c)[0] == cell_cap_ - 1) grow_cells();
-  int* rec = cell_rec(c);
-  const int k = rec[0]++;
-  rec[1 + k] = i;
+  int* rec = cell_rec(cell_index(sc_[static_cast<std::size_t>(i)].cell));
+  const int k = rec[0];
+  // A cell is at least one diameter and less than two wide (see the constructor),
+  // so it holds at most ~50 non-overlapping centres; kMaxCellCap leaves room.
+  if (k == kMaxCellCap - 1)
+    throw Error("cell lists: a cell of the " + std::to_string(ncell_[0]) + " x " + std::to_string(ncell_[1]) + " x " +
+                std::to_string(ncell_[2]) + " grid holds more than " + std::to_string(kMaxCellCap - 1) +
+                " particles (overlapping particles?)");
+  if (k == kCellInline) {
+    // The record is full: its places move to a spill block.
+    int b = 0;
+    if (!cell_free_.empty()) {
+      b = cell_free_.back();
+      cell_free_.pop_back();
+    } else {
+      b = static_cast<int>(cell_pool_.size() / kMaxCellCap);
+      cell_pool_.resize(cell_pool_.size() + kMaxCellCap, 0);
+    }
+    std::copy(rec + 1, rec + 1 + kCellInline, cell_pool_.data() + static_cast<std::size_t>(b) * kMaxCellCap);
+    rec[1] = b;
+  }
+  rec[0] = k + 1;
+  cell_members(rec)[k] = i;
   cell_pos_[static_cast<std::size_t>(i)] = k;
 }
 
@@ -171,11 +172,18 @@ void Simulation::unlink(int i) {
   // The cell's last member takes i's place (the order within a cell is moot:
   // consider() is a total order).
   int* rec = cell_rec(cell_index(sc_[static_cast<std::size_t>(i)].cell));
-  const int last = --rec[0];
-  const int moved = rec[1 + last];
+  int* m = cell_members(rec);
+  const int last = rec[0] - 1;
+  const int moved = m[last];
   const int k = cell_pos_[static_cast<std::size_t>(i)];
-  rec[1 + k] = moved;
+  m[k] = moved;
   cell_pos_[static_cast<std::size_t>(moved)] = k;
+  if (last == kCellInline) {
+    // Back to three: the places return to the record and the block is freed.
+    cell_free_.push_back(rec[1]);
+    std::copy(m, m + kCellInline, rec + 1);
+  }
+  rec[0] = last;
 }
 
 void Simulation::start(double t0) {
@@ -207,8 +215,9 @@ void Simulation::start(double t0) {
                                      (cz + ncell_[2]) % ncell_[2]};
           const std::size_t ci = cell_index(c);
           const int* rec = cell_rec(ci);
+          const int* members = cell_members(rec);
           for (int k = 0; k < rec[0]; ++k) {
-            const int j = rec[1 + k];
+            const int j = members[k];
             if (j > i && norm2(min_image(p.r - p_[static_cast<std::size_t>(j)].r)) < (sigma_ - tol) * (sigma_ - tol))
               ++overlaps;
           }
@@ -288,15 +297,13 @@ void Simulation::scan_cells(int i, double t, Vec3 r, Vec3 v, const std::array<in
   auto wrap = [](int c, int n) { return c < 0 ? c + n : (c >= n ? c - n : c); };
   auto image = [](double d, double len) { return d > 0.5 * len ? d - len : (d < -0.5 * len ? d + len : d); };
   // Three passes (issue 14): the block's cells are copied into a buffer of slots
-  // (each cell's places are copied whole, cell_cap_ ints from the one after the
-  // count, and the count added:
+  // (each cell's three places are copied whole from its record, and the count added:
   // no loop whose length is the cell's occupancy, 0-2 here, which the branch
   // predictor missed at every cell), the neighbours' states are prefetched, so
   // that the cache misses of a block overlap instead of stalling one neighbour at
   // a time, then the contact times are computed. The rows' cells are prefetched
   // first. The order in which candidates are considered does not matter
   // (consider() is a total order).
-  const std::size_t cap = static_cast<std::size_t>(cell_cap_);
   for (int cz = lo[2]; cz <= hi[2]; ++cz) {
     const int wz = wrap(cz, ncell_[2]);
     for (int cy = lo[1]; cy <= hi[1]; ++cy) {
@@ -306,7 +313,7 @@ void Simulation::scan_cells(int i, double t, Vec3 r, Vec3 v, const std::array<in
     }
   }
   constexpr int kChunk = 64;
-  constexpr int kBuf = kChunk + 3 * kMaxCellCap;  // a chunk and one more row of cells
+  constexpr int kBuf = kChunk + kMaxCellCap;  // a chunk and one more cell
   int buf[kBuf];
   int n = 0;
   // Contact times of a chunk in two passes (issue 14): the quadratic's coefficients
@@ -354,8 +361,15 @@ void Simulation::scan_cells(int i, double t, Vec3 r, Vec3 v, const std::array<in
       for (int cx = lo[0]; cx <= hi[0]; ++cx) {
         const auto c = static_cast<std::size_t>(row + wrap(cx, ncell_[0]));
         const int* rec = cell_rec(c);
-        for (std::size_t q = 0; q < cap; q += 8) std::memcpy(buf + n + q, rec + 1 + q, 8 * sizeof(int));
-        n += rec[0];
+        // Three places from the record (the count says how many are real), or
+        // a spilled cell's block: rare, so the branch is predicted.
+        const int cnt = rec[0];
+        if (cnt <= kCellInline) [[likely]]
+          std::memcpy(buf + n, rec + 1, kCellInline * sizeof(int));
+        else
+          std::memcpy(buf + n, cell_pool_.data() + static_cast<std::size_t>(rec[1]) * kMaxCellCap,
+                      static_cast<std::size_t>(cnt) * sizeof(int));
+        n += cnt;
         if (n >= kChunk) flush();
       }
     }

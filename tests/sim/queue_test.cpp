@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cstdio>
 #include <random>
 
@@ -88,7 +89,8 @@ TEST(NeighborSearch, CellsMatchBruteForce) {
 }
 
 
-// A cell over its initial capacity (7 places; 8 before the count moved into the
+// A cell over its initial capacity (3 places in its record, session 8, beyond which
+// it spills into a block of 64; 7 places in the fourth pass, 8 before the count moved into the
 // record, issue 14 fourth pass) must grow without losing anyone. A
 // walled box 3.99 d wide has cells 1.33 d wide (1.198 d in z, whose grid reaches a
 // diameter beyond base and lid); 9 spheres, a cube's corners and its centre (cube
@@ -122,6 +124,59 @@ TEST(NeighborSearch, CellOverCapacityGrowsAndMatchesBruteForce) {
     ASSERT_NEAR(ra.times[static_cast<std::size_t>(k)], rb.times[static_cast<std::size_t>(k)],
                 1e-9 * rb.times[static_cast<std::size_t>(k)]);
   EXPECT_EQ(a.check_state(a.time(), 1e-9 * a.config().diameter_m).overlapping_pairs, 0);
+}
+
+// Session 8: a cell keeps three places in its record and spills into a block beyond;
+// the block returns when the count falls back to three. A walled box 3.99 d wide
+// (3 x 3 x 5 cells: 1.33 d, 1.198 d in z, the z grid reaching a diameter beyond base
+// and lid) holding 27 spheres (a 3 x 3 x 3 lattice of spacing 1.25 d to start),
+// re-sorted every 97 events (resort() rebuilds every record, spilled ones too), run
+// for 2 * 10^4 events: about one sphere per cell, and cells holding four or more
+// (counted from the positions every 100 events; the test asserts it happens) come
+// and go. A member lost by a spill or its return would miss its collisions and
+// overlap a neighbour, which the brute-force state checker sees; elastic smooth
+// spheres without gravity conserve the kinetic energy to round-off (1e-9 relative:
+// ~10^4 collisions adding ~1e-16 each, with ample room).
+TEST(NeighborSearch, CellSpillsKeepEveryMember) {
+  SystemConfig c;
+  c.diameter_m = 1e-3;
+  c.length_m = c.depth_m = c.height_m = 3.99e-3;
+  c.gravity_m_s2 = 0.0;
+  c.resort_every_events = 97;
+  Simulation sim(c);
+  std::mt19937_64 rng(test::test_seed(25));
+  std::normal_distribution<double> g(0.0, 1.0);
+  for (int k = 0; k < 27; ++k)
+    sim.add_particle({0.745e-3 + 1.25e-3 * (k % 3), 0.745e-3 + 1.25e-3 * (k / 3 % 3), 0.745e-3 + 1.25e-3 * (k / 9)},
+                     {g(rng), g(rng), g(rng)}, {}, 0);
+  sim.start(0.0);
+  auto ke = [&] {
+    double e = 0;
+    for (int i = 0; i < sim.size(); ++i) e += 0.5 * sim.mass(i) * norm2(sim.velocity(i, sim.time()));
+    return e;
+  };
+  const double e0 = ke();
+  int spilled = 0;  // samples with some cell holding >= 4 centres
+  for (int chunk = 0; chunk < 200; ++chunk) {
+    sim.run_until(kInf, 100);
+    std::array<int, 45> occ{};
+    for (int i = 0; i < sim.size(); ++i) {
+      const Vec3 r = sim.position(i, sim.time());
+      const int cx = std::clamp(static_cast<int>(r.x / (c.length_m / 3)), 0, 2);
+      const int cy = std::clamp(static_cast<int>(r.y / (c.depth_m / 3)), 0, 2);
+      const int cz = std::clamp(static_cast<int>((r.z + c.diameter_m) / ((c.height_m + 2 * c.diameter_m) / 5)), 0, 4);
+      ++occ[static_cast<std::size_t>(cx + 3 * (cy + 3 * cz))];
+    }
+    spilled += *std::max_element(occ.begin(), occ.end()) >= 4;
+  }
+  std::printf("samples with a cell of >= 4 centres: %d of 200\n", spilled);
+  EXPECT_GT(spilled, 0);
+  EXPECT_EQ(sim.stats().events, 20000);
+  EXPECT_GT(sim.stats().pair_collisions, 1000);
+  const StateCheck s = sim.check_state(sim.time(), 1e-9 * c.diameter_m);
+  EXPECT_EQ(s.overlapping_pairs, 0);
+  EXPECT_EQ(s.wall_violations, 0);
+  EXPECT_NEAR(ke(), e0, 1e-9 * e0);
 }
 }  // namespace
 }  // namespace shakelab::sim

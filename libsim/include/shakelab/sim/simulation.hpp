@@ -201,7 +201,6 @@ class Simulation {
   Vec3 position_at(std::size_t i, double t) const;
   Vec3 velocity_at(std::size_t i, double t) const;
   void clear_cells();  // empty cells for every particle
-  void grow_cells();   // doubles cell_cap_
   void link(int i);
   void unlink(int i);
   void advance(int i, double t);  // moves the stored state to time t
@@ -272,27 +271,39 @@ class Simulation {
   // Cell lists: fixed lab-frame grid covering every reachable position.
   std::array<int, 3> ncell_{1, 1, 1};
   std::array<double, 3> cell_lo_{0, 0, 0}, cell_size_{1, 1, 1}, box_len_{1, 1, 1};
-  // Cell lists as arrays (issue 14): cell c is a record of cell_cap_ ints at
-  // cells_ + c * cell_cap_, its count followed by its slots (fourth pass: the count
-  // beside the places, so that a row of three cells is two 64-byte lines, the first
-  // record starting a line; before, the places of a row spanned two or three lines
-  // and the counts, in an array of their own, one or two more). cell_pos_[slot] is
-  // the slot's place in its record. cell_cap_ doubles (up to kMaxCellCap) when a
-  // cell overflows.
+  // Cell lists as arrays (issue 14): cell c is a record of kCellRec = 4 ints at
+  // cell_rec(c), its count followed by up to three slots (session 8: 16 bytes, four
+  // records to a 64-byte line, the first record starting a line, so that a row of
+  // three cells, what a scan reads at once, is one line or two (1.5 on average)
+  // instead of always two with the 8-int records of the fourth pass, and the whole
+  // grid half the memory: 2.7 MB at N = 10^5). At phi = 0.3 a cell (about one
+  // diameter wide) holds 0.6 centres on average and more than three rarely; such a
+  // cell spills: its record keeps the count, its second int names a block of
+  // kMaxCellCap places in cell_pool_ that then holds all its slots, and the places
+  // move back into the record when the count falls to three. cell_pos_[slot] is the
+  // slot's place in its cell's list (record or block).
+  static constexpr int kCellRec = 4;
+  static constexpr int kCellInline = kCellRec - 1;
   static constexpr int kMaxCellCap = 64;
-  int cell_cap_ = 8;
   std::size_t ncells_ = 0;
   std::vector<int> cell_store_, cell_pos_;
+  std::vector<int> cell_pool_, cell_free_;  // spill blocks of kMaxCellCap places; free block numbers
   std::size_t cell_skip_ = 0;  // cell_store_[cell_skip_] starts a 64-byte line
-  int* cell_rec(std::size_t c) { return cell_store_.data() + cell_skip_ + c * static_cast<std::size_t>(cell_cap_); }
-  const int* cell_rec(std::size_t c) const {
-    return cell_store_.data() + cell_skip_ + c * static_cast<std::size_t>(cell_cap_);
+  int* cell_rec(std::size_t c) { return cell_store_.data() + cell_skip_ + c * kCellRec; }
+  const int* cell_rec(std::size_t c) const { return cell_store_.data() + cell_skip_ + c * kCellRec; }
+  // The slots of the cell whose record is rec (rec[0] of them).
+  const int* cell_members(const int* rec) const {
+    return rec[0] <= kCellInline ? rec + 1 : cell_pool_.data() + static_cast<std::size_t>(rec[1]) * kMaxCellCap;
   }
-  // Prefetches the records of cells c0, c0 + 1, c0 + 2 (a row of a 3 x 3 x 3 block).
+  int* cell_members(int* rec) {
+    return rec[0] <= kCellInline ? rec + 1 : cell_pool_.data() + static_cast<std::size_t>(rec[1]) * kMaxCellCap;
+  }
+  // Prefetches the records of cells c0, c0 + 1, c0 + 2 (a row of a 3 x 3 x 3 block:
+  // 48 bytes, the first and last line).
   void prefetch_row(std::size_t c0) const {
     const int* r = cell_rec(c0);
-    for (int q = 0; q < 3 * cell_cap_; q += 16) __builtin_prefetch(r + q);
-    __builtin_prefetch(r + 3 * cell_cap_ - 1);
+    __builtin_prefetch(r);
+    __builtin_prefetch(r + 3 * kCellRec - 1);
   }
   bool started_ = false;
 };
