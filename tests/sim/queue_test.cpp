@@ -127,45 +127,43 @@ TEST(NeighborSearch, CellOverCapacityGrowsAndMatchesBruteForce) {
 }
 
 // Session 8: a cell keeps three places in its record and spills into a block beyond;
-// the block returns when the count falls back to three. A walled box 3.99 d wide
-// (3 x 3 x 5 cells: 1.33 d, 1.198 d in z, the z grid reaching a diameter beyond base
-// and lid) holding 27 spheres (a 3 x 3 x 3 lattice of spacing 1.25 d to start),
-// re-sorted every 97 events (resort() rebuilds every record, spilled ones too), run
-// for 2 * 10^4 events: about one sphere per cell, and cells holding four or more
-// (counted from the positions every 100 events; the test asserts it happens) come
-// and go. A member lost by a spill or its return would miss its collisions and
-// overlap a neighbour, which the brute-force state checker sees; elastic smooth
-// spheres without gravity conserve the kinetic energy to round-off (1e-9 relative:
-// ~10^4 collisions adding ~1e-16 each, with ample room).
+// the block returns when the count falls back to three. A walled column 1.99 d wide
+// and 7.99 d high (one cell across, 9 cells of 1.11 d in z, the z grid reaching a
+// diameter beyond base and lid) holding 14 spheres (two per layer to start), under
+// gravity with speeds of ~0.1 m/s (against sqrt(g H) = 0.28 m/s), so that they crowd
+// the lower cells, re-sorted every 97 events (resort() rebuilds every record,
+// spilled ones too), run for 2 * 10^4 events: cells of four or more centres (counted
+// from the positions every 100 events: 33 of the 200 samples at the default seed;
+// the test asserts some) come and go. A member lost by a spill or its return would
+// miss its collisions and overlap a neighbour, which the brute-force state checker
+// sees; elastic smooth spheres conserve kinetic plus potential energy to round-off
+// (1e-9 relative: ~10^4 collisions adding ~1e-16 each, with ample room).
 TEST(NeighborSearch, CellSpillsKeepEveryMember) {
   SystemConfig c;
   c.diameter_m = 1e-3;
-  c.length_m = c.depth_m = c.height_m = 3.99e-3;
-  c.gravity_m_s2 = 0.0;
+  c.length_m = c.depth_m = 1.99e-3;
+  c.height_m = 7.99e-3;
+  c.gravity_m_s2 = 9.81;
   c.resort_every_events = 97;
   Simulation sim(c);
   std::mt19937_64 rng(test::test_seed(25));
   std::normal_distribution<double> g(0.0, 1.0);
-  for (int k = 0; k < 27; ++k)
-    sim.add_particle({0.745e-3 + 1.25e-3 * (k % 3), 0.745e-3 + 1.25e-3 * (k / 3 % 3), 0.745e-3 + 1.25e-3 * (k / 9)},
-                     {g(rng), g(rng), g(rng)}, {}, 0);
+  for (int k = 0; k < 14; ++k) {
+    const double a = 0.5e-3 + 0.99e-3 * (k % 2), b = (k / 2) % 2 ? 1.99e-3 - a : a;
+    sim.add_particle({a, b, 0.55e-3 + 1.05e-3 * (k / 2)},
+                     {0.1 * g(rng), 0.1 * g(rng), 0.1 * g(rng)}, {}, 0);
+  }
   sim.start(0.0);
-  auto ke = [&] {
-    double e = 0;
-    for (int i = 0; i < sim.size(); ++i) e += 0.5 * sim.mass(i) * norm2(sim.velocity(i, sim.time()));
-    return e;
-  };
-  const double e0 = ke();
+  auto energy = [&] { return testing::kinetic_energy(sim, sim.time()) + testing::potential_energy(sim, sim.time()); };
+  const double e0 = energy();
   int spilled = 0;  // samples with some cell holding >= 4 centres
   for (int chunk = 0; chunk < 200; ++chunk) {
     sim.run_until(kInf, 100);
-    std::array<int, 45> occ{};
+    std::array<int, 9> occ{};  // the z cells
     for (int i = 0; i < sim.size(); ++i) {
       const Vec3 r = sim.position(i, sim.time());
-      const int cx = std::clamp(static_cast<int>(r.x / (c.length_m / 3)), 0, 2);
-      const int cy = std::clamp(static_cast<int>(r.y / (c.depth_m / 3)), 0, 2);
-      const int cz = std::clamp(static_cast<int>((r.z + c.diameter_m) / ((c.height_m + 2 * c.diameter_m) / 5)), 0, 4);
-      ++occ[static_cast<std::size_t>(cx + 3 * (cy + 3 * cz))];
+      const int cz = std::clamp(static_cast<int>((r.z + c.diameter_m) / ((c.height_m + 2 * c.diameter_m) / 9)), 0, 8);
+      ++occ[static_cast<std::size_t>(cz)];
     }
     spilled += *std::max_element(occ.begin(), occ.end()) >= 4;
   }
@@ -176,7 +174,7 @@ TEST(NeighborSearch, CellSpillsKeepEveryMember) {
   const StateCheck s = sim.check_state(sim.time(), 1e-9 * c.diameter_m);
   EXPECT_EQ(s.overlapping_pairs, 0);
   EXPECT_EQ(s.wall_violations, 0);
-  EXPECT_NEAR(ke(), e0, 1e-9 * e0);
+  EXPECT_NEAR(energy(), e0, 1e-9 * e0);
 }
 }  // namespace
 }  // namespace shakelab::sim
