@@ -140,18 +140,21 @@ for round in 1 2; do
 done
 
 echo
-echo "### movie: 21 frames 1024x1024 PNG (20 pairs), shakelab piv, wall s (best of 2)"
-echo "| binary | threads | wall s | pairs/s |"
-echo "|---|---|---|---|"
+echo "### movie: 21 frames 1024x1024 PNG (20 pairs), shakelab piv, wall s (best of 2), CPU of that run"
+echo "(--threads 2 analyses two pairs at once, one thread each; bench/piv_movie_threads.sh alternates more rounds)"
+echo "| binary | threads | load before | wall s | pairs/s | CPU s (user + sys) | CPU ms per pair |"
+echo "|---|---|---|---|---|---|---|"
 for bin in "$B/shakelab" $REF; do
   for th in 1 2; do
-    best=999999
+    best=999999 cpu=0
+    l=$(cut -d' ' -f1 /proc/loadavg)
     for i in 1 2; do
-      s=$(date +%s%N); "$bin" piv "$T/mov_%04d.png" -o "$T/m.h5" -q --threads $th >/dev/null 2>&1; e=$(date +%s%N)
-      t=$(( (e - s) / 1000000 )); [ "$t" -lt "$best" ] && best=$t
+      /usr/bin/time -f "%e %U %S" -o "$T/time" "$bin" piv "$T/mov_%04d.png" -o "$T/m.h5" -q --threads $th >/dev/null 2>&1
+      t=$(awk '{printf "%d", $1 * 1000}' "$T/time")
+      [ "$t" -lt "$best" ] && best=$t && cpu=$(awk '{printf "%.2f", $2 + $3}' "$T/time")
       rm -f "$T/m.h5"
     done
-    echo "| $bin | $th | $(echo $best | awk '{printf "%.2f", $1/1000}') | $(echo $best | awk '{printf "%.1f", 20000/$1}') |"
+    echo "| $bin | $th | $l | $(echo $best | awk '{printf "%.2f", $1/1000}') | $(echo $best | awk '{printf "%.1f", 20000/$1}') | $cpu | $(echo "$cpu" | awk '{printf "%.0f", $1 * 50}') |"
   done
 done
 

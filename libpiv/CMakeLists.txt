@@ -8,6 +8,7 @@ add_library(shakelab_piv
   src/worker_pool.cpp
   src/field_io.cpp
   src/pair_stream.cpp
+  src/pair_pipeline.cpp
   src/synthetic_flow.cpp
 )
 add_library(shakelab::piv ALIAS shakelab_piv)

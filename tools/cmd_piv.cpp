@@ -19,6 +19,7 @@
 #include "piv_picture.hpp"
 #include "shakelab/piv/analysis.hpp"
 #include "shakelab/piv/field_io.hpp"
+#include "shakelab/piv/pair_pipeline.hpp"
 #include "shakelab/piv/pair_stream.hpp"
 #include "shakelab/tools/interrupt.hpp"
 #include "shakelab/vision/output_file.hpp"
@@ -212,10 +213,12 @@ LoopResult analyze_image_pair(PivRun& run, const vision::Frame& fa, const vision
 
 // One thread per core asked for: with --threads 1 the frames are decoded, analysed
 // and written on this thread, one after the other (a one-core run); with more, a
-// movie's frames are decoded ahead on a prefetch thread and each pair's output is
-// written on a writer thread while the next pair is analysed (decoding of frame
-// k + 1, analysis of pair k and writing of pair k - 1 overlap). Same output either
-// way: the writer takes the pairs in order.
+// movie's frames are decoded ahead on a prefetch thread, N pairs are analysed at once
+// on N threads, one each (piv::PairPipeline), and the fields are written in order on
+// a writer thread (decoding of frame k + 2, analysis of pairs k and k + 1 and writing
+// of pair k - 1 overlap); a movie of one pair splits its windows between the threads
+// and writes on AsyncHandler's thread. Same output every way: a field does not
+// depend on the thread count and the writer takes the pairs in order.
 int pipeline_threads(const PivCliOpts& o) {
   return o.piv.threads > 0 ? o.piv.threads : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
 }
@@ -303,7 +306,8 @@ class AsyncHandler {
 LoopResult analyze_pairs(PivRun& run, piv::PairStream& pairs) {
   piv::PivWorkspace ws;
   const bool pictures = run.o.plot;
-  if (pipeline_threads(run.o) <= 1) {
+  const int threads = pipeline_threads(run.o);
+  if (threads <= 1) {
     return run_loop({"piv", pairs.expected_pairs(), "pairs", run.o.in.quiet}, [&] {
       if (!pairs.next()) return false;
       piv::PivSummary s;
@@ -312,6 +316,25 @@ LoopResult analyze_pairs(PivRun& run, piv::PairStream& pairs) {
       run.handle(&pairs.a(), std::move(f), s, pairs.frame_a(), pairs.frame_b(), true);
       return true;
     });
+  }
+  if (pairs.expected_pairs() >= 2) {
+    // Two pairs or more on several threads: whole pairs in parallel, one thread each
+    // (piv::PairPipeline: 2 threads split one pair's windows at only 1.5-1.7x, two
+    // pairs share nothing), written in order on the pipeline's own thread. Same
+    // fields as one thread. A lone pair keeps the split of its windows below.
+    piv::PairPipeline pipe(run.analyzer, threads, [&run](piv::PairPipeline::Result& res) {
+      run.handle(res.a, std::move(res.field), res.summary, res.frame_a, res.frame_b, true);
+    });
+    const LoopResult r = run_loop({"piv", pairs.expected_pairs(), "pairs", run.o.in.quiet}, [&] {
+      if (!pairs.next()) return false;
+      pipe.submit(pairs.a(), pairs.b(), run.mask_for(pairs.a(), pairs.b()), pairs.frame_a(), pairs.frame_b());
+      run.last_a = pairs.a();  // the background of the final picture (copied into its buffer)
+      return true;
+    });
+    // Also after an interrupt: the pairs in flight (at most pipe.capacity()) are
+    // finished and written, so the partial file holds every pair counted.
+    pipe.finish();
+    return r;
   }
   AsyncHandler writer(run);
   const LoopResult r = run_loop({"piv", pairs.expected_pairs(), "pairs", run.o.in.quiet}, [&] {

@@ -979,6 +979,13 @@ PivAnalyzer::PivAnalyzer(PivOptions options) : opt_(std::move(options)) {
   }
 }
 
+PivAnalyzer PivAnalyzer::with_threads(int threads) const {
+  PivAnalyzer copy = *this;  // plans_ are shared read-only (FFTW new-array execute is thread-safe)
+  copy.opt_.threads = threads;
+  copy.opt_.validate();
+  return copy;
+}
+
 const FftPlans& PivAnalyzer::plans(int n) const {
   for (const auto& p : plans_)
     if (p->size() == n) return *p;

@@ -1,5 +1,6 @@
 shakelab_add_test(piv_unit_tests
   SOURCES correlator_test.cpp analysis_test.cpp field_test.cpp field_io_test.cpp evaluate_test.cpp
+    pair_pipeline_test.cpp
   LIBS shakelab::piv opencv_imgcodecs)
 shakelab_add_test(piv_cli_tests
   SOURCES cli_test.cpp

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <filesystem>
 
 #include "shakelab/piv/evaluate.hpp"
@@ -86,6 +87,42 @@ TEST(PivCli, MovieStreamingAndCalibration) {
   EXPECT_NEAR(e.v[e.at(e.nx / 2, e.ny / 2)], 0.5, 0.05);
   shakelab::vision::H5Reader eh(P(dir / "e.h5"));
   EXPECT_EQ(eh.attr_int("/piv", "ensemble_pairs"), 3);
+}
+
+// A movie on 1, 2 and 3 threads (pairs analysed one at a time with the windows
+// split, or whole pairs at once, piv::PairPipeline): the same file contents, bit for
+// bit, pairs in order, and every pair's picture (drawn on the writer's thread from
+// the pipeline's copy of image A).
+TEST(PivCli, MovieFieldsIdenticalOnAnyThreadCount) {
+  const auto dir = shakelab::test::scratch_dir();
+  auto r = run_cli({"piv-synth", "-o", P(dir / "m"), "--flow", "rolls", "--width", "128", "--height", "96", "--frames",
+                    "8", "--noise", "0.02"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  std::vector<std::vector<float>> u, v;
+  std::vector<std::vector<std::uint8_t>> flag;
+  for (const char* threads : {"1", "2", "3"}) {
+    const auto out = dir / (std::string("t") + threads + ".h5");
+    r = run_cli({"piv", P(dir / "m_%04d.png"), "-o", P(out), "-q", "--windows", "32,16", "--threads", threads,
+                 "--plot"});
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    shakelab::vision::H5Reader h5(P(out));
+    EXPECT_EQ(h5.read<std::int64_t>("/piv/frame_a"), (std::vector<std::int64_t>{0, 1, 2, 3, 4, 5, 6})) << threads;
+    u.push_back(h5.read<float>("/piv/u"));
+    v.push_back(h5.read<float>("/piv/v"));
+    flag.push_back(h5.read<std::uint8_t>("/piv/flag"));
+    const auto names = shakelab::test::list_dir(dir);
+    for (int k = 0; k < 7; ++k) {
+      char name[64];
+      std::snprintf(name, sizeof name, "t%s_pair%06d.png", threads, k);
+      EXPECT_TRUE(has(names, name)) << name;
+    }
+  }
+  ASSERT_FALSE(u[0].empty());
+  for (std::size_t t = 1; t < u.size(); ++t) {
+    EXPECT_EQ(u[t], u[0]) << "threads " << t + 1;
+    EXPECT_EQ(v[t], v[0]) << "threads " << t + 1;
+    EXPECT_EQ(flag[t], flag[0]) << "threads " << t + 1;
+  }
 }
 
 // Bad input: one line naming the option or file, non-zero exit, nothing written.

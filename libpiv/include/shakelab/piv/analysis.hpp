@@ -119,6 +119,9 @@ class PivAnalyzer {
  public:
   explicit PivAnalyzer(PivOptions options);
   const PivOptions& options() const { return opt_; }
+  // The same analyser (sharing the FFT plans: no new planning) with options.threads =
+  // threads: PairPipeline runs each pair on one thread of its own.
+  PivAnalyzer with_threads(int threads) const;
   VectorField analyze(const FloatImage& a, const FloatImage& b, const MaskImage* mask = nullptr,
                       PivSummary* summary = nullptr, PivWorkspace* workspace = nullptr) const;
 

@@ -5,5 +5,6 @@
 #include "shakelab/piv/evaluate.hpp"
 #include "shakelab/piv/field.hpp"
 #include "shakelab/piv/field_io.hpp"
+#include "shakelab/piv/pair_pipeline.hpp"
 #include "shakelab/piv/pair_stream.hpp"
 #include "shakelab/piv/synthetic_flow.hpp"
