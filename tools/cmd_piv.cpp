@@ -322,11 +322,24 @@ LoopResult analyze_pairs(PivRun& run, piv::PairStream& pairs) {
     // (piv::PairPipeline: 2 threads split one pair's windows at only 1.5-1.7x, two
     // pairs share nothing), written in order on the pipeline's own thread. Same
     // fields as one thread. A lone pair keeps the split of its windows below.
+    // Pairs beyond a multiple of the thread count (the count the source gives) go
+    // first, one at a time with the windows split, while the pipeline is still empty:
+    // so the pipeline's last round keeps every thread busy (an odd count on 2 threads
+    // would otherwise end with one pair on one thread and the other idle).
+    const std::int64_t head = pairs.expected_pairs() % threads;
+    std::int64_t started = 0;
     piv::PairPipeline pipe(run.analyzer, threads, [&run](piv::PairPipeline::Result& res) {
       run.handle(res.a, std::move(res.field), res.summary, res.frame_a, res.frame_b, true);
     });
     const LoopResult r = run_loop({"piv", pairs.expected_pairs(), "pairs", run.o.in.quiet}, [&] {
       if (!pairs.next()) return false;
+      if (started++ < head) {
+        piv::PivSummary s;
+        auto f = run.analyzer.analyze(pairs.a(), pairs.b(), run.mask_for(pairs.a(), pairs.b()), &s, &ws);
+        run.last_a = pairs.a();
+        run.handle(&pairs.a(), std::move(f), s, pairs.frame_a(), pairs.frame_b(), true);
+        return true;
+      }
       pipe.submit(pairs.a(), pairs.b(), run.mask_for(pairs.a(), pairs.b()), pairs.frame_a(), pairs.frame_b());
       run.last_a = pairs.a();  // the background of the final picture (copied into its buffer)
       return true;
