@@ -3,6 +3,8 @@
 //   fidelity_probe SCENE.toml [--set KEY=VALUE]... [--periods P] [--window W] [--phases N]
 //                  [--profile OUT.csv] [--snapshots OUT.csv] [--series OUT.csv] [--png PREFIX]
 //                  [--checkpoint OUT.ckpt.h5]  (end state, for `shakelab simulate --resume` with frames)
+//                  [--resume IN.ckpt.h5]  (continue a run whose checkpoint the probe wrote, with the
+//                                          same scene and --set; --periods is the new total)
 //
 // Runs the scene's protocol for P periods (libsim Runner, as `shakelab simulate` does)
 // and, over the last W periods, samples N phases per period (frames at N f) to measure:
@@ -24,6 +26,7 @@
 #include <complex>
 #include <cstdio>
 #include <cstdlib>
+#include <memory>
 #include <fstream>
 #include <string>
 #include <vector>
@@ -61,7 +64,7 @@ int main(int argc, char** argv) try {
                          "       [--profile OUT.csv] [--snapshots OUT.csv] [--series OUT.csv]\n");
     return 2;
   }
-  std::string scene_path = argv[1], profile_csv, snap_csv, series_csv, png_prefix, ckpt_path;
+  std::string scene_path = argv[1], profile_csv, snap_csv, series_csv, png_prefix, ckpt_path, resume_path;
   std::vector<std::string> sets;
   std::int64_t periods = -1, window = 20;
   int nph = 20;
@@ -80,6 +83,7 @@ int main(int argc, char** argv) try {
     else if (a == "--series") series_csv = next();
     else if (a == "--png") png_prefix = next();
     else if (a == "--checkpoint") ckpt_path = next();
+    else if (a == "--resume") resume_path = next();
     else throw Error("unknown option '" + a + "'");
   }
   if (periods >= 0) sets.push_back("run.periods=" + std::to_string(periods));
@@ -93,8 +97,21 @@ int main(int argc, char** argv) try {
   scene.frames_fps = nph * f_end;
   const std::int64_t P = scene.periods, W = std::min<std::int64_t>(window, P);
   const auto t_start = std::chrono::steady_clock::now();
-  const FillResult fill = fill_and_settle(scene);
-  Runner run(scene, canon, fill);
+  // A resumed run continues bit-identically (Runner::resume) and restores the per-period
+  // rows, so the series and the window are those of one uninterrupted run: the window
+  // must then lie after the checkpoint (checked below).
+  std::unique_ptr<Runner> runner;
+  if (resume_path.empty()) {
+    const FillResult fill = fill_and_settle(scene);
+    runner = std::make_unique<Runner>(scene, canon, fill);
+  } else {
+    runner = Runner::resume(resume_path, scene, canon);
+    if (runner->periods_done() > P - W)
+      throw Error("--resume '" + resume_path + "': the checkpoint is at period " + std::to_string(runner->periods_done()) +
+                  ", after the window's start " + std::to_string(P - W) + " (--periods " + std::to_string(P) +
+                  ", --window " + std::to_string(W) + ")");
+  }
+  Runner& run = *runner;
   const double d = scene.diameter_m, L = scene.length_d * d;
   const int nbin = std::max(1, static_cast<int>(std::lround(scene.length_d / 5.0)));
   std::vector<std::vector<double>> h(static_cast<std::size_t>(nbin));  // CoM height per bin per frame
