@@ -7,7 +7,9 @@
 #include <cstdlib>
 #include <iostream>
 #include <malloc.h>
+#include <sys/mman.h>
 #include <opencv2/core/utils/logger.hpp>
+#include <cstdint>
 #include <thread>
 
 #include "common.hpp"
@@ -68,6 +70,51 @@ class Prefetch {
   std::thread thread_;
 };
 Prefetch g_prefetch;
+
+// The main thread's heap in transparent huge pages where the kernel offers them
+// (issue 14, start-up). On the development machine (a virtual machine) every first
+// touch of a 4 KiB page costs 10-15 us of CPU (~17 us measured for fresh anonymous
+// memory, 8 MiB: 36 CPU ms in 4 KiB pages, under 1 ms in 2 MiB pages), and a one-pair
+// `piv` touches ~5 MiB of heap (the picture, the heat map's canvas, HDF5's metadata
+// cache, zlib's state): over 1 000 of its ~2 500 faults. The heap is grown once by
+// `kReserve` and its 2 MiB-aligned interior marked MADV_HUGEPAGE ("madvise" is
+// Debian's default THP mode; with "never" the call is refused and nothing changes),
+// then freed: M_TRIM_THRESHOLD (build_app) keeps it as the heap's top, from which
+// the following allocations are carved, so the heap's first ~30 MiB then fault in
+// 2 MiB at a time. Only what is touched is backed, rounded up to 2 MiB. Blocks
+// must stay below M_MMAP_THRESHOLD to come from the heap at all. Allocation
+// results and contents are unchanged. SHAKELAB_NO_HUGEPAGES=1 leaves the heap as
+// it was (measurements of what it saves; a fallback).
+void heap_in_huge_pages() {
+  static const bool done = [] {
+    if (const char* off = std::getenv("SHAKELAB_NO_HUGEPAGES"); off && *off && std::string(off) != "0") return true;
+    constexpr std::size_t kHuge = std::size_t{2} << 20, kReserve = std::size_t{30} << 20;
+    void* block = std::malloc(kReserve);
+    if (block == nullptr) return true;
+    const auto at = reinterpret_cast<std::uintptr_t>(block);
+    const auto lo = (at + kHuge - 1) & ~(kHuge - 1);
+    const auto hi = (at + kReserve) & ~(kHuge - 1);
+    if (hi <= lo || madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE) != 0) {
+      std::free(block);  // no THP here: 4 KiB pages as before
+      return true;
+    }
+    std::free(block);  // back to the heap's top, which starts at `block` again
+    // The heap below `lo` (0-2 MiB, where ASLR put the heap's start) would still
+    // fault 4 KiB at a time, and most of a short run's allocations land there: it is
+    // taken by one block that is never freed nor touched (its pages stay unbacked;
+    // its header is in the page already in use), so the top starts at `lo`. glibc's
+    // chunk of a request r spans r + 8 rounded up to 16 bytes from 16 bytes before
+    // the pointer: a request of lo - at + 8 ends the chunk at `lo` exactly. Served
+    // from a free bin instead of the top (not seen; nothing is freed this early), it
+    // is given back and the head stays in 4 KiB pages.
+    if (lo - at >= 64) {
+      void* head = std::malloc(lo - at + 8);
+      if (head != block) std::free(head);
+    }
+    return true;
+  }();
+  (void)done;
+}
 
 bool has_hdf5_extension(const std::string& path) {
   const auto dot = path.rfind('.');
@@ -192,6 +239,7 @@ void build_app(CLI::App& app, AppFlags& flags, const char* command) {
   // process may hold up to 64 MiB of freed memory until it ends.
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
   mallopt(M_TRIM_THRESHOLD, 64 << 20);
+  heap_in_huge_pages();
   app.description(
       "shakelab: high-speed video analysis and event-driven simulation of vibrated granular matter.\n"
       "Run 'shakelab COMMAND --help' for the options of a command.\n"
