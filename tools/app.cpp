@@ -87,6 +87,9 @@ Prefetch g_prefetch;
 // it was (measurements of what it saves; a fallback).
 void heap_in_huge_pages() {
   static const bool done = [] {
+#if defined(__SANITIZE_ADDRESS__)
+    return true;  // the sanitizer's allocator is not glibc's heap
+#endif
     if (const char* off = std::getenv("SHAKELAB_NO_HUGEPAGES"); off && *off && std::string(off) != "0") return true;
     constexpr std::size_t kHuge = std::size_t{2} << 20, kReserve = std::size_t{30} << 20;
     void* block = std::malloc(kReserve);

@@ -7,10 +7,16 @@
 // module (libtiff and its codecs), neither the codec module; and a command that will
 // write an .h5 file loads libhdf5 on a background thread right after the image
 // module its inputs need, not before it.
+// Session 8: the main heap is in transparent huge pages where the kernel offers them
+// (build_app), and that changes no output.
 #include <gtest/gtest.h>
 
+#include <cstdint>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -147,6 +153,80 @@ TEST(StartUp, Hdf5IsLoadedAfterTheImageModule) {
     ASSERT_NE(h5, std::string::npos);
     EXPECT_LT(png, h5) << "libhdf5 was loaded before the PNG module";
   }
+}
+
+// The VmFlags line of the mapping of this process that holds `p` ("" if none).
+std::string vm_flags_of(const void* p) {
+  const auto at = reinterpret_cast<std::uintptr_t>(p);
+  std::ifstream smaps("/proc/self/smaps");
+  bool inside = false;
+  for (std::string line; std::getline(smaps, line);) {
+    unsigned long long lo = 0, hi = 0;
+    char dash = 0;
+    std::istringstream head(line);
+    if (head >> std::hex >> lo >> dash >> hi && dash == '-' && line.find(':') > line.find(' ')) {
+      inside = lo <= at && at < hi;
+    } else if (inside && line.rfind("VmFlags:", 0) == 0) {
+      return line;
+    }
+  }
+  return "";
+}
+
+std::string slurp(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+// In a fresh process (gtest's "threadsafe" death-test style re-executes this test
+// binary for the statement), after build_app, a block carved from the heap lies in a
+// mapping marked for huge pages ("hg"), and with SHAKELAB_NO_HUGEPAGES=1 it does not.
+// Whether the kernel then backs it with 2 MiB pages depends on free memory, so that
+// is not asserted; the marking is what build_app controls.
+TEST(StartUp, TheHeapIsMarkedForHugePagesWhereTheKernelOffersThem) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "the sanitizer's allocator is not glibc's heap";
+#endif
+  std::ifstream thp("/sys/kernel/mm/transparent_hugepage/enabled");
+  std::string mode;
+  std::getline(thp, mode);
+  if (mode.empty() || mode.find("[never]") != std::string::npos)
+    GTEST_SKIP() << "transparent huge pages are off here ('" << mode << "')";
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  const auto heap_block_is_marked = [] {
+    CLI::App app;
+    tools::AppFlags flags;
+    tools::build_app(app, flags, "piv");
+    std::vector<char> block(std::size_t{8} << 20, 1);  // below M_MMAP_THRESHOLD: from the heap's top
+    std::exit(vm_flags_of(block.data()).find(" hg") != std::string::npos ? 0 : 1);
+  };
+  EXPECT_EXIT(heap_block_is_marked(), ::testing::ExitedWithCode(0), "") << "the heap is not marked MADV_HUGEPAGE";
+  setenv("SHAKELAB_NO_HUGEPAGES", "1", 1);
+  EXPECT_EXIT(heap_block_is_marked(), ::testing::ExitedWithCode(1), "") << "SHAKELAB_NO_HUGEPAGES=1 was ignored";
+  unsetenv("SHAKELAB_NO_HUGEPAGES");
+}
+
+// The same one-pair run (picture and CSV included) with the heap in huge pages and in
+// 4 KiB pages writes the same picture and the same vectors.
+TEST(StartUp, HugePagesChangeNoOutput) {
+  const auto dir = test::scratch_dir();
+  const std::string base = (dir / "pair").string();
+  ASSERT_EQ(test::run_cli({"piv-synth", "-o", base, "--width", "128", "--height", "128", "--flow", "rolls"}).exit_code,
+            0);
+  for (const char* off : {"0", "1"}) {
+    const auto out = dir / (std::string("f") + off + ".h5");
+    const auto r = run_with_env("SHAKELAB_NO_HUGEPAGES", off,
+                                {"piv", base + "_a.png", base + "_b.png", "-o", out.string(), "-q", "--threads", "1"});
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+  }
+  const std::string png0 = slurp(dir / "f0.png"), png1 = slurp(dir / "f1.png");
+  ASSERT_GT(png0.size(), 1000u);
+  EXPECT_EQ(png0, png1) << "the pictures differ";
+  // The CSV's first line is the command line (which names the output).
+  auto body = [](const std::string& csv) { return csv.substr(csv.find('\n') + 1); };
+  const std::string csv0 = slurp(dir / "f0.csv"), csv1 = slurp(dir / "f1.csv");
+  ASSERT_GT(csv0.size(), 1000u);
+  EXPECT_EQ(body(csv0), body(csv1)) << "the vectors differ";
 }
 
 // `shakelab COMMAND ...` registers only COMMAND (tools/app.hpp): its options, help
