@@ -166,6 +166,7 @@ struct Identity {
   bool exists = false;
   dev_t dev = 0;
   ino_t ino = 0;
+  mode_t mode = 0;
   std::string name;
 };
 
@@ -179,6 +180,7 @@ Identity identify(const std::string& path) {
     id.exists = true;
     id.dev = st.st_dev;
     id.ino = st.st_ino;
+    id.mode = st.st_mode;
   }
   std::error_code ec;
   fs::path abs = fs::weakly_canonical(fs::absolute(file, ec), ec);
@@ -246,7 +248,18 @@ void check_paths(const std::string& command, const std::vector<PathUse>& uses) {
   };
   std::vector<Entry> inputs, outputs;
   for (const auto& u : uses) {
-    if (u.role == PathRole::kInput) inputs.push_back({&u, identify(u.path), false});
+    if (u.role == PathRole::kInput) {
+      inputs.push_back({&u, identify(u.path), false});
+      // Every reader opens its input more than once (the format is told by its first
+      // bytes, then the file is read; HDF5 is checked in a child process first) and
+      // seeks in it: a pipe would make the first open wait for a writer and the rest
+      // read nothing. `<(...)` and /dev/stdin name pipes.
+      const mode_t m = inputs.back().id.mode;
+      if (inputs.back().id.exists && (S_ISFIFO(m) || S_ISSOCK(m)))
+        throw Error(u.flag + " '" + u.path + "' is " + (S_ISFIFO(m) ? "a pipe (FIFO)" : "a socket") +
+                    ", not a regular file: shakelab reads an input more than once and seeks in it; save it to a "
+                    "file first");
+    }
     if (u.role == PathRole::kOutput) {
       check_output_directory(u, output_is_directory(command, u));
       outputs.push_back({&u, identify(u.path), false});

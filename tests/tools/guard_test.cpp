@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 #include <sys/mount.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <csignal>
 #include <unistd.h>
@@ -100,6 +101,28 @@ TEST(Guard, OutputsThatAreAnInputOrEachOtherAreRefusedBeforeAnyWork) {
 // per command of side_outputs(), each an input or a named output lying exactly where
 // a default side output would go. The input is a copy of the movie under that name
 // (only its existence matters: the check runs before anything is opened).
+// A pipe as input (`<(...)`, /dev/stdin, a FIFO) is refused naming it, before any
+// reader opens it: the first open would wait for a writer for ever.
+TEST(Guard, InputsThatArePipesAreRefusedNamingThem) {
+  const auto dir = test::scratch_dir();
+  const std::string fifo_h5 = (dir / "movie.h5").string(), fifo_png = (dir / "a.png").string();
+  ASSERT_EQ(::mkfifo(fifo_h5.c_str(), 0600), 0);
+  ASSERT_EQ(::mkfifo(fifo_png.c_str(), 0600), 0);
+  const auto movie = scratch_movie(dir);
+  const std::vector<std::pair<std::vector<std::string>, std::string>> cases{
+      {{"info", fifo_h5}, fifo_h5},
+      {{"piv", fifo_png, movie.string(), "-q", "-o", (dir / "v.h5").string()}, fifo_png},
+      {{"symmetry", fifo_h5, "-q", "-o", (dir / "s.h5").string()}, fifo_h5},
+  };
+  for (const auto& [args, named] : cases) {
+    const auto r = test::run_cli(args);
+    EXPECT_EQ(r.exit_code, 1) << args[0] << ": " << r.output;
+    EXPECT_NE(r.output.find("'" + named + "' is a pipe (FIFO), not a regular file"), std::string::npos) << r.output;
+  }
+  EXPECT_FALSE(fs::exists(dir / "v.h5"));
+  EXPECT_FALSE(fs::exists(dir / "s.h5"));
+}
+
 TEST(Guard, DefaultSideOutputsAreCheckedUpFront) {
   const auto dir = test::scratch_dir();
   const auto movie = scratch_movie(dir);
