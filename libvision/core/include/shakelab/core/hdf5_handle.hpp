@@ -34,10 +34,9 @@ R h5_check(R r, const char* call) {
 herr_t hdf5_close(hid_t id) noexcept;
 
 // Loads libhdf5 now (hdf5_api.hpp), as its first use would, and swallows a failure
-// (the first real use then tries again and reports it). For a background thread
-// started as soon as a command knows it will touch an HDF5 file (tools/app.cpp), so
-// that the ~40 libraries load while the command reads its inputs. Returns whether
-// the library is loaded.
+// (the first real use then tries again and reports it). The body of the background
+// thread below (hdf5_preload_in_background), so that the ~40 libraries load while the
+// command reads its inputs. Returns whether the library is loaded.
 bool hdf5_preload() noexcept;
 
 // Runs `first` (may be empty; its exceptions are swallowed), then hdf5_preload, on a
