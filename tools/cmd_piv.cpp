@@ -161,7 +161,9 @@ struct PivRun {
   const piv::PivAnalyzer& analyzer;
   const piv::MaskImage* mask;
   piv::PivFileWriter& writer;
-  piv::FloatImage last_a;  // the first image of the last pair (background of pictures)
+  // The first image of the last pair (background of pictures): held, not copied (a
+  // movie's frames are PairStream's shared buffers).
+  std::shared_ptr<const piv::FloatImage> last_a;
   std::vector<std::string> warnings;
   std::size_t pairs_warned = 0;
   AutoMasker* masker = nullptr;  // --mask auto: a mask per pair
@@ -206,8 +208,8 @@ LoopResult analyze_image_pair(PivRun& run, const vision::Frame& fa, const vision
   piv::to_float(fb.pixels.view(), fb.bit_depth, b);
   piv::PivSummary s;
   const auto f = run.analyzer.analyze(a, b, run.mask_for(a, b), &s);
-  run.last_a = a;
-  run.handle(&a, f, s, 0, 1, false);
+  run.last_a = std::make_shared<const piv::FloatImage>(std::move(a));
+  run.handle(run.last_a.get(), f, s, 0, 1, false);
   return {1, true};
 }
 
@@ -312,7 +314,7 @@ LoopResult analyze_pairs(PivRun& run, piv::PairStream& pairs) {
       if (!pairs.next()) return false;
       piv::PivSummary s;
       auto f = run.analyzer.analyze(pairs.a(), pairs.b(), run.mask_for(pairs.a(), pairs.b()), &s, &ws);
-      run.last_a = pairs.a();
+      run.last_a = pairs.a_shared();
       run.handle(&pairs.a(), std::move(f), s, pairs.frame_a(), pairs.frame_b(), true);
       return true;
     });
@@ -336,12 +338,15 @@ LoopResult analyze_pairs(PivRun& run, piv::PairStream& pairs) {
       if (started++ < head) {
         piv::PivSummary s;
         auto f = run.analyzer.analyze(pairs.a(), pairs.b(), run.mask_for(pairs.a(), pairs.b()), &s, &ws);
-        run.last_a = pairs.a();
+        run.last_a = pairs.a_shared();
         run.handle(&pairs.a(), std::move(f), s, pairs.frame_a(), pairs.frame_b(), true);
         return true;
       }
-      pipe.submit(pairs.a(), pairs.b(), run.mask_for(pairs.a(), pairs.b()), pairs.frame_a(), pairs.frame_b());
-      run.last_a = pairs.a();  // the background of the final picture (copied into its buffer)
+      // The frames are handed over shared (no copies; PairStream converts the next
+      // frame into a buffer nobody holds).
+      pipe.submit(pairs.a_shared(), pairs.b_shared(), run.mask_for(pairs.a(), pairs.b()), pairs.frame_a(),
+                  pairs.frame_b());
+      run.last_a = pairs.a_shared();  // the background of the final picture
       return true;
     });
     // Also after an interrupt: the pairs in flight (at most pipe.capacity()) are
@@ -354,7 +359,7 @@ LoopResult analyze_pairs(PivRun& run, piv::PairStream& pairs) {
     if (!pairs.next()) return false;
     piv::PivSummary s;
     auto f = run.analyzer.analyze(pairs.a(), pairs.b(), run.mask_for(pairs.a(), pairs.b()), &s, &ws);
-    run.last_a = pairs.a();  // the background of the final picture (copied into its buffer)
+    run.last_a = pairs.a_shared();  // the background of the final picture
     writer.submit(pictures ? &pairs.a() : nullptr, std::move(f), s, pairs.frame_a(), pairs.frame_b());
     return true;
   });
@@ -409,7 +414,7 @@ LoopResult analyze_ensemble(PivRun& run, piv::PairStream& pairs) {
   pairs.rewind();
   if (!pairs.next()) throw Error("'" + run.o.in.path + "': no frames");
   // Stored as the first pair's frames; the attributes give the whole span.
-  run.last_a = pairs.a();
+  run.last_a = pairs.a_shared();
   run.handle(&pairs.a(), f, s, first_a, first_a + pair_frames, false);
   run.writer.set_attributes({{"ensemble_pairs", std::int64_t{used}}, {"ensemble_first_frame", first_a},
                              {"ensemble_last_frame", last_b}});
@@ -514,7 +519,7 @@ void run_piv(PivCliOpts& o) {
     png = side_output_path("piv", single ? "single-picture" : "mean-picture", o.output);
     const std::string title = single ? (o.ensemble ? "ensemble field" : "PIV field")
                                      : "mean of " + std::to_string(writer.pairs()) + " pairs";
-    write_png(png, render_field(run.last_a, shown, title, o.arrow_scale));
+    write_png(png, render_field(*run.last_a, shown, title, o.arrow_scale));
   }
   report(run, csv, png);
 }

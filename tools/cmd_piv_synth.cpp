@@ -2,12 +2,14 @@
 // known displacement field, with the exact field as a PIV-format HDF5 file, for
 // testing and for measuring the errors of `shakelab piv` (see piv-eval).
 #include <cstdio>
+#include <filesystem>
 #include <opencv2/core.hpp>
 
 #include "common.hpp"
 #include "guard.hpp"
 #include "shakelab/piv/field_io.hpp"
 #include "shakelab/piv/synthetic_flow.hpp"
+#include "shakelab/vision/frame_sink.hpp"
 #include "shakelab/vision/output_file.hpp"
 #include "shakelab/tools/plot.hpp"
 
@@ -16,6 +18,7 @@ namespace {
 
 struct SynthOpts {
   std::string output, flow = "uniform";
+  std::string movie;  // --h5 FILE.h5: the frames also as one HDF5 stack
   piv::FlowOptions f;
   piv::ParticleOptions p;
   int frames = 2;
@@ -40,6 +43,14 @@ void run_synth(SynthOpts& o) {
   o.f.validate();
   o.p.validate();
   if (o.truth_step_px < 1) throw Error("--truth-step-px: expected >= 1 px");
+  if (!o.movie.empty()) {
+    const auto ext = std::filesystem::path(o.movie).extension().string();
+    if (ext != ".h5" && ext != ".hdf5")
+      throw Error("--h5 '" + o.movie + "': expected an HDF5 stack name ending in .h5");
+    if (o.p.bit_depth > 8)
+      throw Error("--h5 '" + o.movie + "': an HDF5 stack holds 8-bit frames, but --bit-depth is " +
+                  std::to_string(o.p.bit_depth));
+  }
   // All frames are rendered in memory (float accumulation + 16-bit image: 6 bytes
   // per pixel and frame) before the PNGs are written.
   const std::string size = "--width " + std::to_string(o.p.width_px) + " --height " + std::to_string(o.p.height_px) +
@@ -59,6 +70,19 @@ void run_synth(SynthOpts& o) {
     }
   }
   for (std::size_t k = 0; k < frames.size(); ++k) write_png(written[k], to_mat(frames[k], o.p.bit_depth));
+  if (!o.movie.empty()) {
+    // The same 8-bit pixels as the PNGs, as /frames [frames, height, width] uint8
+    // (the stack `shakelab piv movie.h5` reads; no frame rate: none is known).
+    auto sink = vision::open_frame_sink(o.movie, o.p.width_px, o.p.height_px, 0.0, {command_line(), "", 0.0});
+    std::vector<std::uint8_t> px(static_cast<std::size_t>(o.p.width_px) * static_cast<std::size_t>(o.p.height_px));
+    for (const auto& f : frames) {
+      for (int y = 0; y < f.height(); ++y)
+        for (int x = 0; x < f.width(); ++x)
+          px[static_cast<std::size_t>(y) * f.width() + x] = static_cast<std::uint8_t>(f(x, y));
+      sink->write(vision::ImageView<std::uint8_t>(px.data(), f.width(), f.height(), f.width()));
+    }
+    sink->commit();
+  }
   const auto truth = piv::truth_field(o.f, o.p.width_px, o.p.height_px, o.truth_step_px);
   const std::string h5path = side_output_path("piv-synth", "truth", o.output);
   vision::OutputFile out(h5path);
@@ -92,6 +116,7 @@ void run_synth(SynthOpts& o) {
   std::fprintf(stderr, "piv-synth: %s flow, %dx%d px, %zu frames -> %s ... %s, %s\n", piv::to_string(o.f.kind),
                o.p.width_px, o.p.height_px, frames.size(), written.front().c_str(), written.back().c_str(),
                h5path.c_str());
+  if (!o.movie.empty()) std::fprintf(stderr, "piv-synth: the same %zu frames -> %s\n", frames.size(), o.movie.c_str());
 }
 
 }  // namespace
@@ -129,6 +154,8 @@ void add_piv_synth_command(CLI::App& app) {
   cmd->add_option("--frames", o->frames, "Frames to write (2 = one pair; more: a movie with straight pathlines)")
       ->capture_default_str();
   cmd->add_option("--truth-step-px", o->truth_step_px, "Grid spacing of the truth field, px")->capture_default_str();
+  cmd->add_option("--h5", o->movie,
+                  "Also write the frames as one HDF5 stack FILE.h5 (/frames, uint8: the PNGs' pixels; 8-bit only)");
   cmd->callback([o] { run_synth(*o); });
 }
 

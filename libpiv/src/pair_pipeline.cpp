@@ -15,6 +15,7 @@ PairPipeline::PairPipeline(const PivAnalyzer& analyzer, int workers, Sink sink, 
     slots_.push_back(std::make_unique<Slot>());
     free_.push_back(slots_.back().get());
   }
+  for (int t = 0; t < workers; ++t) spaces_.push_back(std::make_unique<PivWorkspace>());
   try {
     for (int t = 0; t < workers; ++t) workers_.emplace_back([this, t] { work_loop(t); });
     sink_thread_ = std::thread([this] { sink_loop(); });
@@ -44,32 +45,60 @@ void PairPipeline::fail(std::exception_ptr e) {
   stop_ = true;
 }
 
-void PairPipeline::submit(const FloatImage& a, const FloatImage& b, const MaskImage* mask, std::int64_t frame_a,
-                          std::int64_t frame_b) {
-  Slot* s = nullptr;
-  {
-    std::unique_lock<std::mutex> lock(m_);
-    SHAKELAB_ASSERT(!closing_);
-    cv_.wait(lock, [&] { return !free_.empty() || error_; });
-    if (error_) std::rethrow_exception(error_);
-    s = free_.back();
-    free_.pop_back();
+PairPipeline::Slot* PairPipeline::take_slot() {
+  std::unique_lock<std::mutex> lock(m_);
+  SHAKELAB_ASSERT(!closing_);
+  cv_.wait(lock, [&] { return !free_.empty() || error_; });
+  if (error_) std::rethrow_exception(error_);
+  Slot* s = free_.back();
+  free_.pop_back();
+  return s;
+}
+
+void PairPipeline::queue(Slot* s, const MaskImage* mask, std::int64_t frame_a, std::int64_t frame_b) {
+  if (!sized_) {
+    // Before any worker has seen a pair: the scratch images come from this
+    // thread's heap (see the class comment), not from the workers' own arenas.
+    // The sizes analyze() gives them (image-sized; it resizes them itself anyway).
+    const int w = s->a->width(), h = s->a->height();
+    for (auto& ws : spaces_)
+      for (FloatImage* img : {&ws->coeff_a, &ws->coeff_b, &ws->deformed_a, &ws->deformed_b}) img->resize(w, h);
+    sized_ = true;
   }
-  // The slot is this thread's until queued: copies outside the lock (the buffers are
-  // reused from pair to pair: no fresh 4 MB allocations).
-  s->a = a;
-  s->b = b;
   s->has_mask = mask != nullptr && !mask->empty();
   if (s->has_mask) s->mask = *mask;
   s->result.frame_a = frame_a;
   s->result.frame_b = frame_b;
-  s->result.a = &s->a;
+  s->result.a = s->a.get();
+  s->result.a_shared = s->a;
   {
     std::lock_guard<std::mutex> lock(m_);
     s->result.sequence = submitted_++;
     todo_.push_back(s);
   }
   cv_.notify_all();
+}
+
+void PairPipeline::submit(std::shared_ptr<const FloatImage> a, std::shared_ptr<const FloatImage> b,
+                          const MaskImage* mask, std::int64_t frame_a, std::int64_t frame_b) {
+  SHAKELAB_ASSERT(a && b);
+  Slot* s = take_slot();
+  // The slot is this thread's until queued.
+  s->a = std::move(a);
+  s->b = std::move(b);
+  queue(s, mask, frame_a, frame_b);
+}
+
+void PairPipeline::submit(const FloatImage& a, const FloatImage& b, const MaskImage* mask, std::int64_t frame_a,
+                          std::int64_t frame_b) {
+  Slot* s = take_slot();
+  // Copies outside the lock into the slot's own buffers (reused from pair to pair:
+  // no fresh 4 MB allocations), held without ownership.
+  s->own_a = a;
+  s->own_b = b;
+  s->a = std::shared_ptr<const FloatImage>(std::shared_ptr<void>(), &s->own_a);
+  s->b = std::shared_ptr<const FloatImage>(std::shared_ptr<void>(), &s->own_b);
+  queue(s, mask, frame_a, frame_b);
 }
 
 void PairPipeline::finish() {
@@ -80,8 +109,8 @@ void PairPipeline::finish() {
   if (error_) std::rethrow_exception(error_);
 }
 
-void PairPipeline::work_loop(int) {
-  PivWorkspace ws;  // per worker: reused from pair to pair
+void PairPipeline::work_loop(int worker) {
+  PivWorkspace& ws = *spaces_[static_cast<std::size_t>(worker)];  // reused from pair to pair
   std::unique_lock<std::mutex> lock(m_);
   for (;;) {
     cv_.wait(lock, [&] { return stop_ || !todo_.empty() || closing_; });
@@ -92,7 +121,7 @@ void PairPipeline::work_loop(int) {
     std::exception_ptr err;
     try {
       s->result.summary = PivSummary{};
-      s->result.field = single_.analyze(s->a, s->b, s->has_mask ? &s->mask : nullptr, &s->result.summary, &ws);
+      s->result.field = single_.analyze(*s->a, *s->b, s->has_mask ? &s->mask : nullptr, &s->result.summary, &ws);
     } catch (...) {
       err = std::current_exception();
     }
@@ -125,6 +154,12 @@ void PairPipeline::sink_loop() {
       fail(err);
     } else {
       ++sunk_;
+      // The images go back to their owner (PairStream's pool) now, not when the
+      // slot is next used.
+      s->a.reset();
+      s->b.reset();
+      s->result.a = nullptr;
+      s->result.a_shared.reset();
       free_.push_back(s);
     }
     cv_.notify_all();

@@ -11,7 +11,13 @@
 // identical to a one-thread run's.
 //
 // Memory is bounded, not growing with the movie: at most `capacity` pairs (their two
-// images, mask and field) are in flight; submit() waits for a free slot.
+// images, mask and field) are in flight; submit() waits for a free slot. Images
+// handed over shared (PairStream::a_shared()) are held, not copied: on a movie each
+// frame is the second image of one pair and the first of the next, converted once.
+// The workers' scratch images (PivWorkspace) are sized on the submitting thread at
+// the first pair, so that they come from that thread's heap (tools/app.cpp puts the
+// main thread's heap in huge pages: a 4 KiB page first touched costs 10-15 us on the
+// development machine, and two workspaces are 32 MB at 1024^2).
 //
 // Thread-safety: submit() and finish() from one thread (the producer); `sink` runs on
 // the pipeline's own thread, one pair at a time, in the order the pairs were submitted.
@@ -36,6 +42,7 @@ class PairPipeline {
     std::int64_t sequence = 0;  // 0, 1, ... in submission order
     std::int64_t frame_a = 0, frame_b = 0;
     const FloatImage* a = nullptr;  // the pair's first image (background of a picture)
+    std::shared_ptr<const FloatImage> a_shared;  // the same, to keep past the sink call
     VectorField field;              // the sink may move it away
     PivSummary summary;
   };
@@ -52,9 +59,13 @@ class PairPipeline {
   PairPipeline(const PairPipeline&) = delete;
   PairPipeline& operator=(const PairPipeline&) = delete;
 
-  // Copies the pair (and the mask, if any: it may change from pair to pair) into a
-  // free slot and queues it; waits while `capacity` pairs are in flight. Rethrows the
-  // first error of an analysis or of the sink.
+  // Queues the pair, holding the two images until the sink has run (they must not
+  // be written meanwhile), and copies the mask, if any (it may change from pair to
+  // pair); waits while `capacity` pairs are in flight. Rethrows the first error of an
+  // analysis or of the sink.
+  void submit(std::shared_ptr<const FloatImage> a, std::shared_ptr<const FloatImage> b, const MaskImage* mask,
+              std::int64_t frame_a, std::int64_t frame_b);
+  // The same with copies of the two images (into the slot's own buffers, reused).
   void submit(const FloatImage& a, const FloatImage& b, const MaskImage* mask, std::int64_t frame_a,
               std::int64_t frame_b);
   // Waits until every submitted pair has gone through the sink; rethrows the first
@@ -66,11 +77,14 @@ class PairPipeline {
 
  private:
   struct Slot {
-    FloatImage a, b;
+    std::shared_ptr<const FloatImage> a, b;  // the pair (shared, or own_a/own_b)
+    FloatImage own_a, own_b;                 // copies (submit by reference)
     MaskImage mask;
     bool has_mask = false;
     Result result;
   };
+  Slot* take_slot();                   // waits for a free slot; rethrows errors
+  void queue(Slot* s, const MaskImage* mask, std::int64_t frame_a, std::int64_t frame_b);
   void work_loop(int worker);
   void sink_loop();
   void fail(std::exception_ptr e);  // with m_ held
@@ -78,6 +92,8 @@ class PairPipeline {
   const PivAnalyzer single_;  // one thread per pair
   Sink sink_;
   std::vector<std::unique_ptr<Slot>> slots_;
+  std::vector<std::unique_ptr<PivWorkspace>> spaces_;  // one per worker
+  bool sized_ = false;                                  // spaces_ sized (first submit)
   std::mutex m_;
   std::condition_variable cv_;
   std::vector<Slot*> free_;

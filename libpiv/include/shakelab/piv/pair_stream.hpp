@@ -9,11 +9,20 @@
 // pass; a longer selection is read again from a fresh source (`open` is called
 // again). A single-pass stream (cache_bytes = 0) holds gap + 1 frames.
 //
-// Thread-safety: one stream, one thread.
+// The converted frames are shared, not copied: a_shared()/b_shared() hand out the
+// ring's own buffers (read-only), which a consumer on another thread (PairPipeline)
+// may hold past next(); a buffer goes back to the stream's pool, to be converted
+// into again, only when its last holder lets go (so a movie on N threads converts
+// every frame once and copies none, and the buffers are reused, not page-faulted
+// in afresh: a 1024^2 float frame is 4 MB).
+//
+// Thread-safety: one stream, one thread; the shared buffers may be read and
+// released on any thread.
 #include <cstdint>
 #include <deque>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <vector>
 
 #include "shakelab/piv/analysis.hpp"
@@ -37,8 +46,11 @@ class PairStream {
   // Advances to the next pair; false past the last one. a(), b() and the frame
   // numbers stay valid until the next call.
   bool next();
-  const FloatImage& a() const { return ring_.front().image; }
-  const FloatImage& b() const { return ring_.back().image; }
+  const FloatImage& a() const { return *ring_.front().image; }
+  const FloatImage& b() const { return *ring_.back().image; }
+  // The same images, shared: never written again while held.
+  std::shared_ptr<const FloatImage> a_shared() const { return ring_.front().image; }
+  std::shared_ptr<const FloatImage> b_shared() const { return ring_.back().image; }
   std::int64_t frame_a() const { return ring_.front().index; }
   std::int64_t frame_b() const { return ring_.back().index; }
   // Back to before the first pair (replays the cache, or re-opens the source).
@@ -52,14 +64,22 @@ class PairStream {
 
  private:
   struct Entry {
-    std::int64_t index;
-    FloatImage image;
+    std::int64_t index = 0;
+    std::shared_ptr<FloatImage> image;
   };
+  // Buffers whose holders have all let go (thread-safe: the deleter of a shared
+  // buffer runs on whichever thread drops it last).
+  struct Pool {
+    std::mutex m;
+    std::vector<std::unique_ptr<FloatImage>> free;
+  };
+  std::shared_ptr<FloatImage> fresh_buffer();
   bool pull(Entry& e);
 
   Opener open_;
   int gap_;
   std::int64_t cache_bytes_;
+  std::shared_ptr<Pool> pool_ = std::make_shared<Pool>();
   std::unique_ptr<vision::FrameSource> src_;
   int width_ = 0, height_ = 0, opens_ = 0;
   std::deque<Entry> ring_;
