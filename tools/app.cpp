@@ -69,7 +69,7 @@ Prefetch g_prefetch;
 // `kReserve` and its 2 MiB-aligned interior marked MADV_HUGEPAGE ("madvise" is
 // Debian's default THP mode; with "never" the call is refused and nothing changes),
 // then freed: M_TRIM_THRESHOLD (build_app) keeps it as the heap's top, from which
-// the following allocations are carved, so the heap's first ~30 MiB then fault in
+// the following allocations are carved, so the heap's first ~60 MiB then fault in
 // 2 MiB at a time. Only what is touched is backed, rounded up to 2 MiB. Blocks
 // must stay below M_MMAP_THRESHOLD to come from the heap at all. Allocation
 // results and contents are unchanged. SHAKELAB_NO_HUGEPAGES=1 leaves the heap as
@@ -80,16 +80,26 @@ void heap_in_huge_pages() {
     return true;  // the sanitizer's allocator is not glibc's heap
 #endif
     if (const char* off = std::getenv("SHAKELAB_NO_HUGEPAGES"); off && *off && std::string(off) != "0") return true;
-    constexpr std::size_t kHuge = std::size_t{2} << 20, kReserve = std::size_t{30} << 20;
-    void* block = std::malloc(kReserve);
+    // Two blocks, each below M_MMAP_THRESHOLD (so both come from the heap's top, one
+    // after the other): 60 MiB in all, what a 1024^2 movie on 2 threads keeps on
+    // this heap (PairStream's frames, the pipeline workers' scratch images: ~56 MB);
+    // a one-pair run touches ~5 MiB of it. Only what is touched is backed.
+    constexpr std::size_t kHuge = std::size_t{2} << 20, kBlock = std::size_t{30} << 20;
+    void* block = std::malloc(kBlock);
     if (block == nullptr) return true;
+    void* second = std::malloc(kBlock);
     const auto at = reinterpret_cast<std::uintptr_t>(block);
+    const auto at2 = reinterpret_cast<std::uintptr_t>(second);
+    // Contiguous (the second carved from the top right after the first): one range.
+    const bool joined = second != nullptr && at2 > at && at2 - at < kBlock + kHuge;
     const auto lo = (at + kHuge - 1) & ~(kHuge - 1);
-    const auto hi = (at + kReserve) & ~(kHuge - 1);
+    const auto hi = ((joined ? at2 : at) + kBlock) & ~(kHuge - 1);
     if (hi <= lo || madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE) != 0) {
+      std::free(second);
       std::free(block);  // no THP here: 4 KiB pages as before
       return true;
     }
+    std::free(second);
     std::free(block);  // back to the heap's top, which starts at `block` again
     // The heap below `lo` (0-2 MiB, where ASLR put the heap's start) would still
     // fault 4 KiB at a time, and most of a short run's allocations land there: it is

@@ -215,10 +215,11 @@ LoopResult analyze_image_pair(PivRun& run, const vision::Frame& fa, const vision
 
 // One thread per core asked for: with --threads 1 the frames are decoded, analysed
 // and written on this thread, one after the other (a one-core run); with more, a
-// movie's frames are decoded ahead on a prefetch thread, N pairs are analysed at once
-// on N threads, one each (piv::PairPipeline), and the fields are written in order on
-// a writer thread (decoding of frame k + 2, analysis of pairs k and k + 1 and writing
-// of pair k - 1 overlap); a movie of one pair splits its windows between the threads
+// movie's frames are decoded and converted on this thread, which hands them over
+// shared (no copies) to N workers analysing N pairs at once, one each
+// (piv::PairPipeline), and the fields are written in order on the pipeline's writer
+// thread (decoding of frame k + 2, analysis of pairs k and k + 1 and writing of pair
+// k - 1 overlap); a movie of one pair splits its windows between the threads
 // and writes on AsyncHandler's thread. Same output every way: a field does not
 // depend on the thread count and the writer takes the pairs in order.
 int pipeline_threads(const PivCliOpts& o) {
@@ -459,8 +460,16 @@ void run_piv(PivCliOpts& o) {
   else
     pairs = std::make_unique<piv::PairStream>(
         [&o] {
-          // --threads 1: decoded on this thread too (pipeline_threads).
-          return pipeline_threads(o) <= 1 ? open_input(o.in) : vision::prefetch(open_input(o.in));
+          // Decoded on this thread, except for an ensemble on several threads (its
+          // analysis runs here, so the next frames are decoded ahead on a prefetch
+          // thread). With --threads 1 that makes a one-core run; with N >= 2 on a
+          // movie this thread only decodes, converts and hands the pairs to the
+          // pipeline's workers (it waits most of the time: 2 frames of ~14 ms PNG
+          // decoding per ~95 ms pair analysis on 2 threads), so a prefetch thread
+          // would add nothing but its own frame buffers, each faulted in page by page
+          // in that thread's malloc arena (~6 000 page faults, ~0.1 CPU s, on the
+          // 20-pair 1024^2 benchmark movie; docs/benchmarks.md, "Movie: session 9").
+          return pipeline_threads(o) >= 2 && o.ensemble ? vision::prefetch(open_input(o.in)) : open_input(o.in);
         },
         o.gap, o.ensemble ? piv::PairStream::kDefaultCacheBytes : 0);
   const int w = two_images ? fa.width() : pairs->width(), h = two_images ? fa.height() : pairs->height();
