@@ -36,7 +36,8 @@ best_ms() {
 echo
 echo "### start-up (best of 7, wall ms)"
 "$B/shakelab" piv-synth -o "$T/small" --width 128 --height 128 --flow uniform >/dev/null
-[ "${STARTUP_ONLY:-0}" = 1 ] || "$B/shakelab" piv-synth -o "$T/mov" --width 1024 --height 1024 --flow rolls --frames 21 --noise 0.01 >/dev/null
+# The movie as PNG frames and, the same pixels, as an HDF5 stack (issue 14's own case).
+[ "${STARTUP_ONLY:-0}" = 1 ] || "$B/shakelab" piv-synth -o "$T/mov" --width 1024 --height 1024 --flow rolls --frames 21 --noise 0.01 --h5 "$T/mov.h5" >/dev/null
 # Libraries: those the program is linked against (ldd), and those `--help` and a
 # one-pair run really load (glibc's loader trace; libhdf5 and the image module are
 # loaded on first use, not at start).
@@ -140,21 +141,25 @@ for round in 1 2; do
 done
 
 echo
-echo "### movie: 21 frames 1024x1024 PNG (20 pairs), shakelab piv, wall s (best of 2), CPU of that run"
+echo "### movie: 21 frames 1024x1024 (20 pairs) as PNG frames and as an HDF5 stack, shakelab piv, wall s (best of 2), CPU of that run"
 echo "(--threads 2 analyses two pairs at once, one thread each; bench/piv_movie_threads.sh alternates more rounds)"
-echo "| binary | threads | load before | wall s | pairs/s | CPU s (user + sys) | CPU ms per pair |"
-echo "|---|---|---|---|---|---|---|"
-for bin in "$B/shakelab" $REF; do
-  for th in 1 2; do
-    best=999999 cpu=0
-    l=$(cut -d' ' -f1 /proc/loadavg)
-    for i in 1 2; do
-      /usr/bin/time -f "%e %U %S" -o "$T/time" "$bin" piv "$T/mov_%04d.png" -o "$T/m.h5" -q --threads $th >/dev/null 2>&1
-      t=$(awk '{printf "%d", $1 * 1000}' "$T/time")
-      [ "$t" -lt "$best" ] && best=$t && cpu=$(awk '{printf "%.2f", $2 + $3}' "$T/time")
-      rm -f "$T/m.h5"
+echo "| input | binary | threads | load before | wall s | pairs/s | CPU s (user + sys) | CPU ms per pair |"
+echo "|---|---|---|---|---|---|---|---|"
+for input in png h5; do
+  src="$T/mov_%04d.png"
+  [ "$input" = h5 ] && src="$T/mov.h5"
+  for bin in "$B/shakelab" $REF; do
+    for th in 1 2; do
+      best=999999 cpu=0
+      l=$(cut -d' ' -f1 /proc/loadavg)
+      for i in 1 2; do
+        /usr/bin/time -f "%e %U %S" -o "$T/time" "$bin" piv "$src" -o "$T/m.h5" -q --threads $th >/dev/null 2>&1
+        t=$(awk '{printf "%d", $1 * 1000}' "$T/time")
+        [ "$t" -lt "$best" ] && best=$t && cpu=$(awk '{printf "%.2f", $2 + $3}' "$T/time")
+        rm -f "$T/m.h5"
+      done
+      echo "| $input | $bin | $th | $l | $(echo $best | awk '{printf "%.2f", $1/1000}') | $(echo $best | awk '{printf "%.1f", 20000/$1}') | $cpu | $(echo "$cpu" | awk '{printf "%.0f", $1 * 50}') |"
     done
-    echo "| $bin | $th | $l | $(echo $best | awk '{printf "%.2f", $1/1000}') | $(echo $best | awk '{printf "%.1f", 20000/$1}') | $cpu | $(echo "$cpu" | awk '{printf "%.0f", $1 * 50}') |"
   done
 done
 

@@ -125,6 +125,57 @@ TEST(PivCli, MovieFieldsIdenticalOnAnyThreadCount) {
   }
 }
 
+// The same movie as an HDF5 stack (piv-synth --h5: issue 14's own benchmark case,
+// read on the producer thread with no prefetch thread) gives the PNG frames' fields
+// bit for bit, on 1, 2 and 3 threads (pairs analysed whole, at once, on 2 and 3),
+// in order, with every per-pair picture; the stack holds the PNGs' pixels.
+TEST(PivCli, HdfStackMovieGivesThePngMoviesFieldsOnAnyThreadCount) {
+  const auto dir = shakelab::test::scratch_dir();
+  auto r = run_cli({"piv-synth", "-o", P(dir / "m"), "--flow", "rolls", "--width", "128", "--height", "96", "--frames",
+                    "8", "--noise", "0.02", "--h5", P(dir / "m.h5")});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  {
+    shakelab::vision::H5Reader stack(P(dir / "m.h5"));
+    EXPECT_EQ(stack.dims("/frames"), (std::vector<hsize_t>{8, 96, 128}));
+  }
+  r = run_cli({"piv", P(dir / "m_%04d.png"), "-o", P(dir / "png.h5"), "-q", "--windows", "32,16", "--threads", "1"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  shakelab::vision::H5Reader want(P(dir / "png.h5"));
+  const auto u0 = want.read<float>("/piv/u"), v0 = want.read<float>("/piv/v");
+  const auto flag0 = want.read<std::uint8_t>("/piv/flag");
+  ASSERT_EQ(u0.size(), 7u * want.dims("/piv/u")[1] * want.dims("/piv/u")[2]);
+  for (const char* threads : {"1", "2", "3"}) {
+    const auto out = dir / (std::string("h") + threads + ".h5");
+    r = run_cli({"piv", P(dir / "m.h5"), "-o", P(out), "-q", "--windows", "32,16", "--threads", threads, "--plot"});
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    shakelab::vision::H5Reader h5(P(out));
+    EXPECT_EQ(h5.read<std::int64_t>("/piv/frame_a"), (std::vector<std::int64_t>{0, 1, 2, 3, 4, 5, 6})) << threads;
+    EXPECT_EQ(h5.read<float>("/piv/u"), u0) << "threads " << threads;
+    EXPECT_EQ(h5.read<float>("/piv/v"), v0) << "threads " << threads;
+    EXPECT_EQ(h5.read<std::uint8_t>("/piv/flag"), flag0) << "threads " << threads;
+    const auto names = shakelab::test::list_dir(dir);
+    for (int k = 0; k < 7; ++k) {
+      char name[64];
+      std::snprintf(name, sizeof name, "h%s_pair%06d.png", threads, k);
+      EXPECT_TRUE(has(names, name)) << name;
+    }
+  }
+}
+
+// piv-synth --h5: only an 8-bit stack named .h5; the message names the option.
+TEST(PivCli, SynthStackRefusesWhatAnHdfStackCannotHold) {
+  const auto dir = shakelab::test::scratch_dir();
+  for (const auto& args : std::vector<std::vector<std::string>>{
+           {"--h5", P(dir / "m.h5"), "--bit-depth", "12"}, {"--h5", P(dir / "m.mkv")}}) {
+    std::vector<std::string> all{"piv-synth", "-o", P(dir / "m"), "--width", "64", "--height", "64", "--frames", "3"};
+    all.insert(all.end(), args.begin(), args.end());
+    const auto r = run_cli(all);
+    EXPECT_NE(r.exit_code, 0) << args.back();
+    EXPECT_NE(r.output.find("--h5"), std::string::npos) << r.output;
+  }
+  EXPECT_FALSE(fs::exists(dir / "m.h5"));
+}
+
 // Bad input: one line naming the option or file, non-zero exit, nothing written.
 TEST(PivCli, BadInputNamesTheProblemAndLeavesNoOutput) {
   const auto dir = shakelab::test::scratch_dir();

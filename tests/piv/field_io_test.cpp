@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <cmath>
 
 #include "memory_source.hpp"
@@ -152,6 +154,33 @@ TEST(PairStream, EnsemblePassesReplayTheCacheInsteadOfReopening) {
     EXPECT_FLOAT_EQ(a(0, 0), 20.0f / 255.0f);  // last pair: frames 2, 3
   }
   EXPECT_EQ(opens, 1);  // the frames were read (rendered, decoded) once
+}
+
+
+// A frame handed out shared (as PairPipeline holds it on another thread) keeps its
+// pixels while the stream moves on, and its buffer is converted into again only
+// after the last holder let go (one pool, no copies).
+TEST(PairStream, SharedFramesStayIntactWhileHeldAndTheirBuffersAreReused) {
+  PairStream s([] { return std::make_unique<test::MemorySource>(ramp_frames(6), 100.0); }, 1);
+  ASSERT_TRUE(s.next());
+  const auto held_a = s.a_shared(), held_b = s.b_shared();
+  EXPECT_EQ(held_a.get(), &s.a());  // the ring's own image, not a copy
+  EXPECT_EQ(held_b.get(), &s.b());
+  std::vector<const FloatImage*> seen{held_a.get(), held_b.get()};
+  for (int k = 1; k < 5; ++k) {
+    ASSERT_TRUE(s.next());
+    EXPECT_FLOAT_EQ(s.b()(0, 0), 10.0f * static_cast<float>(k + 1) / 255.0f);
+    // Held buffers are never converted into while held.
+    for (const FloatImage* p : {held_a.get(), held_b.get()}) EXPECT_NE(&s.b(), p) << "frame " << k + 1;
+    seen.push_back(&s.b());
+  }
+  EXPECT_FLOAT_EQ((*held_a)(0, 0), 0.0f);  // frames 0 and 1, unchanged
+  EXPECT_FLOAT_EQ((*held_b)(0, 0), 10.0f / 255.0f);
+  EXPECT_FALSE(s.next());
+  // The two held frames and the ring's two: 4 distinct buffers for 6 frames (the
+  // ring's released frames are converted into again).
+  std::sort(seen.begin(), seen.end());
+  EXPECT_EQ(std::unique(seen.begin(), seen.end()) - seen.begin(), 4);
 }
 
 }  // namespace
