@@ -69,7 +69,7 @@ void run_synth(SynthOpts& o) {
       written.push_back(o.output + buf);
     }
   }
-  for (std::size_t k = 0; k < frames.size(); ++k) write_png(written[k], to_mat(frames[k], o.p.bit_depth));
+  for (std::size_t k = 0; k < frames.size(); ++k) write_frame_png(written[k], to_mat(frames[k], o.p.bit_depth));
   if (!o.movie.empty()) {
     // The same 8-bit pixels as the PNGs, as /frames [frames, height, width] uint8
     // (the stack `shakelab piv movie.h5` reads; no frame rate: none is known).

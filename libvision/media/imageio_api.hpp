@@ -32,6 +32,10 @@ struct ImageIoApi {
   int (*imwrite_png)(const std::string& path, const cv::Mat& image, const std::vector<int>& params);
 };
 inline constexpr int kImageIoApiVersion = 2;
+// media::kImwritePngFilterNone (media.hpp; media.cpp checks that the two agree): a
+// module that does not know it declines the write, and OpenCV, which ignores it,
+// writes the file instead (same pixels).
+inline constexpr int kPngFilterNoneParam = 0x53480001;
 
 // Which light module may read a file, from its first bytes (OpenCV decides by
 // content too, not by name): the PNG signature (PNG spec. 5.2) or a classic TIFF

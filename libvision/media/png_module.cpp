@@ -98,7 +98,8 @@ int imread(const std::string& path, int flags, cv::Mat& out) {
 // zlib level 1 and the RLE strategy; with it that level and the default strategy;
 // IMWRITE_PNG_STRATEGY overrides the strategy. Rows in BGR(A) order, 16-bit
 // samples swapped to PNG's big-endian order.
-int write_png_file(std::FILE* f, const cv::Mat& image, int level, int strategy) {
+// filter_none: PNG_FILTER_NONE whatever the level (kImwritePngFilterNone).
+int write_png_file(std::FILE* f, const cv::Mat& image, int level, int strategy, bool filter_none) {
   png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, &png_fail, &png_quiet);
   if (!png) return d::kNotHandled;
   png_infop info = png_create_info_struct(png);
@@ -117,6 +118,7 @@ int write_png_file(std::FILE* f, const cv::Mat& image, int level, int strategy) 
       png_set_filter(png, PNG_FILTER_TYPE_BASE, PNG_FILTER_SUB);
       png_set_compression_level(png, 1);  // Z_BEST_SPEED
     }
+    if (filter_none) png_set_filter(png, PNG_FILTER_TYPE_BASE, PNG_FILTER_NONE);
     png_set_compression_strategy(png, strategy);
     const int ch = image.channels();
     png_set_IHDR(png, info, static_cast<png_uint_32>(image.cols), static_cast<png_uint_32>(image.rows),
@@ -140,8 +142,11 @@ int imwrite_png(const std::string& path, const cv::Mat& image, const std::vector
   if (image.channels() != 1 && image.channels() != 3 && image.channels() != 4) return d::kNotHandled;
   if (params.size() % 2 != 0) return d::kNotHandled;
   int level = -1, strategy = cv::IMWRITE_PNG_STRATEGY_RLE;
+  bool filter_none = false;
   for (std::size_t i = 0; i < params.size(); i += 2) {
-    if (params[i] == cv::IMWRITE_PNG_COMPRESSION) {
+    if (params[i] == d::kPngFilterNoneParam) {
+      filter_none = params[i + 1] != 0;
+    } else if (params[i] == cv::IMWRITE_PNG_COMPRESSION) {
       strategy = cv::IMWRITE_PNG_STRATEGY_DEFAULT;
       level = std::clamp(params[i + 1], 0, 9);
     } else if (params[i] == cv::IMWRITE_PNG_STRATEGY) {
@@ -154,7 +159,7 @@ int imwrite_png(const std::string& path, const cv::Mat& image, const std::vector
   {
     File f(path, "wb");
     if (!f.f) return d::kNotHandled;  // OpenCV then fails the same way and reports it
-    status = write_png_file(f.f, image, level, strategy);
+    status = write_png_file(f.f, image, level, strategy, filter_none);
     if (status == d::kDone && (std::fflush(f.f) != 0 || std::ferror(f.f))) status = d::kNotHandled;
   }
   if (status != d::kDone) std::remove(path.c_str());

@@ -182,6 +182,8 @@ cv::Mat imread(const std::string& path, int flags) {
   return api().imread(path, flags);
 }
 
+static_assert(kImwritePngFilterNone == detail::kPngFilterNoneParam, "one parameter id, two headers");
+
 bool imwrite(const std::string& path, const cv::Mat& image, const std::vector<int>& params) {
   if (const auto* io = png_module())
     if (io->imwrite_png(path, image, params) == detail::kDone) return true;

@@ -5,8 +5,14 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <set>
+
+#include "shakelab/tools/plot.hpp"
+#include "shakelab/vision/media.hpp"
+#include "test_support.hpp"
 
 namespace shakelab::tools {
 namespace {
@@ -82,6 +88,27 @@ TEST(PivPicture, SizeAndContent) {
       if (!is_grey(p)) colours.insert(p[0] << 16 | p[1] << 8 | p[2]);
     }
   EXPECT_GT(colours.size(), 100u);
+}
+
+
+// The pictures' cheaper PNG encoding (unfiltered rows, zlib level 1, default
+// strategy) stores the pixels exactly, as the data encoding of write_frame_png
+// does: both files decode to the drawn picture, bit for bit, and the picture's file
+// is the smaller one (flat colour compresses better unfiltered).
+TEST(PivPicture, PngEncodingsKeepEveryPixel) {
+  const Case c;
+  const cv::Mat img = render_field(c.frame, c.f, "test pair", 0.0);
+  const auto dir = shakelab::test::scratch_dir();
+  const std::string picture = (dir / "picture.png").string(), frame = (dir / "frame.png").string();
+  write_png(picture, img);
+  write_frame_png(frame, img);
+  for (const auto& path : {picture, frame}) {
+    const cv::Mat back = vision::media::imread(path, cv::IMREAD_UNCHANGED);
+    ASSERT_EQ(back.size(), img.size()) << path;
+    ASSERT_EQ(back.type(), img.type()) << path;
+    EXPECT_EQ(cv::norm(back, img, cv::NORM_INF), 0.0) << path;
+  }
+  EXPECT_LT(std::filesystem::file_size(picture), std::filesystem::file_size(frame));
 }
 
 }  // namespace

@@ -300,13 +300,14 @@ cv::Mat render(const Heatmap& map) {
   return img;
 }
 
-void write_png(const std::string& path, const cv::Mat& image) {
+namespace {
+void write_png_with(const std::string& path, const cv::Mat& image, const std::vector<int>& params) {
   core::OutputFile out(path);
   std::string tmp = out.temp_path().string();
   if (out.temp_path().extension() != ".png") tmp += ".png";
   bool ok = false;
   try {
-    ok = shakelab::vision::media::imwrite(tmp, image);
+    ok = shakelab::vision::media::imwrite(tmp, image, params);
   } catch (const cv::Exception& e) {
     ok = false;
   }
@@ -314,5 +315,18 @@ void write_png(const std::string& path, const cv::Mat& image) {
   if (tmp != out.temp_path().string()) std::filesystem::rename(tmp, out.temp_path());
   out.commit();
 }
+}  // namespace
+
+// A one-pair `piv` picture (1181 x 572 RGB): 10.1 -> 7.3 CPU ms to encode, 356 ->
+// 185 KB (libpng 1.6, zlib 1.2.13; a loop of 30 encodes under load). Unfiltered rows
+// let deflate's matcher find the picture's repeated runs of whole pixels (white
+// margins, flat colour-map bins, text), which SUB turns into other byte runs.
+void write_png(const std::string& path, const cv::Mat& image) {
+  write_png_with(path, image,
+                 {cv::IMWRITE_PNG_COMPRESSION, 1, cv::IMWRITE_PNG_STRATEGY, cv::IMWRITE_PNG_STRATEGY_DEFAULT,
+                  shakelab::vision::media::kImwritePngFilterNone, 1});
+}
+
+void write_frame_png(const std::string& path, const cv::Mat& image) { write_png_with(path, image, {}); }
 
 }  // namespace shakelab::tools

@@ -84,6 +84,12 @@ void preload_reader_for(const std::string& path);
 // written (the module itself missing throws Error).
 cv::Mat imread(const std::string& path, int flags);
 bool imwrite(const std::string& path, const cv::Mat& image, const std::vector<int>& params = {});
+// shakelab's own imwrite parameter (OpenCV 4.6 has none for it and ignores unknown
+// ones): {kImwritePngFilterNone, 1} writes PNG rows unfiltered (libpng's
+// PNG_FILTER_NONE) instead of OpenCV's SUB filter (no level given) or libpng's
+// adaptive choice among all five filters (a level given). Same pixels; the cheapest
+// encoding of flat-colour pictures (see tools/support/src/plot.cpp, write_png).
+inline constexpr int kImwritePngFilterNone = 0x53480001;
 
 class VideoCapture {
  public:

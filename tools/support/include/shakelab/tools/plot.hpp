@@ -53,6 +53,13 @@ cv::Scalar palette(int i);
 std::vector<double> nice_ticks(double lo, double hi, int target = 6);
 
 // Write a PNG through a .partial file; throws shakelab::Error naming the path.
+// write_png is for pictures (plots, fields, maps: large flat-colour areas): rows
+// unfiltered, zlib level 1 with the default strategy, which is ~30 % cheaper to
+// encode than OpenCV's default (SUB filter, level 1, RLE) and half the file size
+// for such pictures (docs/benchmarks.md, "Start-up (session 9)"). write_frame_png
+// is for image data (piv-synth's frames): OpenCV's default encoding. Both store the
+// pixels exactly.
 void write_png(const std::string& path, const cv::Mat& image);
+void write_frame_png(const std::string& path, const cv::Mat& image);
 
 }  // namespace shakelab::tools
