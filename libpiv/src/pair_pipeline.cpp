@@ -59,10 +59,20 @@ void PairPipeline::queue(Slot* s, const MaskImage* mask, std::int64_t frame_a, s
   if (!sized_) {
     // Before any worker has seen a pair: the scratch images come from this
     // thread's heap (see the class comment), not from the workers' own arenas.
-    // The sizes analyze() gives them (image-sized; it resizes them itself anyway).
+    // The sizes analyze() gives them (image-sized; it resizes them itself anyway),
+    // and only those it uses: deformed images with deformation, B-spline
+    // coefficients with B-spline deformation.
     const int w = s->a->width(), h = s->a->height();
-    for (auto& ws : spaces_)
-      for (FloatImage* img : {&ws->coeff_a, &ws->coeff_b, &ws->deformed_a, &ws->deformed_b}) img->resize(w, h);
+    const PivOptions& o = single_.options();
+    for (auto& ws : spaces_) {
+      if (!o.deform) continue;
+      ws->deformed_a.resize(w, h);
+      ws->deformed_b.resize(w, h);
+      if (o.interpolation == Interpolation::kBSpline) {
+        ws->coeff_a.resize(w, h);
+        ws->coeff_b.resize(w, h);
+      }
+    }
     sized_ = true;
   }
   s->has_mask = mask != nullptr && !mask->empty();
