@@ -355,7 +355,16 @@ TEST(KillNine, PivPartialIsReadableAndARerunWorks) {
     _exit(127);
   }
   for (int i = 0; i < 4000 && !fs::exists(partial); ++i) usleep(5000);
-  usleep(500000);
+  // Kill once the partial has grown past its size at creation (a pair flushed), not after
+  // a fixed delay: on a loaded machine the first pair can take longer than any fixed wait.
+  std::error_code ec;
+  const auto created_size = fs::file_size(partial, ec);
+  for (int i = 0; i < 4000; ++i) {
+    const auto now = fs::file_size(partial, ec);
+    if (!ec && now > created_size) break;
+    usleep(5000);
+  }
+  usleep(100000);
   int status = 0;
   ASSERT_EQ(waitpid(pid, &status, WNOHANG), 0) << "piv finished before the kill";
   kill(pid, SIGKILL);
