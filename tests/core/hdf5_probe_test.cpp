@@ -57,17 +57,24 @@ TEST(Hdf5Probe, FilesLibhdf5CannotOpenAreLeftToTheCaller) {
   EXPECT_THROW(H5Reader((dir / "text.h5").string()), Error);
 }
 
+// The time limit: a child still busy when it runs out is killed and the file named.
+// The child must not be able to finish first: a sound file with a microsecond limit
+// did finish first once on a loaded machine (the parent was not scheduled again until
+// the child had ended), so the child here opens a FIFO with no writer, which blocks
+// for ever, and the stall check (which would fire first) is set beyond the limit.
 TEST(Hdf5Probe, ChildPastItsTimeLimitIsKilledAndReported) {
-  const auto path = sound_file("slow.h5");
+  const std::string path = (test::scratch_dir() / "slow.h5").string();
+  ASSERT_EQ(::mkfifo(path.c_str(), 0600), 0);
   Hdf5ProbeLimits l;
-  l.time_s = 1e-6;  // no child forks, opens and walks a file in a microsecond
+  l.time_s = 0.2;
+  l.stall_s = 60;
   try {
     hdf5_probe(path, l);
     FAIL() << "no error";
   } catch (const Error& e) {
     const std::string m = e.what();
     EXPECT_NE(m.find("damaged HDF5 file '" + path + "'"), std::string::npos) << m;
-    EXPECT_NE(m.find("did not finish reading its object headers within 1e-06 s"), std::string::npos) << m;
+    EXPECT_NE(m.find("did not finish reading its object headers within 0.2 s"), std::string::npos) << m;
   }
 }
 
