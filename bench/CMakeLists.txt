@@ -43,3 +43,7 @@ add_executable(hdf5_probe_bench hdf5_probe_bench.cpp)
 target_compile_options(hdf5_probe_bench PRIVATE ${SHAKELAB_WARNINGS})
 target_compile_definitions(hdf5_probe_bench PRIVATE SHAKELAB_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_link_libraries(hdf5_probe_bench PRIVATE shakelab::core shakelab_hdf5 benchmark::benchmark)
+# Image bed signal against the particles' (docs/fidelity.md section 16).
+add_executable(bed_signal_compare bed_signal_compare.cpp)
+target_compile_options(bed_signal_compare PRIVATE ${SHAKELAB_WARNINGS})
+target_link_libraries(bed_signal_compare PRIVATE shakelab::sim)

@@ -30,6 +30,7 @@ struct PatternsOpts {
   double diameter_px = 0;  // required for movies; simulation files: the camera's
   bool no_pictures = false;
   bool follow_base = false;
+  std::string bed_weight = "coverage";  // coverage | line (SymmetryOptions::bed_line_density)
 };
 
 // Where the base is in each frame: a simulation file's box position through the
@@ -208,6 +209,7 @@ void run_patterns(PatternsOpts o) {
   o.a.patterns.validate();
   auto& so = o.a.symmetry;
   so.binarize.method = vision::parse_threshold_method(o.method);
+  so.bed_line_density = o.bed_weight == "line";
   so.column_px = std::max(1, static_cast<int>(std::lround(o.column_d * o.a.patterns.diameter_px)));
   if (!o.rows.empty()) {
     const auto [a, b] = vision::parse_int_interval(o.rows, "--rows");
@@ -315,6 +317,10 @@ void add_patterns_command(CLI::App& app) {
   cmd->add_option("--plot", o->plot, "Picture PNG (default: OUTPUT with .png)");
   cmd->add_flag("--no-pictures", o->no_pictures, "Write only the HDF5 file");
   add_binarize_options(cmd, o->a.symmetry.binarize, o->method);
+  cmd->add_option("--bed-weight", o->bed_weight,
+                  "How the temporal classes' bed signals weigh a row: coverage (its covered fraction c) or line "
+                  "(-ln(1 - c), the line-of-sight grain density through the cell's depth)")
+      ->capture_default_str()->check(CLI::IsMember({"coverage", "line"}));
   cmd->add_option("--dense-fraction", p.dense_fraction, "Peak mean solid fraction for a dense column")->capture_default_str();
   cmd->add_option("--inversion-depth", p.inversion_depth, "LS: 1 - min below peak / peak")->capture_default_str();
   cmd->add_option("--floating-fraction", p.floating_fraction, "LS: share of frames floating")->capture_default_str();

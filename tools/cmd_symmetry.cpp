@@ -37,6 +37,7 @@ struct SymmetryOpts {
   double truth_window_d = 5;  // particle truth window (diameters)
   bool two_sided = false, one_sided = false;
   bool follow_base = false;  // movies: the container frame from the base detected in each frame
+  std::string bed_weight = "coverage";  // coverage | line (SymmetryOptions::bed_line_density)
 };
 
 cv::Scalar class_color(vision::TemporalClass c) {
@@ -238,6 +239,7 @@ SimInput prepare_input(const SymmetryOpts& o, vision::SymmetryOptions& so) {
     }
   }
   if (o.two_sided) so.two_sided = true;
+  so.bed_line_density = o.bed_weight == "line";
   if (o.follow_base && s.file)
     throw Error("--follow-base: '" + o.in.path + "' is a simulation file, whose base position is recorded (used already)");
   if (o.column_d > 0) {
@@ -375,6 +377,10 @@ void add_symmetry_command(CLI::App& app) {
   cmd->add_option("--bed-window-d", o->bed_window_d,
                   "Width over which a column's bed signals are gathered, particle diameters (with a known diameter)")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
+  cmd->add_option("--bed-weight", o->bed_weight,
+                  "How the bed signals weigh a row: coverage (its covered fraction c) or line (-ln(1 - c), the "
+                  "line-of-sight grain density through the cell's depth)")
+      ->capture_default_str()->check(CLI::IsMember({"coverage", "line"}));
   cmd->add_option("--truth-window-d", o->truth_window_d,
                   "Simulation input: x window of the particle truth per column, particle diameters")
       ->capture_default_str()->check(CLI::NonNegativeNumber);

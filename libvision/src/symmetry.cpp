@@ -118,6 +118,71 @@ std::vector<std::uint64_t> fast_histogram(ImageView<std::uint16_t> image, int bi
   return out;
 }
 
+double smoothed_max(const double* phi, int n, int g, std::vector<double>& prefix) {
+  prefix.resize(static_cast<std::size_t>(n) + 1);
+  prefix[0] = 0;
+  for (int y = 0; y < n; ++y) prefix[y + 1] = prefix[y] + phi[y];
+  double best = 0;
+  for (int y = 0; y < n; ++y) {
+    const int a = std::max(y - g / 2, 0), b = std::min(y - g / 2 + g, n);
+    best = std::max(best, (prefix[b] - prefix[a]) / g);
+  }
+  return best;
+}
+
+DenseBed dense_bed(const double* phi, int n, double zb, int g, double grain, double dense_fraction,
+                   std::vector<double>& prefix, std::vector<double>& smooth) {
+  DenseBed out;
+  prefix.resize(static_cast<std::size_t>(n) + 1);
+  smooth.resize(static_cast<std::size_t>(n));
+  prefix[0] = 0;
+  for (int y = 0; y < n; ++y) prefix[y + 1] = prefix[y] + phi[y];
+  // Smoothed over g rows (zero outside [0, n): nothing below the base).
+  double fill = 0;
+  for (int y = 0; y < n; ++y) {
+    const int a = std::max(y - g / 2, 0), b = std::min(y - g / 2 + g, n);
+    smooth[y] = (prefix[b] - prefix[a]) / g;
+    fill = std::max(fill, smooth[y]);
+  }
+  out.fill = fill;
+  if (!(fill > 0)) return out;
+  const double half = dense_fraction * fill;
+  // From the base upward: the lowest dense row, then the first row above it that
+  // starts a gap of at least a grain (g rows not dense, or the region top); a
+  // shorter dip is a hole in the bed. Gas above that gap does not count.
+  int y = n - 1;
+  while (y >= 0 && smooth[y] < half) --y;
+  double prev = smooth[y];
+  int top = y;
+  for (; y >= 0; --y) {
+    const double v = smooth[y];
+    if (v < half) {
+      int k = 1;
+      while (k < g && y - k >= 0 && smooth[y - k] < half) ++k;
+      if (k >= g || y - k < 0) break;
+      continue;  // a hole: the bed goes on above it
+    }
+    prev = v;
+    top = y;
+  }
+  // Crossing between the row `top` (dense) and the one above (or the region top).
+  double z_surf = zb - top;  // top edge of row `top`
+  if (y >= 0) {
+    const double v = smooth[y];
+    z_surf += std::clamp((prev - half) / std::max(prev - v, 1e-12), 0.0, 1.0) - 0.5;
+  }
+  out.surface_px = z_surf;
+  // Mass up to half a grain above the surface.
+  const int y_lo = std::clamp(static_cast<int>(std::floor(zb - z_surf - 0.5 * grain)), 0, n);
+  double mass = 0, moment = 0;
+  for (int yy = y_lo; yy < n; ++yy) {
+    mass += phi[yy];
+    moment += phi[yy] * (zb - yy - 0.5);
+  }
+  out.com_px = mass > 0 ? moment / mass : 0.0;
+  return out;
+}
+
 }  // namespace detail
 
 const char* to_string(TemporalClass c) {
@@ -414,57 +479,23 @@ void SymmetryAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth, double
         const std::int32_t* k = m.counts.data() + static_cast<std::size_t>(w_lo) * rh;
         for (int y = 0; y < y_end; ++y) m.wsum[y] -= k[y];
       }
-      const double inv_w = 1.0 / (m.col_begin[c1 + 1] - m.col_begin[c0]);
-      m.prefix[0] = 0;
-      for (int y = 0; y < y_end; ++y) {
-        m.phi[y] = m.wsum[y] * inv_w;
-        m.prefix[y + 1] = m.prefix[y] + m.phi[y];
+      const int w_px = m.col_begin[c1 + 1] - m.col_begin[c0];
+      const double inv_w = 1.0 / w_px;
+      for (int y = 0; y < y_end; ++y) m.phi[y] = m.wsum[y] * inv_w;
+      // bed_fill is the covered fraction's maximum whichever weight the bed uses.
+      double fill = -1;
+      if (m.opt.bed_line_density) {
+        fill = detail::smoothed_max(m.phi.data(), y_end, g, m.prefix);
+        // -ln(1 - c): grain cross-sections along the line of sight per px of the row
+        // for randomly overlapping grains (Boolean model); a fully covered row says
+        // only that there are at least ln(2 W) (c capped half a pixel below full).
+        const double c_max = 1.0 - 0.5 * inv_w;
+        for (int y = 0; y < y_end; ++y) m.phi[y] = -std::log1p(-std::min(m.phi[y], c_max));
       }
-      // Smoothed over g rows (zero outside [0, y_end): nothing below the base).
-      double fill = 0;
-      for (int y = 0; y < y_end; ++y) {
-        const int a = std::max(y - g / 2, 0), b = std::min(y - g / 2 + g, y_end);
-        m.smooth[y] = (m.prefix[b] - m.prefix[a]) / g;
-        fill = std::max(fill, m.smooth[y]);
-      }
-      auto smooth = [&](int y) { return m.smooth[y]; };
-      float surface = 0, com = 0;
-      if (fill > 0) {
-        const double half = m.opt.dense_fraction * fill;
-        // From the base upward: the lowest dense row, then the first row above it
-        // that starts a gap of at least a grain (g rows not dense, or the region
-        // top); a shorter dip is a hole in the bed. Gas above that gap does not count.
-        int y = y_end - 1;
-        while (y >= 0 && smooth(y) < half) --y;
-        double prev = smooth(y);
-        int top = y;
-        for (; y >= 0; --y) {
-          const double v = smooth(y);
-          if (v < half) {
-            int k = 1;
-            while (k < g && y - k >= 0 && smooth(y - k) < half) ++k;
-            if (k >= g || y - k < 0) break;
-            continue;  // a hole: the bed goes on above it
-          }
-          prev = v;
-          top = y;
-        }
-        // Crossing between the row `top` (dense) and the one above (or the region top).
-        double z_surf = zb - top;  // top edge of row `top`
-        if (y >= 0) {
-          const double v = smooth(y);
-          z_surf += std::clamp((prev - half) / std::max(prev - v, 1e-12), 0.0, 1.0) - 0.5;
-        }
-        surface = static_cast<float>(z_surf);
-        // Mass up to half a grain above the surface.
-        const int y_lo = std::clamp(static_cast<int>(std::floor(zb - z_surf - 0.5 * m.grain)), 0, y_end);
-        double mass = 0, moment = 0;
-        for (int yy = y_lo; yy < y_end; ++yy) {
-          mass += m.phi[yy];
-          moment += m.phi[yy] * (zb - yy - 0.5);
-        }
-        com = mass > 0 ? static_cast<float>(moment / mass) : 0.0f;
-      }
+      const detail::DenseBed bed =
+          detail::dense_bed(m.phi.data(), y_end, zb, g, m.grain, m.opt.dense_fraction, m.prefix, m.smooth);
+      const auto surface = static_cast<float>(bed.surface_px), com = static_cast<float>(bed.com_px);
+      if (fill < 0) fill = bed.fill;
       m.sig.bed_surface_px.push_back(surface);
       m.sig.bed_com_px.push_back(com);
       m.sig.bed_fill.push_back(static_cast<float>(fill));

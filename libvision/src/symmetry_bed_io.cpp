@@ -38,6 +38,7 @@ void write_bed_measures(H5Writer& h5, const std::string& g, const SymmetryResult
   h5.set_attrs(g, {{"grain_px", o.grain_px > 0 ? o.grain_px : static_cast<double>(o.column_px)},
                    {"bed_window_px", o.bed_window_px},
                    {"dense_fraction", o.dense_fraction},
+                   {"bed_weight", std::string(o.bed_line_density ? "line" : "coverage")},
                    {"two_sided", std::int64_t{o.two_sided ? 1 : 0}},
                    {"static_bed_grains", o.static_bed_grains},
                    {"base_frame", std::string(base_given ? "box" : "region bottom")},

@@ -82,6 +82,16 @@ struct SymmetryOptions {
   double grain_px = 0;
   double bed_window_px = 0;
   double dense_fraction = 0.5;
+  // How a bed row is weighed (docs/symmetry.md, "Bed signals"): false = by the
+  // window's covered (solid) fraction c of the row, as the picture shows it; true =
+  // by -ln(1 - c), the number of grain cross-sections along the line of sight per px
+  // of the row if grains overlap at random through the depth (Boolean model), with c
+  // capped half a pixel below full (a fully covered row says only "at least
+  // ln(2 W)" for a window W px wide). The depth-integrated picture saturates: grains
+  // behind grains add no coverage, so a dense bed and the loose grains above it look
+  // alike by coverage; the line density undoes that before the dense-bed rule and the
+  // centre of mass. bed_fill stays the covered fraction's maximum either way.
+  bool bed_line_density = false;
   // Two-sided threshold for two species (steel darker, glass lighter than the
   // background): the background level is the mode of the region's histogram, and a
   // pixel is solid when it differs from it by more than the Otsu level of the
@@ -267,6 +277,21 @@ std::string summarize(const SymmetryResult& result, double diameter_px);
 namespace detail {
 // vision::histogram's counts, computed faster (exposed for its test).
 std::vector<std::uint64_t> fast_histogram(ImageView<std::uint16_t> image, int bit_depth);
+
+// The dense-bed rule of the bed signals (docs/symmetry.md, "Bed signals") on one
+// column window's profile: phi[y] >= 0 for rows y = 0..n-1 (top down, row n-1 just
+// above the base), the base's top at continuous row zb; smoothed over g rows into
+// s(y); fill = max s; surface: from the base up, the lowest row with s >= dense_fraction
+// x fill, then the first gap of g rows below it; com: the phi-weighted mean height of
+// the rows below surface + grain/2. Heights in px above zb. All zero when phi is 0.
+// prefix and smooth are scratch (resized). Pure; exposed for the bed-signal bench.
+struct DenseBed {
+  double fill = 0, surface_px = 0, com_px = 0;
+};
+DenseBed dense_bed(const double* phi, int n, double zb, int g, double grain, double dense_fraction,
+                   std::vector<double>& prefix, std::vector<double>& smooth);
+// max over y of phi smoothed over g rows, as dense_bed's fill.
+double smoothed_max(const double* phi, int n, int g, std::vector<double>& prefix);
 }  // namespace detail
 
 }  // namespace shakelab::vision
