@@ -77,19 +77,28 @@ ss::RenderOptions render_10px() {
   return r;
 }
 
-ss::SimulationSymmetry analyse(const st::GranularScene& sc, const ss::RenderOptions& render) {
+ss::SimulationSymmetry analyse(const st::GranularScene& sc, const ss::RenderOptions& render, bool line_density) {
   const auto dir = st::scratch_dir();
   const std::string path = (dir / "scene.h5").string();
   st::write_granular_file(path, sc);
   sv::SymmetryOptions o;
   o.column_px = 10;  // one diameter
-  return ss::analyse_simulation(path, render, o);
+  o.bed_line_density = line_density;
+  const auto a = ss::analyse_simulation(path, render, o);
+  std::printf("%s (bed weight %s): agreement with the particles %.2f\n",
+              ::testing::UnitTest::GetInstance()->current_test_info()->name(), line_density ? "line" : "coverage",
+              a.agreement);
+  return a;
 }
+
+// Every case holds for both bed weights (SymmetryOptions::bed_line_density): the
+// covered fraction of each row, and the line-of-sight density -ln(1 - c).
+class BedWeight : public ::testing::TestWithParam<bool> {};
 
 }  // namespace
 
-TEST(ParticleSymmetry, BouncingBedIsPeriod1ByParticlesAndImages) {
-  const auto a = analyse(base_scene(st::GranularPart::kBounce, st::GranularPart::kBounce, 0), render_10px());
+TEST_P(BedWeight, BouncingBedIsPeriod1ByParticlesAndImages) {
+  const auto a = analyse(base_scene(st::GranularPart::kBounce, st::GranularPart::kBounce, 0), render_10px(), GetParam());
   ASSERT_TRUE(a.image.determined) << dump(a);
   // Truth by construction: an inelastic bed at Gamma = 3 repeats every period.
   EXPECT_GE(fraction_of(a.truth.result, TemporalClass::kPeriod1), 0.95) << dump(a);
@@ -97,20 +106,20 @@ TEST(ParticleSymmetry, BouncingBedIsPeriod1ByParticlesAndImages) {
   EXPECT_GE(a.agreement, 0.8) << dump(a);
 }
 
-TEST(ParticleSymmetry, GasIsAsynchronousByParticlesAndImages) {
+TEST_P(BedWeight, GasIsAsynchronousByParticlesAndImages) {
   auto sc = base_scene(st::GranularPart::kGas, st::GranularPart::kGas, 0);
   sc.layers = 1;  // a dilute gas: ~130 grains over the cell's height
-  const auto a = analyse(sc, render_10px());
+  const auto a = analyse(sc, render_10px(), GetParam());
   ASSERT_TRUE(a.image.determined) << dump(a);
   EXPECT_GE(fraction_of(a.truth.result, TemporalClass::kAsynchronous), 0.95) << dump(a);
   EXPECT_GE(fraction_of(a.image, TemporalClass::kAsynchronous), 0.8) << dump(a);
   EXPECT_GE(a.agreement, 0.8) << dump(a);
 }
 
-TEST(ParticleSymmetry, WaveBesideGasIsPeriod2BesideAsynchronous) {
+TEST_P(BedWeight, WaveBesideGasIsPeriod2BesideAsynchronous) {
   auto sc = base_scene(st::GranularPart::kGas, st::GranularPart::kWave, 10);
   sc.wave_length_d = 30;
-  const auto a = analyse(sc, render_10px());
+  const auto a = analyse(sc, render_10px(), GetParam());
   ASSERT_TRUE(a.image.determined) << dump(a);
   EXPECT_GE(a.agreement, 0.8) << dump(a);
   // Class of each side, away from the boundary (the truth window is 5 d wide).
@@ -125,17 +134,17 @@ TEST(ParticleSymmetry, WaveBesideGasIsPeriod2BesideAsynchronous) {
   }
 }
 
-TEST(ParticleSymmetry, WaveUnderASparseGasIsPeriod2) {
+TEST_P(BedWeight, WaveUnderASparseGasIsPeriod2) {
   auto sc = base_scene(st::GranularPart::kWave, st::GranularPart::kWave, 0);
   sc.gas_above = 40;  // one grain per diameter of cell length, flying 10-30 d up
-  const auto a = analyse(sc, render_10px());
+  const auto a = analyse(sc, render_10px(), GetParam());
   ASSERT_TRUE(a.image.determined) << dump(a);
   EXPECT_GE(fraction_of(a.truth.result, TemporalClass::kPeriod2), 0.9) << dump(a);
   EXPECT_GE(fraction_of(a.image, TemporalClass::kPeriod2), 0.8) << dump(a);
   EXPECT_GE(a.agreement, 0.8) << dump(a);
 }
 
-TEST(ParticleSymmetry, WaveThroughANoisyLitRenderIsPeriod2) {
+TEST_P(BedWeight, WaveThroughANoisyLitRenderIsPeriod2) {
   auto sc = base_scene(st::GranularPart::kWave, st::GranularPart::kWave, 0);
   sc.gas_above = 20;
   auto render = render_10px();
@@ -143,7 +152,7 @@ TEST(ParticleSymmetry, WaveThroughANoisyLitRenderIsPeriod2) {
   render.gradient_x = 0.25;   // uneven lighting across and up the cell
   render.gradient_z = 0.15;
   render.edge_px = 2;         // blurred grain edges
-  const auto a = analyse(sc, render);
+  const auto a = analyse(sc, render, GetParam());
   ASSERT_TRUE(a.image.determined) << dump(a);
   EXPECT_GE(fraction_of(a.image, TemporalClass::kPeriod2), 0.8) << dump(a);
   EXPECT_GE(a.agreement, 0.8) << dump(a);
@@ -153,11 +162,12 @@ TEST(ParticleSymmetry, WaveThroughANoisyLitRenderIsPeriod2) {
 // whole cell. >= 80 % of the columns period-2 from the images; the others within two
 // columns of a node (a column where the particles' f/2 line holds < half_line of
 // the power or the particles do not call it period-2) or undetermined.
-TEST(ParticleSymmetry, SharedRealWaveIsPeriod2) {
+TEST_P(BedWeight, SharedRealWaveIsPeriod2) {
   const auto path = st::shared_data("sim_uw_period2/uw_period2.h5");
   if (path.empty()) GTEST_SKIP() << "shared data sim_uw_period2/uw_period2.h5 is absent";
   sv::SymmetryOptions o;
   o.column_px = 10;
+  o.bed_line_density = GetParam();
   const auto a = ss::analyse_simulation(path.string(), ss::RenderOptions{}, o);
   ASSERT_TRUE(a.image.determined) << dump(a);
   const auto& img = a.image.columns;
@@ -180,9 +190,12 @@ TEST(ParticleSymmetry, SharedRealWaveIsPeriod2) {
   EXPECT_GE(static_cast<double>(p2) / nc, 0.8) << dump(a);
   EXPECT_GE(fraction_of(a.truth.result, TemporalClass::kPeriod2), 0.8) << dump(a);
   EXPECT_GE(a.agreement, 0.8) << dump(a);
-  std::printf("shared wave: %d of %d columns period-2 from images, agreement with particles %.2f\n", p2, nc,
-              a.agreement);
+  std::printf("shared wave (bed weight %s): %d of %d columns period-2 from images, agreement with particles %.2f\n",
+              GetParam() ? "line" : "coverage", p2, nc, a.agreement);
 }
+
+INSTANTIATE_TEST_SUITE_P(ParticleSymmetry, BedWeight, ::testing::Values(false, true),
+                         [](const ::testing::TestParamInfo<bool>& i) { return i.param ? "Line" : "Coverage"; });
 
 TEST(ParticleSymmetry, TruthWindowIsValidated) {
   ss::ParticleSymmetryOptions po;
@@ -199,10 +212,10 @@ TEST(ParticleSymmetry, TruthWindowIsValidated) {
 // threshold ("solid: brighter than Otsu's level") would count the empty box as solid
 // and the steel as empty (docs/fidelity.md section 14, a steel-only bed read as a
 // dense cluster filling the box). Steel alone must be judged like the mixture.
-TEST(ParticleSymmetry, SteelOnlyBouncingBedIsPeriod1ByImages) {
+TEST_P(BedWeight, SteelOnlyBouncingBedIsPeriod1ByImages) {
   auto sc = base_scene(st::GranularPart::kBounce, st::GranularPart::kBounce, 0);
   sc.box.steel_fraction = 1;
-  const auto a = analyse(sc, render_10px());
+  const auto a = analyse(sc, render_10px(), GetParam());
   ASSERT_TRUE(a.image.determined) << dump(a);
   EXPECT_TRUE(a.options.two_sided);
   EXPECT_GE(fraction_of(a.truth.result, TemporalClass::kPeriod1), 0.95) << dump(a);

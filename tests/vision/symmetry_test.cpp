@@ -536,6 +536,57 @@ TEST(SymmetryBed, DenseSurfaceIgnoresSparseGasAndHoles) {
   EXPECT_GT(worst, 4);
 }
 
+// A bed seen through a deep cell: disks at random positions (a Boolean model, as
+// grains at random depths project), a dense layer (line density tau = 4 grain
+// cross-sections per px of a row, coverage 1 - exp(-4) = 0.98) 0-40 px above the
+// base under a loose one (tau = 1.2, coverage 0.70) 40-80 px up. By the number of
+// grains the loose layer is 30 % as dense, below the dense-bed rule's half; by
+// coverage it is 71 % of the densest row, so the coverage-weighted bed takes it in
+// and its centre of mass rises towards the loose grains. Weighing rows by
+// -ln(1 - c) (bed_line_density) undoes the projection's saturation.
+TEST(SymmetryBed, LineDensityUndoesTheDepthProjection) {
+  const int w = 128, h = 140;
+  const double base = 130, r = 4;
+  std::mt19937_64 rng(test_seed(41));
+  std::uniform_real_distribution<double> u(0, 1);
+  std::vector<sv::Disk> disks;
+  const double area = kPi * r * r;
+  auto layer = [&](double z0, double z1, double tau) {
+    const int n = static_cast<int>(std::lround(tau / area * w * (z1 - z0)));
+    for (int i = 0; i < n; ++i) disks.push_back({u(rng) * w, base - (z0 + u(rng) * (z1 - z0)), r, 230});
+  };
+  layer(r, 40, 4);
+  layer(40, 80, 1.2);
+  sv::Image<std::uint8_t> img;
+  img.resize(w, h);
+  img.fill(20);
+  sv::draw_disks(img, disks, 1.0);
+  sv::Image<std::uint16_t> frame;
+  frame.resize(w, h);
+  for (std::size_t i = 0; i < img.size(); ++i) frame.data()[i] = img.data()[i];
+  sv::SymmetryOptions o;
+  o.fps = 1000;
+  o.column_px = w;
+  o.grain_px = 2 * r;
+  sv::SymmetryAnalyzer cov(o, w, h);
+  o.bed_line_density = true;
+  sv::SymmetryAnalyzer lin(o, w, h);
+  cov.add(frame.view(), 8, base);
+  lin.add(frame.view(), 8, base);
+  // The dense layer's centres lie uniformly in 4-40 px: its centre of mass is ~22 px
+  // (disks reach a radius above and below); its surface ~40 px (where the smoothed
+  // line density falls to half; the loose layer's disks blur the edge by a radius).
+  EXPECT_NEAR(lin.signals().bed_com_px[0], 22, 3) << "coverage-weighted: " << cov.signals().bed_com_px[0];
+  EXPECT_NEAR(lin.signals().bed_surface_px[0], 40, 6) << "coverage-weighted: " << cov.signals().bed_surface_px[0];
+  // Coverage: the loose layer counts as bed (surface near its top at ~80 px) and lifts
+  // the centre of mass by a third of the dense layer's height or more.
+  EXPECT_GT(cov.signals().bed_surface_px[0], 70);
+  EXPECT_GT(cov.signals().bed_com_px[0], 30) << "line-weighted: " << lin.signals().bed_com_px[0];
+  // bed_fill is the covered fraction's maximum with either weight.
+  EXPECT_FLOAT_EQ(lin.signals().bed_fill[0], cov.signals().bed_fill[0]);
+  EXPECT_GT(cov.signals().bed_fill[0], 0.95);
+}
+
 // Heights are in the box frame when the base row is given: the same bed on a base
 // 17.5 px higher gives the same bed signals.
 TEST(SymmetryBed, BaseRowGivesTheContainerFrame) {
