@@ -3,7 +3,8 @@
 // snapshots, compares per column (over the same 5 d windows and frames as
 // `shakelab symmetry`'s particle truth):
 //   image/coverage  the image's bed centre of mass as `symmetry` computes it (rows
-//                   weighed by the window's covered fraction c);
+//                   weighed by the window's covered fraction c; the lid masked);
+//   img/cov+lid     the same with the lid's rows left in the bed (before session 9);
 //   image/line      the same frames with rows weighed by -ln(1 - c)
 //                   (SymmetryOptions::bed_line_density);
 //   truth           the particle truth (centres of the dense bed);
@@ -94,10 +95,14 @@ int main(int argc, char** argv) {
     const double d_px = probe.camera().diameter_px;
     sv::SymmetryOptions o;
     o.column_px = std::max(1, static_cast<int>(std::lround(column_d * d_px)));
+    // Before: coverage, lid rows in the bed (as up to session 8); then coverage and
+    // line density with the lid masked.
+    const auto cov0 = ss::analyse_simulation(path, render, o, 5, {}, false);
     const auto cov = ss::analyse_simulation(path, render, o);
     sv::SymmetryOptions ol = o;
     ol.bed_line_density = true;
     const auto lin = ss::analyse_simulation(path, render, ol);
+    const auto lin0 = ss::analyse_simulation(path, render, ol, 5, {}, false);
     const auto& so = cov.options;  // as used (fps, f, grain, window)
     const int nc = cov.truth.columns;
     const std::int64_t nf = cov.truth.frames;
@@ -167,6 +172,7 @@ int main(int argc, char** argv) {
     std::vector<Signal> sig;
     sig.push_back({"image/coverage", cov.signals.bed_com_px, {}});
     sig.push_back({"image/line", lin.signals.bed_com_px, {}});
+    sig.push_back({"img/cov+lid", cov0.signals.bed_com_px, {}});
     sig.push_back({"truth", cov.truth.com_px, {}});
     sig.push_back({"truth/all", cov.truth.com_all_px, {}});
     sig.push_back(pl);
@@ -187,7 +193,7 @@ int main(int argc, char** argv) {
       }
       sv::segment_columns(s.cols, so.min_segment_columns);
     }
-    const auto& truth = sig[2];
+    const auto& truth = sig[3];
     std::printf("%s: %d columns of %.1f px, %lld frames, f = %.4f Hz, d = %.2f px, window %.1f px\n", path.c_str(), nc,
                 column_d * d_px, static_cast<long long>(nf), so.shake_hz, d_px, cov.truth.window_px);
     std::printf("agreement with the truth's classes (fraction of columns):");
@@ -196,8 +202,9 @@ int main(int argc, char** argv) {
       for (int c = 0; c < nc; ++c) same += s.cols[c].cls == truth.cols[c].cls;
       std::printf("  %s %.0f %%", s.name.c_str(), 100.0 * same / nc);
     }
-    std::printf("\n  (`symmetry`'s own agreement: coverage %.0f %%, line density %.0f %%)\n", 100 * cov.agreement,
-                100 * lin.agreement);
+    std::printf("\n  (`symmetry`'s own agreement, lid masked: coverage %.0f %%, line density %.0f %%; lid in the bed: "
+                "coverage %.0f %%, line density %.0f %%)\n",
+                100 * cov.agreement, 100 * lin.agreement, 100 * cov0.agreement, 100 * lin0.agreement);
     std::printf("per block: mean S(2tau) [f/2 fraction] of each signal; corr = mean per-column correlation with the "
                 "truth;\n  surfaces (mean px above base): image, parts/line; rel = particles' line density at the "
                 "image surface / its max (median)\n");
@@ -214,7 +221,7 @@ int main(int argc, char** argv) {
         std::printf("      %5.2f [%4.2f]", s2 / (b1 - b0), ph / (b1 - b0));
       }
       std::printf(" |");
-      for (int i : {0, 1, 3, 4, 5}) {
+      for (int i : {0, 1, 4, 5, 6}) {
         double cr = 0;
         for (int c = b0; c < b1; ++c) {
           for (std::int64_t t = 0; t < nf; ++t) {
@@ -241,7 +248,7 @@ int main(int argc, char** argv) {
       const int c = std::clamp(static_cast<int>(dump_x_d / column_d), 0, nc - 1);
       FILE* out = std::fopen(dump.c_str(), "w");
       if (!out) throw shakelab::Error("--dump '" + dump + "': cannot write");
-      std::fprintf(out, "frame,t_s,image_coverage,image_line,truth,truth_all,parts_line,parts_cover,image_surface,"
+      std::fprintf(out, "frame,t_s,image_coverage,image_line,image_coverage_lid,truth,truth_all,parts_line,parts_cover,image_surface,"
                         "parts_line_surface\n");
       for (std::int64_t t = 0; t < nf; ++t) {
         const std::size_t k = static_cast<std::size_t>(t) * nc + c;

@@ -38,6 +38,7 @@ struct PatternsOpts {
 // R - A sin(2 pi f t + phase)); NaN when neither is known.
 struct BaseTrack {
   std::vector<double> row;  // per source frame (simulation files)
+  std::vector<double> lid;  // the lid's inner face per source frame (simulation files)
   double fixed = std::nan(""), amp = 0, phase = 0, hz = 0, fps = 0, roi_y = 0, rest = std::nan("");
   vision::BaseSeriesBuilder* detect = nullptr;  // --follow-base: the base found in each frame
   double operator()(const vision::Frame& f) const {
@@ -48,6 +49,9 @@ struct BaseTrack {
     if (!row.empty())
       return f.index >= 0 && f.index < static_cast<std::int64_t>(row.size()) ? row[f.index] - roi_y : std::nan("");
     return fixed - amp * std::sin(2 * std::numbers::pi * hz * f.index / fps + phase) - roi_y;
+  }
+  double lid_row(const vision::Frame& f) const {
+    return f.index >= 0 && f.index < static_cast<std::int64_t>(lid.size()) ? lid[f.index] - roi_y : std::nan("");
   }
 };
 
@@ -226,7 +230,10 @@ void run_patterns(PatternsOpts o) {
   if (simulation) {
     sim::SimFile file(o.in.path);
     const sim::Camera cam = sim::make_camera(file.header(), o.in.render);
-    for (double z : file.box_z_m()) base.row.push_back(cam.row(z));
+    for (double z : file.box_z_m()) {
+      base.row.push_back(cam.row(z));
+      base.lid.push_back(cam.row(z + file.header().box_height_m));
+    }
     base.rest = cam.base_row_px - base.roi_y;
     o.a.patterns.diameter_px = cam.diameter_px;
     // The profile stops half a diameter below the lid (which moves with the base),
@@ -252,7 +259,7 @@ void run_patterns(PatternsOpts o) {
   double max_level = 1;
   const LoopResult loop = for_each_frame(*src, {"patterns", src->selected_count(), "frames", o.in.quiet},
                                          [&](const vision::Frame& f) {
-                                           an.add(f.pixels.view(), f.bit_depth, base(f));
+                                           an.add(f.pixels.view(), f.bit_depth, base(f), base.lid_row(f));
                                            cv::Mat m(f.height(), f.width(), CV_16U, const_cast<std::uint16_t*>(f.pixels.row(0)));
                                            cv::accumulate(m, sum);
                                            max_level = f.max_level();

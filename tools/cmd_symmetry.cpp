@@ -214,6 +214,7 @@ struct SimInput {
   std::unique_ptr<sim::SimFile> file;
   sim::Camera camera;
   std::vector<double> base_rows;  // per source frame; empty for a movie
+  std::vector<double> lid_rows;   // the lid's inner face, per source frame; empty for a movie
   InputOptions in;                // the input as analysed (ROI between the side walls)
   double d_px = 0;
 };
@@ -226,7 +227,10 @@ SimInput prepare_input(const SymmetryOpts& o, vision::SymmetryOptions& so) {
     s.file = std::make_unique<sim::SimFile>(o.in.path);
     s.camera = sim::make_camera(s.file->header(), o.in.render);
     const double roi_y = o.in.roi.empty() ? 0.0 : vision::parse_rect(o.in.roi, "--roi").y;
-    for (double z : s.file->box_z_m()) s.base_rows.push_back(s.camera.row(z) - roi_y);
+    for (double z : s.file->box_z_m()) {
+      s.base_rows.push_back(s.camera.row(z) - roi_y);
+      s.lid_rows.push_back(s.camera.row(z + s.file->header().box_height_m) - roi_y);
+    }
     if (!(s.d_px > 0)) s.d_px = s.camera.diameter_px;
     // Steel renders darker and glass lighter than the background; steel alone is dark
     // on grey too, which the one-sided threshold (solid = lighter) would invert.
@@ -281,8 +285,9 @@ void run_symmetry(const SymmetryOpts& o) {
   vision::OutputFile out(o.output);  // checks the directory before the long pass
   // The frame loop of each pass: progress bar and interrupt checks.
   const auto& base_rows = sim_in.base_rows;
+  const auto& lid_rows = sim_in.lid_rows;
   vision::BaseSeriesBuilder detected({});  // --follow-base: the base found in each frame of the last pass
-  const auto pass = [&o, &base_rows, &detected](vision::FrameSource& src, vision::SymmetryAnalyzer& a,
+  const auto pass = [&o, &base_rows, &lid_rows, &detected](vision::FrameSource& src, vision::SymmetryAnalyzer& a,
                                                 std::vector<std::int64_t>& frame_index, const std::string& label) {
     frame_index.clear();
     detected = vision::BaseSeriesBuilder({});
@@ -293,7 +298,8 @@ void run_symmetry(const SymmetryOpts& o) {
                detected.add(f, std::nan(""));
                base_row = detected.series().row_px.back();  // NaN where not found: that frame is lab-frame
              }
-             a.add(f.pixels.view(), f.bit_depth, base_row);
+             const double lid_row = known && !o.follow_base ? lid_rows[static_cast<std::size_t>(f.index)] : std::nan("");
+             a.add(f.pixels.view(), f.bit_depth, base_row, lid_row);
              frame_index.push_back(f.index);
              return true;
            }).complete;

@@ -211,7 +211,7 @@ std::pair<int, int> cell_columns_px(const Camera& camera, const SimHeader& heade
 
 SimulationSymmetry analyse_simulation(const std::string& path, const RenderOptions& render,
                                       vision::SymmetryOptions o, double bed_window_d,
-                                      const ParticleSymmetryOptions& po) {
+                                      const ParticleSymmetryOptions& po, bool mask_lid) {
   SimRenderer sr(path, render);
   const SimFile& file = sr.file();
   const Camera& cam = sr.camera();
@@ -237,7 +237,8 @@ SimulationSymmetry analyse_simulation(const std::string& path, const RenderOptio
     frame.resize(w, h);
     for (int y = 0; y < h; ++y)
       for (int x = 0; x < w; ++x) frame(x, y) = img(x0 + x, y);
-    a->add(frame.view(), 8, cam.row(file.box_z_m()[static_cast<std::size_t>(f)]));
+    const double zb = file.box_z_m()[static_cast<std::size_t>(f)];
+    a->add(frame.view(), 8, cam.row(zb), mask_lid ? cam.row(zb + file.header().box_height_m) : std::nan(""));
     index.push_back(f);
   }
   if (!a) throw Error("'" + path + "': no snapshots to analyse");

@@ -729,7 +729,11 @@ PatternAnalyzer::PatternAnalyzer(const PatternAnalysisOptions& options, int widt
     : opt_(options), symmetry_(checked(options), width, height), profiles_(profile_options(options), width, height) {}
 
 void PatternAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth, double base_row_px) {
-  symmetry_.add(frame, bit_depth, base_row_px);
+  add(frame, bit_depth, base_row_px, std::nan(""));
+}
+
+void PatternAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth, double base_row_px, double lid_row_px) {
+  symmetry_.add(frame, bit_depth, base_row_px, lid_row_px);
   const BinarizeOptions& bo = opt_.symmetry.binarize;
   const double full = static_cast<double>((1u << bit_depth) - 1u);
   // Levels from the analysed rows' histogram, as the symmetry analysis takes them.

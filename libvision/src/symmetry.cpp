@@ -365,6 +365,10 @@ std::pair<int, int> two_sided_band(const std::vector<std::uint64_t>& h) {
 }  // namespace
 
 void SymmetryAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth, double base_row_px) {
+  add(frame, bit_depth, base_row_px, std::nan(""));
+}
+
+void SymmetryAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth, double base_row_px, double lid_row_px) {
   auto& m = *impl_;
   if (frame.width() != m.width || frame.height() != m.height)
     throw Error("symmetry: frame " + std::to_string(m.sig.frames) + " is " + std::to_string(frame.width()) + "x" +
@@ -464,6 +468,10 @@ void SymmetryAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth, double
     if (std::isfinite(base_row_px)) ++m.base_frames;
     const double zb = std::isfinite(base_row_px) ? base_row_px - m.region.row_begin : static_cast<double>(rh);
     const int y_end = std::clamp(static_cast<int>(std::floor(zb - 1.5)) + 1, 0, rh);
+    // Rows from y_begin on lie below the lid (at least 1 px, clear of its soft edge).
+    const int y_begin = std::isfinite(lid_row_px)
+                            ? std::clamp(static_cast<int>(std::ceil(lid_row_px - m.region.row_begin + 0.5)), 0, y_end)
+                            : 0;
     const int g = m.grain_rows;
     // The window's solid-pixel count per row, kept as a running sum across columns
     // (add the column entering on the right, drop the one leaving on the left).
@@ -485,15 +493,15 @@ void SymmetryAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth, double
       // bed_fill is the covered fraction's maximum whichever weight the bed uses.
       double fill = -1;
       if (m.opt.bed_line_density) {
-        fill = detail::smoothed_max(m.phi.data(), y_end, g, m.prefix);
+        fill = detail::smoothed_max(m.phi.data() + y_begin, y_end - y_begin, g, m.prefix);
         // -ln(1 - c): grain cross-sections along the line of sight per px of the row
         // for randomly overlapping grains (Boolean model); a fully covered row says
         // only that there are at least ln(2 W) (c capped half a pixel below full).
         const double c_max = 1.0 - 0.5 * inv_w;
         for (int y = 0; y < y_end; ++y) m.phi[y] = -std::log1p(-std::min(m.phi[y], c_max));
       }
-      const detail::DenseBed bed =
-          detail::dense_bed(m.phi.data(), y_end, zb, g, m.grain, m.opt.dense_fraction, m.prefix, m.smooth);
+      const detail::DenseBed bed = detail::dense_bed(m.phi.data() + y_begin, y_end - y_begin, zb - y_begin, g, m.grain,
+                                                     m.opt.dense_fraction, m.prefix, m.smooth);
       const auto surface = static_cast<float>(bed.surface_px), com = static_cast<float>(bed.com_px);
       if (fill < 0) fill = bed.fill;
       m.sig.bed_surface_px.push_back(surface);

@@ -82,8 +82,10 @@ struct SimulationSymmetry {
   double agreement = 0;  // vision::class_agreement(image, truth.result)
   double diameter_px = 0;
 };
+// mask_lid: the lid's row is passed to the analyser (rows at and above it are not
+// bed); false only to compare with the analysis before the lid was masked.
 SimulationSymmetry analyse_simulation(const std::string& path, const RenderOptions& render,
                                       vision::SymmetryOptions symmetry, double bed_window_d = 5,
-                                      const ParticleSymmetryOptions& truth = {});
+                                      const ParticleSymmetryOptions& truth = {}, bool mask_lid = true);
 
 }  // namespace shakelab::sim

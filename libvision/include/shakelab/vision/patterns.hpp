@@ -226,6 +226,9 @@ class PatternAnalyzer {
   PatternAnalyzer(const PatternAnalysisOptions& options, int width, int height);
   // base_row_px: row of the base's top surface in this frame (NaN: not known).
   void add(ImageView<std::uint16_t> frame, int bit_depth, double base_row_px);
+  // The same with the lid's row (SymmetryAnalyzer::add: rows at and above it are not
+  // bed in the temporal classes' signals; NaN = not known).
+  void add(ImageView<std::uint16_t> frame, int bit_depth, double base_row_px, double lid_row_px);
   std::int64_t frames() const { return symmetry_.frames(); }
   const SymmetryAnalyzer& symmetry() const { return symmetry_; }
   ColumnProfiles profiles() const { return profiles_.result(); }

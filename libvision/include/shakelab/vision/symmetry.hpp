@@ -239,6 +239,11 @@ class SymmetryAnalyzer {
   // above the base, and rows below it are not bed. A base-plate detector or the
   // simulation file's box position supplies it.
   void add(ImageView<std::uint16_t> frame, int bit_depth, double base_row_px);
+  // The same, with the row of the container's lid (its inner face, continuous, NaN =
+  // not known or not in view) as well: rows at and above it (and 1 px of its soft
+  // edge) are not bed either. The lid is container, not grains; left in, a column
+  // whose grains are sparse would find its densest rows in the lid.
+  void add(ImageView<std::uint16_t> frame, int bit_depth, double base_row_px, double lid_row_px);
   std::int64_t frames() const;
   int columns() const;
   int row_bin_px() const;  // block height used
