@@ -95,6 +95,7 @@ int main(int argc, char** argv) {
     const double d_px = probe.camera().diameter_px;
     sv::SymmetryOptions o;
     o.column_px = std::max(1, static_cast<int>(std::lround(column_d * d_px)));
+    o.bed_line_density = false;
     // Before: coverage, lid rows in the bed (as up to session 8); then coverage and
     // line density with the lid masked.
     const auto cov0 = ss::analyse_simulation(path, render, o, 5, {}, false);

@@ -30,7 +30,7 @@ struct PatternsOpts {
   double diameter_px = 0;  // required for movies; simulation files: the camera's
   bool no_pictures = false;
   bool follow_base = false;
-  std::string bed_weight = "coverage";  // coverage | line (SymmetryOptions::bed_line_density)
+  std::string bed_weight = "line";  // line | coverage (SymmetryOptions::bed_line_density)
 };
 
 // Where the base is in each frame: a simulation file's box position through the
@@ -225,7 +225,7 @@ void run_patterns(PatternsOpts o) {
   if (!(so.shake_hz > 0)) so.shake_hz = src->info().drive_hz;
   so.validate();
   const auto roi = o.in.to_source_options().roi;
-  BaseTrack base{{}, o.base_row, o.base_amplitude_px, o.base_phase_rad, so.shake_hz, so.fps, roi ? double(roi->y) : 0.0, o.base_row};
+  BaseTrack base{{}, {}, o.base_row, o.base_amplitude_px, o.base_phase_rad, so.shake_hz, so.fps, roi ? double(roi->y) : 0.0, o.base_row};
   vision::MeanFlow flow;
   if (simulation) {
     sim::SimFile file(o.in.path);

@@ -37,7 +37,7 @@ struct SymmetryOpts {
   double truth_window_d = 5;  // particle truth window (diameters)
   bool two_sided = false, one_sided = false;
   bool follow_base = false;  // movies: the container frame from the base detected in each frame
-  std::string bed_weight = "coverage";  // coverage | line (SymmetryOptions::bed_line_density)
+  std::string bed_weight = "line";  // line | coverage (SymmetryOptions::bed_line_density)
 };
 
 cv::Scalar class_color(vision::TemporalClass c) {
