@@ -11,6 +11,7 @@
 #include "guard.hpp"
 #include "frame_loop.hpp"
 #include "shakelab/piv/field_io.hpp"
+#include "shakelab/sim/particle_symmetry.hpp"
 #include "shakelab/sim/sim_file.hpp"
 #include "shakelab/tools/plot.hpp"
 #include "shakelab/vision/base_io.hpp"
@@ -30,7 +31,7 @@ struct PatternsOpts {
   double diameter_px = 0;  // required for movies; simulation files: the camera's
   bool no_pictures = false;
   bool follow_base = false;
-  std::string bed_weight = "line";  // line | coverage (SymmetryOptions::bed_line_density)
+  std::string bed_weight = "auto";  // auto | line | coverage (SymmetryOptions::bed_line_density)
 };
 
 // Where the base is in each frame: a simulation file's box position through the
@@ -214,6 +215,7 @@ void run_patterns(PatternsOpts o) {
   auto& so = o.a.symmetry;
   so.binarize.method = vision::parse_threshold_method(o.method);
   so.bed_line_density = o.bed_weight == "line";
+  if (o.bed_weight == "auto" && simulation) so.bed_line_density = sim::bed_line_density_for(sim::SimFile(o.in.path).header());
   so.column_px = std::max(1, static_cast<int>(std::lround(o.column_d * o.a.patterns.diameter_px)));
   if (!o.rows.empty()) {
     const auto [a, b] = vision::parse_int_interval(o.rows, "--rows");
@@ -325,9 +327,10 @@ void add_patterns_command(CLI::App& app) {
   cmd->add_flag("--no-pictures", o->no_pictures, "Write only the HDF5 file");
   add_binarize_options(cmd, o->a.symmetry.binarize, o->method);
   cmd->add_option("--bed-weight", o->bed_weight,
-                  "How the temporal classes' bed signals weigh a row: coverage (its covered fraction c) or line "
-                  "(-ln(1 - c), the line-of-sight grain density through the cell's depth)")
-      ->capture_default_str()->check(CLI::IsMember({"coverage", "line"}));
+                  "How the temporal classes' bed signals weigh a row: coverage (its covered fraction c), line "
+                  "(-ln(1 - c), the line-of-sight grain density through the cell's depth), or auto (line for "
+                  "simulation files of cells at least 2 d deep, else coverage)")
+      ->capture_default_str()->check(CLI::IsMember({"auto", "coverage", "line"}));
   cmd->add_option("--dense-fraction", p.dense_fraction, "Peak mean solid fraction for a dense column")->capture_default_str();
   cmd->add_option("--inversion-depth", p.inversion_depth, "LS: 1 - min below peak / peak")->capture_default_str();
   cmd->add_option("--floating-fraction", p.floating_fraction, "LS: share of frames floating")->capture_default_str();

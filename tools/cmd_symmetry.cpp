@@ -37,7 +37,7 @@ struct SymmetryOpts {
   double truth_window_d = 5;  // particle truth window (diameters)
   bool two_sided = false, one_sided = false;
   bool follow_base = false;  // movies: the container frame from the base detected in each frame
-  std::string bed_weight = "line";  // line | coverage (SymmetryOptions::bed_line_density)
+  std::string bed_weight = "auto";  // auto | line | coverage (SymmetryOptions::bed_line_density)
 };
 
 cv::Scalar class_color(vision::TemporalClass c) {
@@ -243,7 +243,7 @@ SimInput prepare_input(const SymmetryOpts& o, vision::SymmetryOptions& so) {
     }
   }
   if (o.two_sided) so.two_sided = true;
-  so.bed_line_density = o.bed_weight == "line";
+  so.bed_line_density = o.bed_weight == "line" || (o.bed_weight == "auto" && s.file && sim::bed_line_density_for(s.file->header()));
   if (o.follow_base && s.file)
     throw Error("--follow-base: '" + o.in.path + "' is a simulation file, whose base position is recorded (used already)");
   if (o.column_d > 0) {
@@ -384,9 +384,10 @@ void add_symmetry_command(CLI::App& app) {
                   "Width over which a column's bed signals are gathered, particle diameters (with a known diameter)")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
   cmd->add_option("--bed-weight", o->bed_weight,
-                  "How the bed signals weigh a row: coverage (its covered fraction c) or line (-ln(1 - c), the "
-                  "line-of-sight grain density through the cell's depth)")
-      ->capture_default_str()->check(CLI::IsMember({"coverage", "line"}));
+                  "How the bed signals weigh a row: coverage (its covered fraction c), line (-ln(1 - c), the "
+                  "line-of-sight grain density through the cell's depth), or auto (line for simulation files of "
+                  "cells at least 2 d deep, else coverage)")
+      ->capture_default_str()->check(CLI::IsMember({"auto", "coverage", "line"}));
   cmd->add_option("--truth-window-d", o->truth_window_d,
                   "Simulation input: x window of the particle truth per column, particle diameters")
       ->capture_default_str()->check(CLI::NonNegativeNumber);

@@ -203,6 +203,10 @@ void write_particle_symmetry(vision::H5Writer& h5, const std::string& g, const P
                                               "image class (/symmetry/class) equals class here")}});
 }
 
+bool bed_line_density_for(const SimHeader& header) {
+  return header.particle_diameter_m > 0 && header.box_depth_m >= kLineDensityMinDepthD * header.particle_diameter_m;
+}
+
 std::pair<int, int> cell_columns_px(const Camera& camera, const SimHeader& header) {
   const int a = std::clamp(static_cast<int>(std::lround(camera.x0_px)), 0, camera.width_px);
   const int b = std::clamp(static_cast<int>(std::lround(camera.column(header.box_length_m))), a, camera.width_px);

@@ -568,7 +568,6 @@ TEST(SymmetryBed, LineDensityUndoesTheDepthProjection) {
   o.fps = 1000;
   o.column_px = w;
   o.grain_px = 2 * r;
-  o.bed_line_density = false;
   sv::SymmetryAnalyzer cov(o, w, h);
   o.bed_line_density = true;
   sv::SymmetryAnalyzer lin(o, w, h);

@@ -82,6 +82,13 @@ struct SimulationSymmetry {
   double agreement = 0;  // vision::class_agreement(image, truth.result)
   double diameter_px = 0;
 };
+// The bed weight for a simulation file's rendered frames: the line-of-sight density
+// (vision::SymmetryOptions::bed_line_density) where grains can lie behind one another
+// at random, i.e. a cell at least kLineDensityMinDepthD diameters deep (the study's
+// 5.5 d); the covered fraction for a thinner, quasi-2D cell.
+inline constexpr double kLineDensityMinDepthD = 2;
+bool bed_line_density_for(const SimHeader& header);
+
 // mask_lid: the lid's row is passed to the analyser (rows at and above it are not
 // bed); false only to compare with the analysis before the lid was masked.
 SimulationSymmetry analyse_simulation(const std::string& path, const RenderOptions& render,

@@ -82,17 +82,20 @@ struct SymmetryOptions {
   double grain_px = 0;
   double bed_window_px = 0;
   double dense_fraction = 0.5;
-  // How a bed row is weighed (docs/symmetry.md, "Bed signals"): true (the default
-  // since session 9, docs/fidelity.md section 16) = by -ln(1 - c), the number of grain cross-sections along the line of sight per px
+  // How a bed row is weighed (docs/symmetry.md, "Bed signals"): true = by -ln(1 - c), the number of grain cross-sections along the line of sight per px
   // of the row if grains overlap at random through the depth (Boolean model), with c
   // capped half a pixel below full (a fully covered row says only "at least
   // ln(2 W)" for a window W px wide). The depth-integrated picture saturates: grains
   // behind grains add no coverage, so a dense bed and the loose grains above it look
   // alike by coverage; the line density undoes that before the dense-bed rule and the
-  // centre of mass. false = by the window's covered (solid) fraction c of the row,
-  // as the picture shows it (before session 9). bed_fill stays the covered
-  // fraction's maximum either way.
-  bool bed_line_density = true;
+  // centre of mass. It assumes grains can lie behind one another at random: in a
+  // cell about one grain deep a row's coverage is already its density, and a regular
+  // monolayer's fully covered rows would outweigh its others. false (default) = by
+  // the window's covered (solid) fraction c of the row, as the picture shows it.
+  // `shakelab symmetry` and `patterns` choose true for simulation files of cells at
+  // least 2 d deep (sim::bed_line_density_for; docs/fidelity.md section 16).
+  // bed_fill stays the covered fraction's maximum either way.
+  bool bed_line_density = false;
   // Two-sided threshold for two species (steel darker, glass lighter than the
   // background): the background level is the mode of the region's histogram, and a
   // pixel is solid when it differs from it by more than the Otsu level of the
