@@ -275,5 +275,30 @@ TEST(ParticleSymmetryCli, SimulationInputReportsAgreementWithTheParticles) {
   EXPECT_EQ(h5.attr_string("/symmetry", "base_frame"), "box");
   EXPECT_EQ(h5.attr_string("/symmetry", "deciding_signal"), "bed_com_height_px");
   EXPECT_EQ(h5.attr_int("/symmetry", "two_sided"), 1);
+  // A 5.5 d deep cell: grains lie behind one another, so --bed-weight auto weighs
+  // rows by the line-of-sight density (docs/symmetry.md, "Bed signals").
+  EXPECT_EQ(h5.attr_string("/symmetry", "bed_weight"), "line");
   for (const auto& name : st::list_dir(dir)) EXPECT_EQ(name.find(".partial"), std::string::npos) << name;
+}
+
+// --bed-weight: the weight asked for is used and recorded; a bad value fails
+// naming the option, and a cell one grain deep gets the covered fraction.
+TEST(ParticleSymmetryCli, BedWeightIsChosenByDepthAndCanBeForced) {
+  const auto dir = st::scratch_dir();
+  const std::string sim = (dir / "bounce.h5").string(), out = (dir / "sym.h5").string();
+  auto sc = base_scene(st::GranularPart::kBounce, st::GranularPart::kBounce, 0);
+  st::write_granular_file(sim, sc);
+  auto r = st::run_cli({"symmetry", sim, "--render-width", "416", "--bed-weight", "coverage", "-o", out,
+                        "--no-pictures", "-q"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(sv::H5Reader(out).attr_string("/symmetry", "bed_weight"), "coverage");
+  r = st::run_cli({"symmetry", sim, "--bed-weight", "depth", "-o", out, "--no-pictures", "-q"});
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("--bed-weight"), std::string::npos) << r.output;
+  sc.box.depth_d = 1.2;  // a quasi-2D cell: a row's coverage is its density
+  const std::string thin = (dir / "thin.h5").string();
+  st::write_granular_file(thin, sc);
+  r = st::run_cli({"symmetry", thin, "--render-width", "416", "-o", out, "--no-pictures", "-q"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(sv::H5Reader(out).attr_string("/symmetry", "bed_weight"), "coverage");
 }
