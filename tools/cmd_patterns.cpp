@@ -11,6 +11,7 @@
 #include "guard.hpp"
 #include "frame_loop.hpp"
 #include "shakelab/piv/field_io.hpp"
+#include "shakelab/sim/particle_symmetry.hpp"
 #include "shakelab/sim/sim_file.hpp"
 #include "shakelab/tools/plot.hpp"
 #include "shakelab/vision/base_io.hpp"
@@ -30,6 +31,7 @@ struct PatternsOpts {
   double diameter_px = 0;  // required for movies; simulation files: the camera's
   bool no_pictures = false;
   bool follow_base = false;
+  std::string bed_weight = "auto";  // auto | line | coverage (SymmetryOptions::bed_line_density)
 };
 
 // Where the base is in each frame: a simulation file's box position through the
@@ -37,6 +39,7 @@ struct PatternsOpts {
 // R - A sin(2 pi f t + phase)); NaN when neither is known.
 struct BaseTrack {
   std::vector<double> row;  // per source frame (simulation files)
+  std::vector<double> lid;  // the lid's inner face per source frame (simulation files)
   double fixed = std::nan(""), amp = 0, phase = 0, hz = 0, fps = 0, roi_y = 0, rest = std::nan("");
   vision::BaseSeriesBuilder* detect = nullptr;  // --follow-base: the base found in each frame
   double operator()(const vision::Frame& f) const {
@@ -47,6 +50,9 @@ struct BaseTrack {
     if (!row.empty())
       return f.index >= 0 && f.index < static_cast<std::int64_t>(row.size()) ? row[f.index] - roi_y : std::nan("");
     return fixed - amp * std::sin(2 * std::numbers::pi * hz * f.index / fps + phase) - roi_y;
+  }
+  double lid_row(const vision::Frame& f) const {
+    return f.index >= 0 && f.index < static_cast<std::int64_t>(lid.size()) ? lid[f.index] - roi_y : std::nan("");
   }
 };
 
@@ -208,6 +214,8 @@ void run_patterns(PatternsOpts o) {
   o.a.patterns.validate();
   auto& so = o.a.symmetry;
   so.binarize.method = vision::parse_threshold_method(o.method);
+  so.bed_line_density = o.bed_weight == "line";
+  if (o.bed_weight == "auto" && simulation) so.bed_line_density = sim::bed_line_density_for(sim::SimFile(o.in.path).header());
   so.column_px = std::max(1, static_cast<int>(std::lround(o.column_d * o.a.patterns.diameter_px)));
   if (!o.rows.empty()) {
     const auto [a, b] = vision::parse_int_interval(o.rows, "--rows");
@@ -219,12 +227,15 @@ void run_patterns(PatternsOpts o) {
   if (!(so.shake_hz > 0)) so.shake_hz = src->info().drive_hz;
   so.validate();
   const auto roi = o.in.to_source_options().roi;
-  BaseTrack base{{}, o.base_row, o.base_amplitude_px, o.base_phase_rad, so.shake_hz, so.fps, roi ? double(roi->y) : 0.0, o.base_row};
+  BaseTrack base{{}, {}, o.base_row, o.base_amplitude_px, o.base_phase_rad, so.shake_hz, so.fps, roi ? double(roi->y) : 0.0, o.base_row};
   vision::MeanFlow flow;
   if (simulation) {
     sim::SimFile file(o.in.path);
     const sim::Camera cam = sim::make_camera(file.header(), o.in.render);
-    for (double z : file.box_z_m()) base.row.push_back(cam.row(z));
+    for (double z : file.box_z_m()) {
+      base.row.push_back(cam.row(z));
+      base.lid.push_back(cam.row(z + file.header().box_height_m));
+    }
     base.rest = cam.base_row_px - base.roi_y;
     o.a.patterns.diameter_px = cam.diameter_px;
     // The profile stops half a diameter below the lid (which moves with the base),
@@ -250,7 +261,7 @@ void run_patterns(PatternsOpts o) {
   double max_level = 1;
   const LoopResult loop = for_each_frame(*src, {"patterns", src->selected_count(), "frames", o.in.quiet},
                                          [&](const vision::Frame& f) {
-                                           an.add(f.pixels.view(), f.bit_depth, base(f));
+                                           an.add(f.pixels.view(), f.bit_depth, base(f), base.lid_row(f));
                                            cv::Mat m(f.height(), f.width(), CV_16U, const_cast<std::uint16_t*>(f.pixels.row(0)));
                                            cv::accumulate(m, sum);
                                            max_level = f.max_level();
@@ -315,6 +326,11 @@ void add_patterns_command(CLI::App& app) {
   cmd->add_option("--plot", o->plot, "Picture PNG (default: OUTPUT with .png)");
   cmd->add_flag("--no-pictures", o->no_pictures, "Write only the HDF5 file");
   add_binarize_options(cmd, o->a.symmetry.binarize, o->method);
+  cmd->add_option("--bed-weight", o->bed_weight,
+                  "How the temporal classes' bed signals weigh a row: coverage (its covered fraction c), line "
+                  "(-ln(1 - c), the line-of-sight grain density through the cell's depth), or auto (line for "
+                  "simulation files of cells at least 2 d deep, else coverage)")
+      ->capture_default_str()->check(CLI::IsMember({"auto", "coverage", "line"}));
   cmd->add_option("--dense-fraction", p.dense_fraction, "Peak mean solid fraction for a dense column")->capture_default_str();
   cmd->add_option("--inversion-depth", p.inversion_depth, "LS: 1 - min below peak / peak")->capture_default_str();
   cmd->add_option("--floating-fraction", p.floating_fraction, "LS: share of frames floating")->capture_default_str();

@@ -37,6 +37,7 @@ struct SymmetryOpts {
   double truth_window_d = 5;  // particle truth window (diameters)
   bool two_sided = false, one_sided = false;
   bool follow_base = false;  // movies: the container frame from the base detected in each frame
+  std::string bed_weight = "auto";  // auto | line | coverage (SymmetryOptions::bed_line_density)
 };
 
 cv::Scalar class_color(vision::TemporalClass c) {
@@ -213,6 +214,7 @@ struct SimInput {
   std::unique_ptr<sim::SimFile> file;
   sim::Camera camera;
   std::vector<double> base_rows;  // per source frame; empty for a movie
+  std::vector<double> lid_rows;   // the lid's inner face, per source frame; empty for a movie
   InputOptions in;                // the input as analysed (ROI between the side walls)
   double d_px = 0;
 };
@@ -225,7 +227,10 @@ SimInput prepare_input(const SymmetryOpts& o, vision::SymmetryOptions& so) {
     s.file = std::make_unique<sim::SimFile>(o.in.path);
     s.camera = sim::make_camera(s.file->header(), o.in.render);
     const double roi_y = o.in.roi.empty() ? 0.0 : vision::parse_rect(o.in.roi, "--roi").y;
-    for (double z : s.file->box_z_m()) s.base_rows.push_back(s.camera.row(z) - roi_y);
+    for (double z : s.file->box_z_m()) {
+      s.base_rows.push_back(s.camera.row(z) - roi_y);
+      s.lid_rows.push_back(s.camera.row(z + s.file->header().box_height_m) - roi_y);
+    }
     if (!(s.d_px > 0)) s.d_px = s.camera.diameter_px;
     // Steel renders darker and glass lighter than the background; steel alone is dark
     // on grey too, which the one-sided threshold (solid = lighter) would invert.
@@ -238,6 +243,7 @@ SimInput prepare_input(const SymmetryOpts& o, vision::SymmetryOptions& so) {
     }
   }
   if (o.two_sided) so.two_sided = true;
+  so.bed_line_density = o.bed_weight == "line" || (o.bed_weight == "auto" && s.file && sim::bed_line_density_for(s.file->header()));
   if (o.follow_base && s.file)
     throw Error("--follow-base: '" + o.in.path + "' is a simulation file, whose base position is recorded (used already)");
   if (o.column_d > 0) {
@@ -279,8 +285,9 @@ void run_symmetry(const SymmetryOpts& o) {
   vision::OutputFile out(o.output);  // checks the directory before the long pass
   // The frame loop of each pass: progress bar and interrupt checks.
   const auto& base_rows = sim_in.base_rows;
+  const auto& lid_rows = sim_in.lid_rows;
   vision::BaseSeriesBuilder detected({});  // --follow-base: the base found in each frame of the last pass
-  const auto pass = [&o, &base_rows, &detected](vision::FrameSource& src, vision::SymmetryAnalyzer& a,
+  const auto pass = [&o, &base_rows, &lid_rows, &detected](vision::FrameSource& src, vision::SymmetryAnalyzer& a,
                                                 std::vector<std::int64_t>& frame_index, const std::string& label) {
     frame_index.clear();
     detected = vision::BaseSeriesBuilder({});
@@ -291,7 +298,8 @@ void run_symmetry(const SymmetryOpts& o) {
                detected.add(f, std::nan(""));
                base_row = detected.series().row_px.back();  // NaN where not found: that frame is lab-frame
              }
-             a.add(f.pixels.view(), f.bit_depth, base_row);
+             const double lid_row = known && !o.follow_base ? lid_rows[static_cast<std::size_t>(f.index)] : std::nan("");
+             a.add(f.pixels.view(), f.bit_depth, base_row, lid_row);
              frame_index.push_back(f.index);
              return true;
            }).complete;
@@ -375,6 +383,11 @@ void add_symmetry_command(CLI::App& app) {
   cmd->add_option("--bed-window-d", o->bed_window_d,
                   "Width over which a column's bed signals are gathered, particle diameters (with a known diameter)")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
+  cmd->add_option("--bed-weight", o->bed_weight,
+                  "How the bed signals weigh a row: coverage (its covered fraction c), line (-ln(1 - c), the "
+                  "line-of-sight grain density through the cell's depth), or auto (line for simulation files of "
+                  "cells at least 2 d deep, else coverage)")
+      ->capture_default_str()->check(CLI::IsMember({"auto", "coverage", "line"}));
   cmd->add_option("--truth-window-d", o->truth_window_d,
                   "Simulation input: x window of the particle truth per column, particle diameters")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
