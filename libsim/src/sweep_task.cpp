@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <ctime>
 
+#include "shakelab/sim/particle_symmetry.hpp"
 #include "shakelab/sim/run.hpp"
 #include "shakelab/sim/run_file.hpp"
 #include "shakelab/sim/scene.hpp"
@@ -212,6 +213,9 @@ StationRun run_station(const SweepSpec& spec, const SweepTask& task, double gamm
     so.column_px = std::max(1, static_cast<int>(std::lround(2 * cam.diameter_px)));  // 2 d columns, as `patterns`
     so.fps = scene.frames_fps;
     so.shake_hz = scene.shake_hz();
+    // The bed weight `patterns` picks for this simulation's file (the line-of-sight density
+    // through a deep cell), so that a station's labels are those `patterns` gives its frames.
+    so.bed_line_density = bed_line_density_for(header);
     a.patterns.validate();
     so.validate();
     analyzer = std::make_unique<vision::PatternAnalyzer>(a, cam.width_px, cam.height_px);
@@ -236,7 +240,7 @@ StationRun run_station(const SweepSpec& spec, const SweepTask& task, double gamm
     const double box_z = s.box_z(t);
     renderer->render(xyz.data(), box_z, frame++, img8);
     std::copy(img8.data(), img8.data() + img8.size(), img16.data());
-    analyzer->add(img16.view(), 8, cam.row(box_z));
+    analyzer->add(img16.view(), 8, cam.row(box_z), cam.row(box_z + header.box_height_m));  // the lid's rows are not bed
   };
   if (cb.stop) rc.stop = cb.stop;
   StationRun out;
