@@ -5,6 +5,7 @@ pkgs=(build-essential cmake ninja-build pkg-config
       libopencv-dev libeigen3-dev libfftw3-dev libhdf5-dev zlib1g-dev
       libgtest-dev libbenchmark-dev libcli11-dev libtomlplusplus-dev
       libpng-dev libtiff-dev  # the light PNG and TIFF modules (libvision/media/png_module.cpp, tiff_module.cpp)
+      hdf5-tools  # h5dump, which the bench/ and docs/ scripts read results with
       slurm-wlm munge  # the one-node cluster of the sweep tests (scripts/slurm-local.sh)
       clang)           # the libFuzzer targets (tests/fuzz, issue 15)
 missing=()
