@@ -34,6 +34,136 @@ TEST(EventQueue, HeapMatchesLinearScan) {
   }
 }
 
+// The calendar queue (event_queue.hpp) against the linear scan and the heap: the
+// same top, tie for tie, after every update. The driver takes the top and moves it
+// later as the simulator does (so the calendar's buckets come due, its years end and
+// it rebuilds), and between those updates moves other particles anywhere: earlier
+// within the current bucket, across buckets, beyond the year, to +inf and back.
+struct QueueTrio {
+  CalendarQueue cal;
+  HeapQueue heap;
+  LinearQueue ref;
+  explicit QueueTrio(int n) {
+    cal.reset(n);
+    heap.reset(n);
+    ref.reset(n);
+  }
+  void set(int p, double t) {
+    cal.set(p, t);
+    heap.set(p, t);
+    ref.set(p, t);
+  }
+  ::testing::AssertionResult same(long k) const {
+    if (cal.top() != ref.top() || heap.top() != ref.top() || cal.top_time() != ref.top_time())
+      return ::testing::AssertionFailure() << "after " << k << " updates: calendar top " << cal.top() << " at "
+                                           << cal.top_time() << ", heap " << heap.top() << ", linear " << ref.top()
+                                           << " at " << ref.top_time();
+    return ::testing::AssertionSuccess();
+  }
+};
+
+TEST(EventQueue, CalendarMatchesLinearScanOnRandomUpdates) {
+  const int n = 257;
+  QueueTrio q(n);
+  const auto seed = test::test_seed(24);
+  std::mt19937_64 rng(seed);
+  std::uniform_int_distribution<int> pick(0, n - 1);
+  std::uniform_real_distribution<double> t(0, 1);
+  for (long k = 0; k < 40000; ++k) {
+    const int p = pick(rng);
+    // Coarse times make ties common; +inf a third of the time.
+    const double v = k % 3 ? std::floor(t(rng) * 16) / 16 : kInf;
+    q.set(p, v);
+    ASSERT_TRUE(q.same(k)) << "seed " << seed;
+  }
+}
+
+TEST(EventQueue, CalendarMatchesLinearScanLikeASimulation) {
+  const int n = 500;
+  QueueTrio q(n);
+  const auto seed = test::test_seed(25);
+  std::printf("seed %llu\n", static_cast<unsigned long long>(seed));
+  std::mt19937_64 rng(seed);
+  std::uniform_int_distribution<int> pick(0, n - 1);
+  std::uniform_real_distribution<double> u(0, 1);
+  std::exponential_distribution<double> gap(1.0);
+  long k = 0;
+  // The first predictions: every particle once (the calendar leaves heap-only mode).
+  for (int i = 0; i < n; ++i, ++k) {
+    q.set(i, gap(rng));
+    ASSERT_TRUE(q.same(k));
+  }
+  EXPECT_FALSE(q.cal.heap_only());
+  for (int step = 0; step < 200000; ++step) {
+    const int top = q.ref.top();
+    const double now = q.ref.top_time();
+    ASSERT_LT(now, kInf);
+    // The top moves on; the rate changes tenfold halfway (the width must adapt).
+    const double scale = step < 100000 ? 1.0 : 0.1;
+    const double r = u(rng);
+    double next = now + scale * gap(rng);
+    if (r < 0.02) next = now;                             // an event at once (a tie with the present)
+    else if (r < 0.03) next = now + 1e6;                  // far future: overflow
+    else if (r < 0.04) next = now + std::ldexp(1.0, -40);  // the same bucket, by round-off
+    q.set(top, next);
+    ASSERT_TRUE(q.same(k++)) << "seed " << seed << ", step " << step;
+    // A partner's event changes: anywhere at or after now (earlier, later, across
+    // buckets), sometimes to exactly another particle's time (a tie broken by index).
+    const int p = pick(rng);
+    const double s = u(rng);
+    double v = now + scale * 3 * u(rng);
+    if (s < 0.05) v = q.ref.time(pick(rng)) < kInf ? std::max(now, q.ref.time(pick(rng))) : now;
+    else if (s < 0.08) v = kInf;
+    else if (s < 0.10) v = now;
+    q.set(p, v);
+    ASSERT_TRUE(q.same(k++)) << "seed " << seed << ", step " << step;
+  }
+  // Years ended and an oversized bucket after the rate change forced rebuilds.
+  EXPECT_GT(q.cal.rebuilds(), 3);
+}
+
+TEST(EventQueue, CalendarAdversarialTimes) {
+  const int n = 64;
+  QueueTrio q(n);
+  long k = 0;
+  // All at one finite time (no width can be derived): ties broken by index only.
+  for (int i = n - 1; i >= 0; --i, ++k) {
+    q.set(i, 1.0);
+    ASSERT_TRUE(q.same(k));
+  }
+  for (int i = 0; i < n; ++i, ++k) {
+    q.set(q.ref.top(), 1.0);  // the same time again
+    ASSERT_TRUE(q.same(k));
+  }
+  // Spread out, then every particle to +inf (back to heap-only) and back to finite.
+  for (int i = 0; i < n; ++i, ++k) {
+    q.set(i, 1.0 + i * 0.01);
+    ASSERT_TRUE(q.same(k));
+  }
+  for (int i = 0; i < n; ++i, ++k) {
+    q.set(q.ref.top(), 2.0 + i * 0.01);
+    ASSERT_TRUE(q.same(k));
+  }
+  for (int i = 0; i < n; ++i, ++k) {
+    q.set(i, kInf);
+    ASSERT_TRUE(q.same(k));
+  }
+  for (int i = 0; i < 3 * n; ++i, ++k) {
+    q.set((i * 7) % n, i % 5 == 0 ? 1e300 : 3.0 + (i % 11) * 1e-3);
+    ASSERT_TRUE(q.same(k));
+  }
+  // Far-future events and times an ulp apart, across the end of the year.
+  for (int step = 0; step < 20000; ++step, ++k) {
+    const int top = q.ref.top();
+    const double now = q.ref.top_time();
+    const double next = step % 17 == 0 ? now * 4 : step % 5 == 0 ? std::nextafter(now, kInf) : now + 1e-3 * (step % 7);
+    q.set(top, next);
+    ASSERT_TRUE(q.same(k)) << "step " << step;
+    q.set((step * 13) % n, step % 3 ? std::nextafter(now, kInf) : now + 0.5);
+    ASSERT_TRUE(q.same(k)) << "step " << step;
+  }
+}
+
 struct Recorded {
   std::vector<std::pair<int, int>> pairs;
   std::vector<double> times;
@@ -59,6 +189,17 @@ TEST(EventQueue, SimulationWithHeapIsBitIdenticalToLinearScan) {
                                NeighborSearch::kCells, 9.81);
   const auto ra = record(a, 20000), rb = record(b, 20000);
   // Same predictions and the same total order of events: identical to the bit.
+  EXPECT_EQ(ra.pairs, rb.pairs);
+  EXPECT_EQ(ra.times, rb.times);
+}
+
+TEST(EventQueue, SimulationWithCalendarIsBitIdenticalToLinearScan) {
+  const ContactLaw law{0.9, 0.5, 0.2};
+  auto a = testing::make_fluid(300, 0.25, test::test_seed(22), false, law, QueueKind::kCalendar,
+                               NeighborSearch::kCells, 9.81);
+  auto b = testing::make_fluid(300, 0.25, test::test_seed(22), false, law, QueueKind::kLinear,
+                               NeighborSearch::kCells, 9.81);
+  const auto ra = record(a, 20000), rb = record(b, 20000);
   EXPECT_EQ(ra.pairs, rb.pairs);
   EXPECT_EQ(ra.times, rb.times);
 }

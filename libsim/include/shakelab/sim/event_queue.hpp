@@ -4,10 +4,11 @@
 // and runs are deterministic. Stale events are not removed from here: the
 // simulator checks the partner's collision counter when an entry comes due.
 //
-// Two implementations behind one narrow interface: an indexed 4-ary heap
-// (O(log N) update, O(1) top; Rapaport's complete-tree calendar in heap form) and
-// a linear scan (O(N) top), the obviously correct reference the heap is tested
-// against. Not thread-safe.
+// Three implementations behind one narrow interface: an indexed 4-ary heap
+// (O(log N) update, O(1) top; Rapaport's complete-tree calendar in heap form), a
+// calendar of time buckets (O(1) update, for large N) and a linear scan (O(N) top),
+// the obviously correct reference the others are tested against. All three give
+// the same top after any sequence of updates. Not thread-safe.
 #include <cstdint>
 #include <limits>
 #include <memory>
@@ -81,7 +82,84 @@ class LinearQueue final : public EventQueue {
   std::vector<double> t_;
 };
 
-enum class QueueKind { kHeap, kLinear };
+// A calendar queue (issue 14, fifth pass; Brown, Commun. ACM 31, 1220 (1988), in the
+// form of Paul, J. Comput. Phys. 221, 615 (2007) and Smallenburg's EDMD): the times
+// from base_ on are cut into nb_ buckets of width w_ (one "year"); a particle whose
+// time falls in a later bucket than the current one sits in that bucket's doubly
+// linked list (O(1) insert and removal, no order), one beyond the year (or at +inf)
+// in an overflow list, and the current bucket's particles in a small binary heap
+// ordered by (time, index). The bucket of a time is a monotone function of it, so
+// every listed particle is strictly later than every one in the small heap, and the
+// heap's top is the global (time, index) minimum: the same top as HeapQueue's, tie
+// for tie. When the small heap runs empty the next non-empty bucket is moved into
+// it; when the year is used up, or the heap grows large (rates changed), every
+// particle is re-bucketed with a width from the present times (O(N), once per year,
+// amortised by at least N updates between rebuilds). Until the first N updates after
+// reset() (the first predictions), and whenever no time is finite, all particles sit
+// in the heap (a plain heap, still exact).
+class CalendarQueue final : public EventQueue {
+ public:
+  // per_bucket: the mean number of events a bucket holds when it comes due; span:
+  // the year's length in mean times to a particle's next event.
+  explicit CalendarQueue(double per_bucket = 4.0, double span = 4.0) : per_bucket_(per_bucket), span_(span) {}
+  void reset(int n) override;
+  void set(int particle, double t) override;
+  int top() const override { return heap_.empty() ? 0 : heap_[0].id; }
+  double top_time() const override { return heap_.empty() ? std::numeric_limits<double>::infinity() : heap_[0].t; }
+  double time(int particle) const override { return e_[static_cast<std::size_t>(particle)].t; }
+  int likely_next() const override;
+  // Diagnostics (tests, benchmarks).
+  std::int64_t rebuilds() const { return rebuilds_; }
+  int bucket_count() const { return nb_; }
+  double bucket_width() const { return w_; }
+  int current_bucket() const { return cur_; }
+  int heap_size() const { return static_cast<int>(heap_.size()); }
+  bool heap_only() const { return heap_only_; }
+
+ private:
+  static constexpr int kInHeap = std::numeric_limits<int>::min();
+  // Per particle, 16 bytes: in a list, next (-1 at the end) and prev (the previous
+  // particle, or -(2 + bucket) at the head, so that a removal needs no bucket field);
+  // in the heap, prev = kInHeap and next = its place in heap_.
+  struct Entry {
+    double t;
+    int next, prev;
+  };
+  struct Node {
+    double t;
+    int id;
+  };
+  static bool less(const Node& a, const Node& b) { return (a.t < b.t) | ((a.t == b.t) & (a.id < b.id)); }
+  // Bucket of time t: nb_ (overflow) from year_end_ on and for +inf, else
+  // floor((t - base_) / w_) clamped to nb_ - 1; at most cur_ means the heap.
+  int bucket_of(double t) const {
+    if (!(t < year_end_)) return nb_;
+    const double x = (t - base_) * inv_w_;
+    if (x < static_cast<double>(cur_) + 1.0) return cur_;
+    return x >= static_cast<double>(nb_ - 1) ? nb_ - 1 : static_cast<int>(x);
+  }
+  void list_insert(int b, int p);
+  void list_remove(int p);
+  void heap_push(int p);
+  void heap_remove(int pos);
+  void heap_fix(int pos);  // after the key at pos changed
+  void sift_up(int pos);
+  void sift_down(int pos);
+  void settle();   // refills an empty heap from the next bucket, or rebuilds
+  void rebuild();  // re-buckets every particle around the earliest finite time
+  double per_bucket_, span_;
+  int n_ = 0, nb_ = 0, cur_ = 0;
+  double base_ = 0, w_ = 1, inv_w_ = 1, year_end_ = -std::numeric_limits<double>::infinity();
+  bool heap_only_ = true;
+  std::int64_t sets_since_rebuild_ = 0, rebuilds_ = 0;
+  std::vector<Entry> e_;     // by particle
+  std::vector<int> head_;    // first particle of bucket b (nb_ = overflow), -1 if empty
+  std::vector<Node> heap_;   // the current bucket, binary heap by (t, index)
+};
+
+// kAuto: the heap below Simulation's threshold (kCalendarMinParticles in
+// simulation.cpp), the calendar from there on; make_queue(kAuto) gives the heap.
+enum class QueueKind { kHeap, kLinear, kCalendar, kAuto };
 std::unique_ptr<EventQueue> make_queue(QueueKind kind);
 
 }  // namespace shakelab::sim
