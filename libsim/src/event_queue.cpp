@@ -206,11 +206,14 @@ void CalendarQueue::settle() {
     if (sets_since_rebuild_ >= n_ && !heap_.empty() && heap_[0].t < kInfTime) rebuild();
     return;
   }
-  while (heap_.empty()) {
-    if (++cur_ >= nb_) {
-      rebuild();
+  // The next bucket is moved in as soon as the heap holds only its top, so that the
+  // runner-up (likely_next(), for prefetching) is always in the heap.
+  while (heap_.size() < 2) {
+    if (cur_ + 1 >= nb_) {
+      if (heap_.empty()) rebuild();
       return;
     }
+    ++cur_;
     // The next bucket comes due: its particles move into the heap.
     int p = head_[static_cast<std::size_t>(cur_)];
     head_[static_cast<std::size_t>(cur_)] = -1;
@@ -277,13 +280,6 @@ int CalendarQueue::likely_next() const {
   if (n >= 2) {
     if (n == 2 || less(heap_[1], heap_[2])) return heap_[1].id;
     return heap_[2].id;
-  }
-  // The top is alone: the earliest of the next non-empty bucket (looking a few ahead).
-  for (int b = cur_ + 1; b < nb_ && b <= cur_ + 4; ++b) {
-    int p = head_[static_cast<std::size_t>(b)], best = -1, k = 0;
-    for (; p >= 0 && k < 8; p = e_[static_cast<std::size_t>(p)].next, ++k)
-      if (best < 0 || e_[static_cast<std::size_t>(p)].t < e_[static_cast<std::size_t>(best)].t) best = p;
-    if (best >= 0) return best;
   }
   return -1;
 }

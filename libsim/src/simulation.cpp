@@ -523,6 +523,7 @@ void Simulation::prefetch_next(int stage, int s) const {
     __builtin_prefetch(&p_[ss]);
     __builtin_prefetch(&pc_[ss]);
     __builtin_prefetch(&sc_[ss]);
+    queue_->prefetch(id_of(s), 0);
     return;
   }
   const Event& e = sc_[ss].cross.t <= sc_[ss].ev.t ? sc_[ss].cross : sc_[ss].ev;
@@ -559,6 +560,9 @@ void Simulation::process(int i) {
   if (next >= 0) prefetch_next(0, next);
   // Crossings first at equal times (the order is fixed, so runs stay deterministic).
   const Event e = sc_[ii].cross.t <= sc_[ii].ev.t ? sc_[ii].cross : sc_[ii].ev;
+  // The partner's queue entry is updated after the collision (the calendar's: 16 B
+  // by id, scattered over 1.6 MB at N = 10^5).
+  if (prefetch_ && e.kind == EventKind::kPair) queue_->prefetch(id_of(e.partner), 0);
   now_ = e.t;
   ++stats_.events;
   switch (e.kind) {
@@ -613,6 +617,7 @@ void Simulation::collide_pair(int i, int j) {
   ++b.count;
   ac.t_coll = bc.t_coll = now_;
   if (on_collision) on_collision({now_, id_of(i), id_of(j), tc, out});
+  if (prefetch_) queue_->prefetch(id_of(j), 1);  // its list neighbours, while i is predicted
   predict(i);
   predict(j);
 }

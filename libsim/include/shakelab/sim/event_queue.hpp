@@ -27,6 +27,10 @@ class EventQueue {
   // A particle whose entry is likely to be the top after the present top is
   // rescheduled (for prefetching only: no result depends on it); -1 if none.
   virtual int likely_next() const { return -1; }
+  // Hints that particle's entry is about to be updated (no result depends on them):
+  // stage 0 requests its own record, stage 1 (once that has arrived) what an update
+  // will touch besides.
+  virtual void prefetch(int /*particle*/, int /*stage*/) const {}
 };
 
 class HeapQueue final : public EventQueue {
@@ -108,6 +112,16 @@ class CalendarQueue final : public EventQueue {
   double top_time() const override { return heap_.empty() ? std::numeric_limits<double>::infinity() : heap_[0].t; }
   double time(int particle) const override { return e_[static_cast<std::size_t>(particle)].t; }
   int likely_next() const override;
+  // Stage 0: the particle's entry; stage 1: its list neighbours' (a removal writes them).
+  void prefetch(int particle, int stage) const override {
+    const Entry& e = e_[static_cast<std::size_t>(particle)];
+    if (stage == 0) {
+      __builtin_prefetch(&e);
+    } else if (e.prev != kInHeap) {
+      if (e.prev >= 0) __builtin_prefetch(&e_[static_cast<std::size_t>(e.prev)]);
+      if (e.next >= 0) __builtin_prefetch(&e_[static_cast<std::size_t>(e.next)]);
+    }
+  }
   // Diagnostics (tests, benchmarks).
   std::int64_t rebuilds() const { return rebuilds_; }
   int bucket_count() const { return nb_; }
