@@ -4,9 +4,10 @@
 // of the complete final state (every particle's r, v, w, t, counter, last collision
 // time and pending event, the time and the statistics), so that two builds can be
 // checked to process the same event sequence to the bit.
-//   build/release/bench/sim_event_hash N EVENTS [shuffled 0|1 [RESORT_EVERY]]
+//   build/release/bench/sim_event_hash N EVENTS [shuffled 0|1 [RESORT_EVERY [QUEUE]]]
 // (RESORT_EVERY: SystemConfig::resort_every_events, -1 = automatic, the default;
-// 0 = never. The hash does not depend on it.)
+// 0 = never. QUEUE: auto (the default), heap or calendar. The hash depends on
+// neither.)
 // or, for the study's three cases of sim_bench (rough, inelastic, TC model, vibrated;
 // fill and settle, then PERIODS drive periods):
 //   build/release/bench/sim_event_hash wave_gas|leidenfrost|convection PERIODS
@@ -79,7 +80,7 @@ int study(const std::string& which, int periods) {
 
 int main(int argc, char** argv) {
   if (argc < 3) {
-    std::fprintf(stderr, "usage: %s N EVENTS [shuffled 0|1 [RESORT_EVERY]]\n", argv[0]);
+    std::fprintf(stderr, "usage: %s N EVENTS [shuffled 0|1 [RESORT_EVERY [auto|heap|calendar]]]\n", argv[0]);
     return 2;
   }
   const std::string which = argv[1];
@@ -90,6 +91,15 @@ int main(int argc, char** argv) {
   const long long events = std::atoll(argv[2]);
   o.shuffled = argc > 3 && std::atoi(argv[3]) != 0;
   if (argc > 4) o.resort_every_events = std::atoll(argv[4]);
+  if (argc > 5) {
+    const std::string q = argv[5];
+    if (q == "heap") o.queue = QueueKind::kHeap;
+    else if (q == "calendar") o.queue = QueueKind::kCalendar;
+    else if (q != "auto") {
+      std::fprintf(stderr, "QUEUE = %s: expected auto, heap or calendar\n", argv[5]);
+      return 2;
+    }
+  }
   if (o.n < 8 || events < 1) {
     std::fprintf(stderr, "N = %s, EVENTS = %s: expected N >= 8 and EVENTS >= 1\n", argv[1], argv[2]);
     return 2;
