@@ -6,8 +6,7 @@
 // checked to process the same event sequence to the bit.
 //   build/release/bench/sim_event_hash N EVENTS [shuffled 0|1 [RESORT_EVERY [QUEUE]]]
 // (RESORT_EVERY: SystemConfig::resort_every_events, -1 = automatic, the default;
-// 0 = never. QUEUE: auto (the default), heap or calendar. The hash depends on
-// neither.)
+// 0 = never. QUEUE: calendar (the default) or heap. The hash depends on neither.)
 // or, for the study's three cases of sim_bench (rough, inelastic, TC model, vibrated;
 // fill and settle, then PERIODS drive periods):
 //   build/release/bench/sim_event_hash wave_gas|leidenfrost|convection PERIODS
@@ -80,7 +79,7 @@ int study(const std::string& which, int periods) {
 
 int main(int argc, char** argv) {
   if (argc < 3) {
-    std::fprintf(stderr, "usage: %s N EVENTS [shuffled 0|1 [RESORT_EVERY [auto|heap|calendar]]]\n", argv[0]);
+    std::fprintf(stderr, "usage: %s N EVENTS [shuffled 0|1 [RESORT_EVERY [calendar|heap]]]\n", argv[0]);
     return 2;
   }
   const std::string which = argv[1];
@@ -94,9 +93,8 @@ int main(int argc, char** argv) {
   if (argc > 5) {
     const std::string q = argv[5];
     if (q == "heap") o.queue = QueueKind::kHeap;
-    else if (q == "calendar") o.queue = QueueKind::kCalendar;
-    else if (q != "auto") {
-      std::fprintf(stderr, "QUEUE = %s: expected auto, heap or calendar\n", argv[5]);
+    else if (q != "calendar") {
+      std::fprintf(stderr, "QUEUE = %s: expected calendar or heap\n", argv[5]);
       return 2;
     }
   }

@@ -35,12 +35,6 @@ constexpr double kCellSlack = 1.0 + 1e-6;
 // N = 4 000, where everything is cached, faster at 10^5).
 constexpr std::size_t kPrefetchMinParticles = 16384;
 
-// From this many particles on QueueKind::kAuto is the calendar queue (issue 14, fifth
-// pass): the 4-ary heap's lower levels (16 B per particle) then miss the L2 cache at
-// every update, while a calendar update touches a few entries in O(1). Below, the
-// heap is cached and as fast (docs/benchmarks.md, "Event core, fifth pass").
-constexpr int kCalendarMinParticles = 16384;
-
 }  // namespace
 
 void SystemConfig::validate() const {
@@ -233,7 +227,6 @@ void Simulation::start(double t0) {
   if (overlaps > 0 || outside > 0)
     throw Error("initial configuration: " + std::to_string(overlaps) + " overlapping pairs, " +
                 std::to_string(outside) + " particles outside the box");
-  choose_queue();
   queue_->reset(size());
   started_ = true;
   init_resort();
@@ -811,17 +804,11 @@ void Simulation::set_state(const State& s) {
   id_.resize(p_.size());
   slot_.resize(p_.size());
   for (int i = 0; i < size(); ++i) id_[static_cast<std::size_t>(i)] = slot_[static_cast<std::size_t>(i)] = i;
-  choose_queue();
   queue_->reset(size());
   for (int i = 0; i < size(); ++i) schedule(i);
   started_ = true;
   init_resort();
   resort();
-}
-
-void Simulation::choose_queue() {
-  if (cfg_.queue == QueueKind::kAuto)
-    queue_ = make_queue(size() >= kCalendarMinParticles ? QueueKind::kCalendar : QueueKind::kHeap);
 }
 
 void Simulation::init_resort() {

@@ -171,9 +171,7 @@ class CalendarQueue final : public EventQueue {
   std::vector<Node> heap_;   // the current bucket, binary heap by (t, index)
 };
 
-// kAuto: the heap below Simulation's threshold (kCalendarMinParticles in
-// simulation.cpp), the calendar from there on; make_queue(kAuto) gives the heap.
-enum class QueueKind { kHeap, kLinear, kCalendar, kAuto };
+enum class QueueKind { kHeap, kLinear, kCalendar };
 std::unique_ptr<EventQueue> make_queue(QueueKind kind);
 
 }  // namespace shakelab::sim

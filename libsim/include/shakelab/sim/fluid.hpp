@@ -15,7 +15,7 @@ struct FluidOptions {
   bool periodic = true;
   ContactLaw law{};               // pairs and walls; default elastic and smooth
   double gravity_m_s2 = 0.0;
-  QueueKind queue = QueueKind::kAuto;
+  QueueKind queue = QueueKind::kCalendar;
   NeighborSearch search = NeighborSearch::kCells;
   std::int64_t resort_every_events = -1;  // SystemConfig::resort_every_events
   // Add the particles in a random order instead of lattice order: memory then holds

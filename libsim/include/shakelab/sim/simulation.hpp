@@ -57,9 +57,10 @@ struct SystemConfig {
   // wall_law. Separate so that their friction can differ from the base's (issue 10).
   std::optional<ContactLaw> front_back_law;
   double tc_s = 0.0;                       // TC model duration; 0 = off
-  // kAuto: the 4-ary heap for small N, the calendar queue for large N (the same
-  // event order either way: a run is bit-identical for every kind).
-  QueueKind queue = QueueKind::kAuto;
+  // The calendar queue (issue 14, fifth pass: faster than the heap at every N
+  // measured, 200 to 10^5); every kind gives the same event order, so a run is
+  // bit-identical for any of them.
+  QueueKind queue = QueueKind::kCalendar;
   NeighborSearch search = NeighborSearch::kCells;
   // Particles are re-sorted in memory in cell order every this many events, so that
   // the neighbours a prediction scans lie close together (issue 14). Invisible in
@@ -223,7 +224,6 @@ class Simulation {
   // the cell lists; changes nothing that any result depends on.
   void resort();
   void init_resort();  // resort_every_ from the config and the particle count
-  void choose_queue();  // for QueueKind::kAuto, by the particle count
   void process(int i);
   // Prefetches slot s's state and events (stage 0), then its partner and the cells its
   // prediction scans (stage 1, once the state is in the cache).
