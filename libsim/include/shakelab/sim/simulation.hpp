@@ -57,7 +57,10 @@ struct SystemConfig {
   // wall_law. Separate so that their friction can differ from the base's (issue 10).
   std::optional<ContactLaw> front_back_law;
   double tc_s = 0.0;                       // TC model duration; 0 = off
-  QueueKind queue = QueueKind::kHeap;
+  // The calendar queue (issue 14, fifth pass: faster than the heap at every N
+  // measured, 200 to 10^5); every kind gives the same event order, so a run is
+  // bit-identical for any of them.
+  QueueKind queue = QueueKind::kCalendar;
   NeighborSearch search = NeighborSearch::kCells;
   // Particles are re-sorted in memory in cell order every this many events, so that
   // the neighbours a prediction scans lie close together (issue 14). Invisible in
