@@ -181,27 +181,22 @@ Recorded record(Simulation& sim, int collisions) {
   return r;
 }
 
-TEST(EventQueue, SimulationWithHeapIsBitIdenticalToLinearScan) {
+// The same fluid driven through `kind` and through the linear scan: the same predictions
+// and the same total order of events, so identical to the bit.
+void expect_bit_identical_to_linear_scan(QueueKind kind) {
   const ContactLaw law{0.9, 0.5, 0.2};
-  auto a = testing::make_fluid(300, 0.25, test::test_seed(22), false, law, QueueKind::kHeap,
-                               NeighborSearch::kCells, 9.81);
+  auto a = testing::make_fluid(300, 0.25, test::test_seed(22), false, law, kind, NeighborSearch::kCells, 9.81);
   auto b = testing::make_fluid(300, 0.25, test::test_seed(22), false, law, QueueKind::kLinear,
                                NeighborSearch::kCells, 9.81);
   const auto ra = record(a, 20000), rb = record(b, 20000);
-  // Same predictions and the same total order of events: identical to the bit.
   EXPECT_EQ(ra.pairs, rb.pairs);
   EXPECT_EQ(ra.times, rb.times);
 }
 
+TEST(EventQueue, SimulationWithHeapIsBitIdenticalToLinearScan) { expect_bit_identical_to_linear_scan(QueueKind::kHeap); }
+
 TEST(EventQueue, SimulationWithCalendarIsBitIdenticalToLinearScan) {
-  const ContactLaw law{0.9, 0.5, 0.2};
-  auto a = testing::make_fluid(300, 0.25, test::test_seed(22), false, law, QueueKind::kCalendar,
-                               NeighborSearch::kCells, 9.81);
-  auto b = testing::make_fluid(300, 0.25, test::test_seed(22), false, law, QueueKind::kLinear,
-                               NeighborSearch::kCells, 9.81);
-  const auto ra = record(a, 20000), rb = record(b, 20000);
-  EXPECT_EQ(ra.pairs, rb.pairs);
-  EXPECT_EQ(ra.times, rb.times);
+  expect_bit_identical_to_linear_scan(QueueKind::kCalendar);
 }
 
 TEST(NeighborSearch, CellsMatchBruteForce) {
