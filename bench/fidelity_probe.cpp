@@ -112,6 +112,9 @@ int main(int argc, char** argv) try {
                   ", --window " + std::to_string(W) + ")");
   }
   Runner& run = *runner;
+  // Events before this process started (a resumed run's count goes on from the
+  // checkpoint's): the cost line divides only this segment's events by its wall time.
+  const long long events_at_start = static_cast<long long>(run.sim().stats().events);
   const double d = scene.diameter_m, L = scene.length_d * d;
   const int nbin = std::max(1, static_cast<int>(std::lround(scene.length_d / 5.0)));
   std::vector<std::vector<double>> h(static_cast<std::size_t>(nbin));  // CoM height per bin per frame
@@ -260,8 +263,9 @@ int main(int argc, char** argv) try {
   std::printf("scene %s  drive %s  Gamma %.3g  f_end %.4g Hz  N %d  periods %lld  window %lld x %d phases\n",
               scene_path.c_str(), scene.drive_label().c_str(), scene.sweep ? scene.sweep_to_gamma : scene.gamma, f_end,
               run.sim().size(), static_cast<long long>(P), static_cast<long long>(W), nph);
-  std::printf("cost: wall %.1f s, %lld events, %.3g events/s, TC fraction %.3f\n", wall_s,
-              static_cast<long long>(st.events), static_cast<double>(st.events) / wall_s,
+  const long long segment_events = static_cast<long long>(st.events) - events_at_start;
+  std::printf("cost: wall %.1f s, %lld events (%lld in all), %.3g events/s, TC fraction %.3f\n", wall_s, segment_events,
+              static_cast<long long>(st.events), static_cast<double>(segment_events) / wall_s,
               static_cast<double>(st.tc_collisions) / static_cast<double>(st.pair_collisions + st.wall_collisions));
   std::printf("window means: delta_x %.3f  delta_z %.3f  E_s/E_g phase0 %.3f  cycle %.3f (ratio of cycle means %.3f, "
               "by phase %.2f-%.2f)\n",
