@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <numbers>
+#include <optional>
 #include <opencv2/imgproc.hpp>
 
 #include "common.hpp"
@@ -31,7 +32,7 @@ struct PatternsOpts {
   double diameter_px = 0;  // required for movies; simulation files: the camera's
   bool no_pictures = false;
   bool follow_base = false;
-  std::string bed_weight = "auto";  // auto | line | coverage (SymmetryOptions::bed_line_density)
+  BedWeightOptions bed_weight;  // --bed-weight, --cell-depth-d (SymmetryOptions::bed_line_density)
 };
 
 // Where the base is in each frame: a simulation file's box position through the
@@ -214,8 +215,10 @@ void run_patterns(PatternsOpts o) {
   o.a.patterns.validate();
   auto& so = o.a.symmetry;
   so.binarize.method = vision::parse_threshold_method(o.method);
-  so.bed_line_density = o.bed_weight == "line";
-  if (o.bed_weight == "auto" && simulation) so.bed_line_density = sim::bed_line_density_for(sim::SimFile(o.in.path).header());
+  std::optional<sim::SimHeader> header;
+  if (simulation) header = sim::SimFile(o.in.path).header();
+  const BedWeightChoice bed_weight = choose_bed_weight(o.bed_weight, header ? &*header : nullptr, o.in.path);
+  so.bed_line_density = bed_weight.line_density;
   so.column_px = std::max(1, static_cast<int>(std::lround(o.column_d * o.a.patterns.diameter_px)));
   if (!o.rows.empty()) {
     const auto [a, b] = vision::parse_int_interval(o.rows, "--rows");
@@ -285,6 +288,7 @@ void run_patterns(PatternsOpts o) {
     vision::H5Writer h5(out.temp_path().string());
     h5.write_provenance(provenance_for(*src));
     vision::write_patterns(h5, r, prof, o.a.patterns, summary);
+    write_bed_weight_attrs(h5, "/patterns", bed_weight);
     h5.close();
   }
   const std::string plot = !o.plot.empty() ? o.plot : (o.no_pictures ? "" : side_output_path("patterns", "--plot", o.output));
@@ -326,11 +330,7 @@ void add_patterns_command(CLI::App& app) {
   cmd->add_option("--plot", o->plot, "Picture PNG (default: OUTPUT with .png)");
   cmd->add_flag("--no-pictures", o->no_pictures, "Write only the HDF5 file");
   add_binarize_options(cmd, o->a.symmetry.binarize, o->method);
-  cmd->add_option("--bed-weight", o->bed_weight,
-                  "How the temporal classes' bed signals weigh a row: coverage (its covered fraction c), line "
-                  "(-ln(1 - c), the line-of-sight grain density through the cell's depth), or auto (line for "
-                  "simulation files of cells at least 2 d deep, else coverage)")
-      ->capture_default_str()->check(CLI::IsMember({"auto", "coverage", "line"}));
+  add_bed_weight_options(cmd, o->bed_weight, "the temporal classes' bed signals");
   cmd->add_option("--dense-fraction", p.dense_fraction, "Peak mean solid fraction for a dense column")->capture_default_str();
   cmd->add_option("--inversion-depth", p.inversion_depth, "LS: 1 - min below peak / peak")->capture_default_str();
   cmd->add_option("--floating-fraction", p.floating_fraction, "LS: share of frames floating")->capture_default_str();

@@ -37,7 +37,7 @@ struct SymmetryOpts {
   double truth_window_d = 5;  // particle truth window (diameters)
   bool two_sided = false, one_sided = false;
   bool follow_base = false;  // movies: the container frame from the base detected in each frame
-  std::string bed_weight = "auto";  // auto | line | coverage (SymmetryOptions::bed_line_density)
+  BedWeightOptions bed_weight;  // --bed-weight, --cell-depth-d (SymmetryOptions::bed_line_density)
 };
 
 cv::Scalar class_color(vision::TemporalClass c) {
@@ -217,6 +217,7 @@ struct SimInput {
   std::vector<double> lid_rows;   // the lid's inner face, per source frame; empty for a movie
   InputOptions in;                // the input as analysed (ROI between the side walls)
   double d_px = 0;
+  BedWeightChoice bed_weight;
 };
 
 SimInput prepare_input(const SymmetryOpts& o, vision::SymmetryOptions& so) {
@@ -243,7 +244,8 @@ SimInput prepare_input(const SymmetryOpts& o, vision::SymmetryOptions& so) {
     }
   }
   if (o.two_sided) so.two_sided = true;
-  so.bed_line_density = o.bed_weight == "line" || (o.bed_weight == "auto" && s.file && sim::bed_line_density_for(s.file->header()));
+  s.bed_weight = choose_bed_weight(o.bed_weight, s.file ? &s.file->header() : nullptr, o.in.path);
+  so.bed_line_density = s.bed_weight.line_density;
   if (o.follow_base && s.file)
     throw Error("--follow-base: '" + o.in.path + "' is a simulation file, whose base position is recorded (used already)");
   if (o.column_d > 0) {
@@ -334,6 +336,7 @@ void run_symmetry(const SymmetryOpts& o) {
     vision::write_symmetry(h5, r, run.analyzer->signals(), run.frame_index, run.options,
                            {d_px, summary, run.complete, run.source->frames_lost(), run.analyzer->row_bin_px(), sim_in.in.roi});
     vision::write_bed_measures(h5, "/symmetry", r, run.analyzer->signals(), run.options, !base_rows.empty() || o.follow_base);
+    write_bed_weight_attrs(h5, "/symmetry", sim_in.bed_weight);
     truth_line = write_truth(h5, o, sim_in, run);
     h5.close();
   }
@@ -383,11 +386,7 @@ void add_symmetry_command(CLI::App& app) {
   cmd->add_option("--bed-window-d", o->bed_window_d,
                   "Width over which a column's bed signals are gathered, particle diameters (with a known diameter)")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
-  cmd->add_option("--bed-weight", o->bed_weight,
-                  "How the bed signals weigh a row: coverage (its covered fraction c), line (-ln(1 - c), the "
-                  "line-of-sight grain density through the cell's depth), or auto (line for simulation files of "
-                  "cells at least 2 d deep, else coverage)")
-      ->capture_default_str()->check(CLI::IsMember({"auto", "coverage", "line"}));
+  add_bed_weight_options(cmd, o->bed_weight, "the bed signals");
   cmd->add_option("--truth-window-d", o->truth_window_d,
                   "Simulation input: x window of the particle truth per column, particle diameters")
       ->capture_default_str()->check(CLI::NonNegativeNumber);

@@ -1,10 +1,14 @@
 #include "common.hpp"
 
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 
 #include "guard.hpp"
 #include "shakelab/vision/parse.hpp"
+#include "shakelab/sim/particle_symmetry.hpp"
+#include "shakelab/vision/symmetry.hpp"
 
 namespace shakelab::tools {
 namespace {
@@ -161,6 +165,55 @@ std::string sibling(const std::string& path, const std::string& suffix) {
     if (stem.empty()) stem = "frames";
   }
   return (p.parent_path() / (stem + suffix)).string();
+}
+
+void add_bed_weight_options(CLI::App* cmd, BedWeightOptions& opt, const std::string& signals) {
+  cmd->add_option("--bed-weight", opt.weight,
+                  "How " + signals + " weigh a row: coverage (its covered fraction c), line (-ln(1 - c), the "
+                  "line-of-sight grain density through the cell's depth), or auto (line for cells at least 2 d "
+                  "deep: a simulation file's recorded depth, a movie's --cell-depth-d; else coverage)")
+      ->capture_default_str()->check(CLI::IsMember({"auto", "coverage", "line"}));
+  cmd->add_option("--cell-depth-d", opt.cell_depth_d,
+                  "Depth of the cell (front to back), particle diameters, for --bed-weight auto on a movie: footage "
+                  "of a deep cell (the study's Hele-Shaw cell is 5.5 d) should give it, else a movie is weighed by "
+                  "coverage; simulation files: the recorded depth (a value differing by more than 1 % is refused)");
+}
+
+BedWeightChoice choose_bed_weight(const BedWeightOptions& opt, const sim::SimHeader* header, const std::string& path) {
+  BedWeightChoice c;
+  if (!opt.cell_depth_d.empty()) {
+    const std::string& t = opt.cell_depth_d;
+    char* end = nullptr;
+    const double d = std::strtod(t.c_str(), &end);
+    if (end == t.c_str() || *end != '\0' || !std::isfinite(d) || !(d > 0))
+      throw Error("--cell-depth-d '" + t + "': expected the cell's depth in particle diameters, a positive finite "
+                  "number (e.g. 5.5)");
+    c.cell_depth_d = d;
+    c.depth_source = "given";
+  }
+  if (header) {
+    const double recorded = sim::cell_depth_d(*header);
+    if (c.depth_source == "given" && !(std::abs(c.cell_depth_d - recorded) <= 0.01 * recorded)) {
+      char rec[32];
+      std::snprintf(rec, sizeof rec, "%.6g", recorded);
+      throw Error("--cell-depth-d " + opt.cell_depth_d + " disagrees with the cell depth recorded in '" + path +
+                  "', " + rec + " d (more than 1 % apart): leave the option out for a simulation file");
+    }
+    c.cell_depth_d = recorded;
+    c.depth_source = std::isfinite(recorded) ? "simulation file" : "";
+  }
+  c.line_density = opt.weight == "line" ||
+                   (opt.weight == "auto" && vision::bed_line_density_for_depth(c.cell_depth_d));
+  return c;
+}
+
+void write_bed_weight_attrs(vision::H5Writer& h5, const std::string& g, const BedWeightChoice& c) {
+  vision::Attrs a{{"bed_weight", std::string(c.line_density ? "line" : "coverage")}};
+  if (std::isfinite(c.cell_depth_d)) {
+    a.push_back({"cell_depth_d", c.cell_depth_d});
+    a.push_back({"cell_depth_source", c.depth_source});
+  }
+  h5.set_attrs(g, a);
 }
 
 }  // namespace shakelab::tools

@@ -2,6 +2,7 @@
 // Pieces every shakelab subcommand shares: the input options (movie, frame range,
 // ROI, rate), opening the input, and provenance for output files.
 #include <CLI/CLI.hpp>
+#include <cmath>
 #include <memory>
 #include <string>
 
@@ -35,6 +36,28 @@ void add_input_options(CLI::App* cmd, InputOptions& opt, bool positional_optiona
 // The renderer's settings as --render-... options, in their own help group.
 void add_render_options(CLI::App* cmd, sim::RenderOptions& opt);
 void add_binarize_options(CLI::App* cmd, vision::BinarizeOptions& opt, std::string& method);
+
+// --bed-weight auto|line|coverage and --cell-depth-d of `symmetry` and `patterns`
+// (docs/symmetry.md, "Bed signals"): how the bed signals weigh a row
+// (vision::SymmetryOptions::bed_line_density).
+struct BedWeightOptions {
+  std::string weight = "auto";
+  std::string cell_depth_d;  // as typed; "" = not given
+};
+struct BedWeightChoice {
+  bool line_density = false;
+  double cell_depth_d = std::nan("");  // the depth auto decides by; NaN = unknown
+  std::string depth_source;            // "given", "simulation file" or "" (unknown)
+};
+void add_bed_weight_options(CLI::App* cmd, BedWeightOptions& opt, const std::string& signals);
+// header: the simulation file's, null for a movie. auto takes line where the cell is
+// at least vision::kLineDensityMinDepthD diameters deep: a simulation file's recorded
+// depth, a movie's --cell-depth-d; coverage for a movie without one. Throws naming
+// --cell-depth-d for a value that is not a positive finite number, or that differs
+// from a simulation file's depth by more than 1 %.
+BedWeightChoice choose_bed_weight(const BedWeightOptions& opt, const sim::SimHeader* header, const std::string& path);
+// bed_weight (and cell_depth_d, cell_depth_source where the depth is known) on group g.
+void write_bed_weight_attrs(vision::H5Writer& h5, const std::string& g, const BedWeightChoice& c);
 
 // Opens the input. Movies, image sequences and HDF5 stacks are read directly, and a
 // simulation file (HDF5 with /sim/species) is rendered on the fly (sim::RenderedSource);

@@ -203,9 +203,11 @@ void write_particle_symmetry(vision::H5Writer& h5, const std::string& g, const P
                                               "image class (/symmetry/class) equals class here")}});
 }
 
-bool bed_line_density_for(const SimHeader& header) {
-  return header.particle_diameter_m > 0 && header.box_depth_m >= kLineDensityMinDepthD * header.particle_diameter_m;
+double cell_depth_d(const SimHeader& header) {
+  return header.particle_diameter_m > 0 ? header.box_depth_m / header.particle_diameter_m : std::nan("");
 }
+
+bool bed_line_density_for(const SimHeader& header) { return vision::bed_line_density_for_depth(cell_depth_d(header)); }
 
 std::pair<int, int> cell_columns_px(const Camera& camera, const SimHeader& header) {
   const int a = std::clamp(static_cast<int>(std::lround(camera.x0_px)), 0, camera.width_px);

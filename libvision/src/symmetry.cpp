@@ -987,4 +987,8 @@ SymmetryResult SymmetryAnalyzer::finish() const {
   return r;
 }
 
+bool bed_line_density_for_depth(double depth_d) {
+  return std::isfinite(depth_d) && depth_d >= kLineDensityMinDepthD;
+}
+
 }  // namespace shakelab::vision

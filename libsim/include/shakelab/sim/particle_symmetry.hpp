@@ -82,11 +82,12 @@ struct SimulationSymmetry {
   double agreement = 0;  // vision::class_agreement(image, truth.result)
   double diameter_px = 0;
 };
-// The bed weight for a simulation file's rendered frames: the line-of-sight density
-// (vision::SymmetryOptions::bed_line_density) where grains can lie behind one another
-// at random, i.e. a cell at least kLineDensityMinDepthD diameters deep (the study's
-// 5.5 d); the covered fraction for a thinner, quasi-2D cell.
-inline constexpr double kLineDensityMinDepthD = 2;
+// The bed weight for a simulation file's rendered frames: vision::
+// bed_line_density_for_depth of the cell's depth in particle diameters,
+// box_depth_m / particle_diameter_m (false where the diameter is not positive).
+inline constexpr double kLineDensityMinDepthD = vision::kLineDensityMinDepthD;
+// The cell's depth in particle diameters; NaN where the header's diameter is not positive.
+double cell_depth_d(const SimHeader& header);
 bool bed_line_density_for(const SimHeader& header);
 
 // mask_lid: the lid's row is passed to the analyser (rows at and above it are not

@@ -92,8 +92,9 @@ struct SymmetryOptions {
   // cell about one grain deep a row's coverage is already its density, and a regular
   // monolayer's fully covered rows would outweigh its others. false (default) = by
   // the window's covered (solid) fraction c of the row, as the picture shows it.
-  // `shakelab symmetry` and `patterns` choose true for simulation files of cells at
-  // least 2 d deep (sim::bed_line_density_for; docs/fidelity.md section 16).
+  // `shakelab symmetry` and `patterns` choose true for cells at least 2 d deep: a
+  // simulation file's recorded depth, a movie's --cell-depth-d
+  // (bed_line_density_for_depth; docs/fidelity.md section 16).
   // bed_fill stays the covered fraction's maximum either way.
   bool bed_line_density = false;
   // Two-sided threshold for two species (steel darker, glass lighter than the
@@ -119,6 +120,15 @@ struct SymmetryOptions {
   // Throws shakelab::Error naming the field (CLI spelling where there is one).
   void validate() const;
 };
+
+// The bed weight a cell's depth calls for (SymmetryOptions::bed_line_density): true
+// (the line-of-sight density) where grains can lie behind one another at random, i.e.
+// a cell at least kLineDensityMinDepthD particle diameters deep (the study's Hele-Shaw
+// cell is 5.5 d); false (the covered fraction) for a thinner, quasi-2D cell and for an
+// unknown depth (NaN or not positive). The one rule for simulation files (the header's
+// depth, sim::bed_line_density_for) and movies (--cell-depth-d); docs/fidelity.md 16.
+inline constexpr double kLineDensityMinDepthD = 2;
+bool bed_line_density_for_depth(double depth_d);
 
 // The time signals, frame-major: value [frame * columns + column].
 struct ColumnSignals {
