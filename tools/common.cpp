@@ -176,12 +176,13 @@ void add_bed_weight_options(CLI::App* cmd, BedWeightOptions& opt, const std::str
   cmd->add_option("--cell-depth-d", opt.cell_depth_d,
                   "Depth of the cell (front to back), particle diameters, for --bed-weight auto on a movie: footage "
                   "of a deep cell (the study's Hele-Shaw cell is 5.5 d) should give it, else a movie is weighed by "
-                  "coverage; simulation files: the recorded depth (a value differing by more than 1 % is refused)");
+                  "coverage; simulation files: the recorded depth (a value differing by more than 1 % is refused)")
+      ->type_name("D")->each([&opt](const std::string&) { opt.cell_depth_given = true; });
 }
 
 BedWeightChoice choose_bed_weight(const BedWeightOptions& opt, const sim::SimHeader* header, const std::string& path) {
   BedWeightChoice c;
-  if (!opt.cell_depth_d.empty()) {
+  if (opt.cell_depth_given || !opt.cell_depth_d.empty()) {
     const std::string& t = opt.cell_depth_d;
     char* end = nullptr;
     const double d = std::strtod(t.c_str(), &end);

@@ -42,7 +42,8 @@ void add_binarize_options(CLI::App* cmd, vision::BinarizeOptions& opt, std::stri
 // (vision::SymmetryOptions::bed_line_density).
 struct BedWeightOptions {
   std::string weight = "auto";
-  std::string cell_depth_d;  // as typed; "" = not given
+  std::string cell_depth_d;  // as typed
+  bool cell_depth_given = false;  // an empty value is given, and refused
 };
 struct BedWeightChoice {
   bool line_density = false;

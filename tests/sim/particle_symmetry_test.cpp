@@ -302,3 +302,135 @@ TEST(ParticleSymmetryCli, BedWeightIsChosenByDepthAndCanBeForced) {
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_EQ(sv::H5Reader(out).attr_string("/symmetry", "bed_weight"), "coverage");
 }
+
+// --cell-depth-d (docs/symmetry.md, "Bed signals"): a movie rendered from a 5.5 d
+// deep cell, analysed in the container frame (--follow-base) with its depth given,
+// is weighed by the line-of-sight density under --bed-weight auto as the simulation
+// file it was rendered from is, and gets the same classes; given 1 d it is weighed
+// by coverage, and without the option too (as before the option existed).
+TEST(ParticleSymmetryCli, MovieOfADeepCellIsWeighedByItsGivenDepth) {
+  const auto dir = st::scratch_dir();
+  const std::string sim = (dir / "wave.h5").string(), movie = (dir / "wave_movie.h5").string();
+  auto sc = base_scene(st::GranularPart::kGas, st::GranularPart::kWave, 10);
+  sc.wave_length_d = 30;
+  st::write_granular_file(sim, sc);
+  auto r = st::run_cli({"render", sim, "--render-width", "416", "-o", movie, "-q"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string from_sim = (dir / "sim_sym.h5").string();
+  r = st::run_cli({"symmetry", sim, "--render-width", "416", "--column-d", "1", "-o", from_sim, "--no-pictures", "-q"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  std::printf("simulation file: %s", r.output.c_str());
+  sv::H5Reader hs(from_sim);
+  ASSERT_EQ(hs.attr_string("/symmetry", "bed_weight"), "line");
+  EXPECT_DOUBLE_EQ(hs.attr_double("/symmetry", "cell_depth_d"), 5.5);
+  EXPECT_EQ(hs.attr_string("/symmetry", "cell_depth_source"), "simulation file");
+  const auto sim_class = hs.read<std::int8_t>("/symmetry/class");
+  // The movie as an experiment's footage: the cell between the walls (x 8..408 px),
+  // 10 px grains, steel and glass on grey, the drive given, the base found per frame.
+  const auto movie_run = [&](const std::string& out, std::vector<std::string> extra) {
+    std::vector<std::string> args{"symmetry", movie, "--roi", "8,0,400," + std::to_string(sv::H5Reader(movie).dims("/frames")[1]),
+                                  "--particle-diameter-px", "10", "--column-d", "1", "--two-sided", "--shake-hz", "20",
+                                  "--follow-base", "-o", out, "--no-pictures", "-q"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return st::run_cli(args);
+  };
+  const std::string deep = (dir / "deep.h5").string(), thin = (dir / "thin.h5").string(),
+                    none = (dir / "none.h5").string(), line = (dir / "line.h5").string();
+  r = movie_run(deep, {"--cell-depth-d", "5.5"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  std::printf("movie, --cell-depth-d 5.5: %s", r.output.c_str());
+  sv::H5Reader hd(deep);
+  EXPECT_EQ(hd.attr_string("/symmetry", "bed_weight"), "line");
+  EXPECT_DOUBLE_EQ(hd.attr_double("/symmetry", "cell_depth_d"), 5.5);
+  EXPECT_EQ(hd.attr_string("/symmetry", "cell_depth_source"), "given");
+  // The same classes as the simulation file's, column by column, but for at most one
+  // column at the gas-wave boundary (x = 10 d): there the class turns on the base row
+  // to a fraction of a px, detected in each frame here and recorded in the simulation
+  // file (which also masks the lid).
+  const auto movie_class = hd.read<std::int8_t>("/symmetry/class");
+  ASSERT_EQ(movie_class.size(), sim_class.size());
+  int differ = 0;
+  for (std::size_t c = 0; c < sim_class.size(); ++c) {
+    differ += movie_class[c] != sim_class[c];
+    if (std::abs(c + 0.5 - 10) > 1.5) EXPECT_EQ(movie_class[c], sim_class[c]) << "column " << c;
+  }
+  EXPECT_LE(differ, 1);
+  std::printf("classes of the movie (line weight) differ from the simulation file's in %d of %zu columns\n", differ,
+              sim_class.size());
+  r = movie_run(line, {"--bed-weight", "line"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(sv::H5Reader(line).read<float>("/symmetry/signals/bed_com_height_px"),
+            hd.read<float>("/symmetry/signals/bed_com_height_px"));
+  r = movie_run(thin, {"--cell-depth-d", "1"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  std::printf("movie, --cell-depth-d 1: %s", r.output.c_str());
+  sv::H5Reader ht(thin);
+  EXPECT_EQ(ht.attr_string("/symmetry", "bed_weight"), "coverage");
+  EXPECT_DOUBLE_EQ(ht.attr_double("/symmetry", "cell_depth_d"), 1.0);
+  {
+    const auto thin_class = ht.read<std::int8_t>("/symmetry/class");
+    int d = 0;
+    for (std::size_t c = 0; c < sim_class.size(); ++c) d += thin_class[c] != sim_class[c];
+    std::printf("classes of the movie (coverage weight) differ from the simulation file's in %d columns\n", d);
+  }
+  // The weight reaches the bed signals: coverage and line differ.
+  EXPECT_NE(ht.read<float>("/symmetry/signals/bed_com_height_px"), hd.read<float>("/symmetry/signals/bed_com_height_px"));
+  r = movie_run(none, {});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  sv::H5Reader hn(none);
+  EXPECT_EQ(hn.attr_string("/symmetry", "bed_weight"), "coverage");
+  EXPECT_FALSE(hn.has_attr("/symmetry", "cell_depth_d"));
+  EXPECT_EQ(hn.read<float>("/symmetry/signals/bed_com_height_px"), ht.read<float>("/symmetry/signals/bed_com_height_px"));
+}
+
+// --cell-depth-d is checked before any frame is read: a value that is not a positive
+// finite number is refused naming the option and the value, and so is one that
+// disagrees with a simulation file's recorded depth (naming both); one within 1 % of
+// it is taken (the recorded depth is used). `patterns` takes the same option and
+// records the weight and the depth on /patterns.
+TEST(ParticleSymmetryCli, CellDepthIsCheckedAndRecordedByPatterns) {
+  const auto dir = st::scratch_dir();
+  const std::string sim = (dir / "bounce.h5").string(), movie = (dir / "bounce_movie.h5").string(),
+                    out = (dir / "out.h5").string();
+  st::write_granular_file(sim, base_scene(st::GranularPart::kBounce, st::GranularPart::kBounce, 0));
+  for (const std::string cmd : {"symmetry", "patterns"}) {
+    for (const std::string bad : {"0", "-2", "nan", "inf", "5.5d", ""}) {
+      const auto r = st::run_cli({cmd, sim, "--cell-depth-d", bad, "-o", out, "--no-pictures", "-q"});
+      EXPECT_NE(r.exit_code, 0) << cmd << " " << bad;
+      EXPECT_NE(r.output.find("--cell-depth-d"), std::string::npos) << r.output;
+      if (!bad.empty()) EXPECT_NE(r.output.find("'" + bad + "'"), std::string::npos) << r.output;
+    }
+    const auto r = st::run_cli({cmd, sim, "--cell-depth-d", "3", "-o", out, "--no-pictures", "-q"});
+    EXPECT_NE(r.exit_code, 0);
+    EXPECT_NE(r.output.find("--cell-depth-d 3 disagrees"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("5.5 d"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find(sim), std::string::npos) << r.output;
+  }
+  // 5.52 is within 1 % of 5.5: the file's depth is used and recorded.
+  auto r = st::run_cli({"patterns", sim, "--render-width", "416", "--cell-depth-d", "5.52", "-o", out, "--no-pictures",
+                        "-q"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  {
+    sv::H5Reader h5(out);
+    EXPECT_EQ(h5.attr_string("/patterns", "bed_weight"), "line");
+    EXPECT_DOUBLE_EQ(h5.attr_double("/patterns", "cell_depth_d"), 5.5);
+    EXPECT_EQ(h5.attr_string("/patterns", "cell_depth_source"), "simulation file");
+  }
+  r = st::run_cli({"render", sim, "--render-width", "416", "-o", movie, "-q"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  for (const std::string depth : {"5.5", "1"}) {
+    r = st::run_cli({"patterns", movie, "--particle-diameter-px", "10", "--follow-base", "--shake-hz", "20",
+                     "--cell-depth-d", depth, "-o", out, "--no-pictures", "-q"});
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    sv::H5Reader h5(out);
+    EXPECT_EQ(h5.attr_string("/patterns", "bed_weight"), depth == "1" ? "coverage" : "line");
+    EXPECT_DOUBLE_EQ(h5.attr_double("/patterns", "cell_depth_d"), std::stod(depth));
+    EXPECT_EQ(h5.attr_string("/patterns", "cell_depth_source"), "given");
+  }
+  r = st::run_cli({"patterns", movie, "--particle-diameter-px", "10", "--follow-base", "--shake-hz", "20", "-o", out,
+                   "--no-pictures", "-q"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  sv::H5Reader h5(out);
+  EXPECT_EQ(h5.attr_string("/patterns", "bed_weight"), "coverage");
+  EXPECT_FALSE(h5.has_attr("/patterns", "cell_depth_d"));
+}
