@@ -352,7 +352,9 @@ TEST(ParticleSymmetryCli, MovieOfADeepCellIsWeighedByItsGivenDepth) {
   int differ = 0;
   for (std::size_t c = 0; c < sim_class.size(); ++c) {
     differ += movie_class[c] != sim_class[c];
-    if (std::abs(c + 0.5 - 10) > 1.5) EXPECT_EQ(movie_class[c], sim_class[c]) << "column " << c;
+    if (std::abs(c + 0.5 - 10) > 1.5) {
+      EXPECT_EQ(movie_class[c], sim_class[c]) << "column " << c;
+    }
   }
   EXPECT_LE(differ, 1);
   std::printf("classes of the movie (line weight) differ from the simulation file's in %d of %zu columns\n", differ,
@@ -398,7 +400,9 @@ TEST(ParticleSymmetryCli, CellDepthIsCheckedAndRecordedByPatterns) {
       const auto r = st::run_cli({cmd, sim, "--cell-depth-d", bad, "-o", out, "--no-pictures", "-q"});
       EXPECT_NE(r.exit_code, 0) << cmd << " " << bad;
       EXPECT_NE(r.output.find("--cell-depth-d"), std::string::npos) << r.output;
-      if (!bad.empty()) EXPECT_NE(r.output.find("'" + bad + "'"), std::string::npos) << r.output;
+      if (!bad.empty()) {
+        EXPECT_NE(r.output.find("'" + bad + "'"), std::string::npos) << r.output;
+      }
     }
     const auto r = st::run_cli({cmd, sim, "--cell-depth-d", "3", "-o", out, "--no-pictures", "-q"});
     EXPECT_NE(r.exit_code, 0);
