@@ -118,14 +118,17 @@ std::vector<std::uint64_t> fast_histogram(ImageView<std::uint16_t> image, int bi
   return out;
 }
 
-double smoothed_max(const double* phi, int n, int g, std::vector<double>& prefix) {
+double smooth_rows(const double* phi, int n, int g, std::vector<double>& prefix, std::vector<double>& smooth) {
   prefix.resize(static_cast<std::size_t>(n) + 1);
+  smooth.resize(static_cast<std::size_t>(n));
   prefix[0] = 0;
   for (int y = 0; y < n; ++y) prefix[y + 1] = prefix[y] + phi[y];
+  // Smoothed over g rows (zero outside [0, n): nothing below the base).
   double best = 0;
   for (int y = 0; y < n; ++y) {
     const int a = std::max(y - g / 2, 0), b = std::min(y - g / 2 + g, n);
-    best = std::max(best, (prefix[b] - prefix[a]) / g);
+    smooth[y] = (prefix[b] - prefix[a]) / g;
+    best = std::max(best, smooth[y]);
   }
   return best;
 }
@@ -133,17 +136,7 @@ double smoothed_max(const double* phi, int n, int g, std::vector<double>& prefix
 DenseBed dense_bed(const double* phi, int n, double zb, int g, double grain, double dense_fraction,
                    std::vector<double>& prefix, std::vector<double>& smooth) {
   DenseBed out;
-  prefix.resize(static_cast<std::size_t>(n) + 1);
-  smooth.resize(static_cast<std::size_t>(n));
-  prefix[0] = 0;
-  for (int y = 0; y < n; ++y) prefix[y + 1] = prefix[y] + phi[y];
-  // Smoothed over g rows (zero outside [0, n): nothing below the base).
-  double fill = 0;
-  for (int y = 0; y < n; ++y) {
-    const int a = std::max(y - g / 2, 0), b = std::min(y - g / 2 + g, n);
-    smooth[y] = (prefix[b] - prefix[a]) / g;
-    fill = std::max(fill, smooth[y]);
-  }
+  const double fill = smooth_rows(phi, n, g, prefix, smooth);
   out.fill = fill;
   if (!(fill > 0)) return out;
   const double half = dense_fraction * fill;
@@ -493,7 +486,7 @@ void SymmetryAnalyzer::add(ImageView<std::uint16_t> frame, int bit_depth, double
       // bed_fill is the covered fraction's maximum whichever weight the bed uses.
       double fill = -1;
       if (m.opt.bed_line_density) {
-        fill = detail::smoothed_max(m.phi.data() + y_begin, y_end - y_begin, g, m.prefix);
+        fill = detail::smooth_rows(m.phi.data() + y_begin, y_end - y_begin, g, m.prefix, m.smooth);
         // -ln(1 - c): grain cross-sections along the line of sight per px of the row
         // for randomly overlapping grains (Boolean model); a fully covered row says
         // only that there are at least ln(2 W) (c capped half a pixel below full).

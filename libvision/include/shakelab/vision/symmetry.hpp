@@ -309,8 +309,9 @@ struct DenseBed {
 };
 DenseBed dense_bed(const double* phi, int n, double zb, int g, double grain, double dense_fraction,
                    std::vector<double>& prefix, std::vector<double>& smooth);
-// max over y of phi smoothed over g rows, as dense_bed's fill.
-double smoothed_max(const double* phi, int n, int g, std::vector<double>& prefix);
+// phi smoothed over g rows into smooth (zero outside [0, n)); returns its maximum,
+// dense_bed's fill. prefix and smooth are scratch (resized).
+double smooth_rows(const double* phi, int n, int g, std::vector<double>& prefix, std::vector<double>& smooth);
 }  // namespace detail
 
 }  // namespace shakelab::vision
