@@ -193,9 +193,9 @@ void PivFileWriter::append(const VectorField& f, std::int64_t frame_a, std::int6
     }
     const vision::Attrs frame_units{{"units", std::string("frame number in source")}};
     a.frame_a = std::make_unique<vision::H5Appender<std::int64_t>>(h5_, "/piv/frame_a", std::vector<hsize_t>{},
-                                                                   frame_units, 1024);
+                                                                   frame_units, 16, std::int64_t{-1});
     a.frame_b = std::make_unique<vision::H5Appender<std::int64_t>>(h5_, "/piv/frame_b", std::vector<hsize_t>{},
-                                                                   frame_units, 1024);
+                                                                   frame_units, 16, std::int64_t{-1});
     for (const auto d : derived_) {
       if (d == DerivedQuantity::kVorticity)
         a.derived.push_back(std::make_unique<F>(h5_, "/piv/vorticity", rec,
@@ -236,9 +236,21 @@ void PivFileWriter::append(const VectorField& f, std::int64_t frame_a, std::int6
   }
   a.frame_a->append(&frame_a);
   a.frame_b->append(&frame_b);
+  h5_.flush_if_due();  // after the whole pair: a flush never splits one
   mean_.add(f);
   frame_a_.push_back(frame_a);
   frame_b_.push_back(frame_b);
+}
+
+void PivFileWriter::close_appenders() {
+  if (!app_) return;
+  auto& a = *app_;
+  for (auto* f : {a.u.get(), a.v.get(), a.pr.get(), a.um.get(), a.vm.get(), a.ud.get(), a.vd.get()})
+    if (f) f->close();
+  for (auto& f : a.derived) f->close();
+  a.flag->close();
+  a.frame_a->close();
+  a.frame_b->close();
 }
 
 void PivFileWriter::set_attributes(const vision::Attrs& attrs) {
@@ -248,6 +260,7 @@ void PivFileWriter::set_attributes(const vision::Attrs& attrs) {
 
 void PivFileWriter::finish() {
   SHAKELAB_ASSERT(pairs() > 0);
+  close_appenders();
   const VectorField& like = mean_.last();
   const std::vector<hsize_t> dims{static_cast<hsize_t>(like.ny), static_cast<hsize_t>(like.nx)};
   const auto m = mean_.mean();

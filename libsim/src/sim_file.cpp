@@ -321,14 +321,15 @@ void SimFileWriter::begin_snapshots(std::int64_t n, double fps, std::int64_t fir
     a.push_back({"units", std::string(units)});
     return a;
   };
-  // Scalars in chunks of 256 snapshots, particle records 4 per chunk (a few MiB
-  // for thousands of particles): appends stay cheap and a partial file readable.
+  // Particle records 4 per chunk (a few MiB for thousands of particles), and the
+  // scalars 4 per chunk too: H5Appender writes whole chunks only, so equal chunks keep
+  // a killed run's partial file with as many times as positions.
   snap_t_ = std::make_unique<vision::H5Appender<double>>(h5_, "/sim/snapshots/time_s", std::vector<hsize_t>{},
-                                                         vision::Attrs{{"units", std::string("s")}}, 256);
+                                                         vision::Attrs{{"units", std::string("s")}}, 4);
   snap_z_ = std::make_unique<vision::H5Appender<double>>(
       h5_, "/sim/snapshots/box_z_m", std::vector<hsize_t>{},
       vision::Attrs{{"units", std::string("m")}, {"definition", std::string("base height z_box(t), bi-parabolic")}},
-      256);
+      4);
   snap_r_ = std::make_unique<vision::H5Appender<float>>(h5_, "/sim/snapshots/position_m", rec, attrs("m"), 4);
   if (sets.velocity)
     snap_v_ = std::make_unique<vision::H5Appender<float>>(h5_, "/sim/snapshots/velocity_m_s", rec, attrs("m/s"), 4);
@@ -348,6 +349,7 @@ void SimFileWriter::append_snapshot(double time_s, double box_z_m, const float* 
   snap_r_->append(position_m);
   if (snap_v_) snap_v_->append(velocity_m_s);
   if (snap_w_) snap_w_->append(angular_velocity_rad_s);
+  h5_.flush_if_due();  // after the whole snapshot: a flush never splits one
 }
 
 std::int64_t SimFileWriter::snapshots() const { return snap_t_ ? static_cast<std::int64_t>(snap_t_->size()) : 0; }
@@ -388,6 +390,10 @@ void SimFileWriter::write_fields(const FieldAverager& fields) {
 void SimFileWriter::flush() { h5_.flush(); }
 
 void SimFileWriter::close() {
+  for (auto* a : {snap_t_.get(), snap_z_.get()})
+    if (a) a->close();
+  for (auto* a : {snap_r_.get(), snap_v_.get(), snap_w_.get()})
+    if (a) a->close();
   snap_t_.reset();
   snap_z_.reset();
   snap_r_.reset();

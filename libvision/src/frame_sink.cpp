@@ -101,14 +101,17 @@ class Hdf5Sink : public FrameSink {
       const auto img = copy_image(f);
       appender_->append(img.data());
     }
+    writer_.flush_if_due();
   }
   std::int64_t written() const override { return static_cast<std::int64_t>(appender_->size()); }
   void commit() override {
+    appender_->close();
     appender_.reset();
     writer_.close();
     out_.commit();
   }
   void keep_partial() override {
+    appender_->close();
     appender_.reset();
     writer_.close();
     out_.keep_partial();

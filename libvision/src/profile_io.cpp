@@ -21,6 +21,7 @@ ProfileWriter::ProfileWriter(H5Writer& h5, int width, double particle_diameter_p
 
 void ProfileWriter::append(const float* profile, std::int64_t frame_index, double time_s) {
   intensity_.append(profile);
+  h5_.flush_if_due();
   stats_.add(profile);
   frame_index_.push_back(frame_index);
   time_s_.push_back(time_s);
@@ -33,6 +34,7 @@ std::vector<float> ProfileWriter::x_px() const {
 }
 
 void ProfileWriter::finish(const Attrs& attrs) {
+  intensity_.close();  // the last partial chunk, before the summaries
   const auto x = x_px();
   h5_.write("/profile/mean", stats_.mean(), {{"units", kFraction}});
   h5_.write("/profile/std", stats_.std_dev(),

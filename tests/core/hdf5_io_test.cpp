@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "shakelab/core/error.hpp"
+#include "shakelab/core/hdf5_api.hpp"
 #include "test_support.hpp"
 
 namespace shakelab::core {
@@ -45,6 +46,48 @@ TEST(Hdf5Io, WriterAppenderReaderRoundTrip) {
   EXPECT_TRUE(r.has_attr("/", "created_utc"));
   EXPECT_FALSE(r.exists("/g/missing"));
   EXPECT_FALSE(r.exists("/nothing/deeper"));  // a missing parent is no error
+}
+
+// Crash safety: a compressed chunk rewritten as it filled changed size and moved, and
+// libhdf5 could hand its old bytes to another dataset in the same flush while the index
+// on disk still pointed there (a kill -9 in that flush left a chunk that does not
+// inflate). So the appender holds a partial chunk in memory: a flush writes no partial
+// chunk, each chunk reaches the file once, and close() writes the last partial one.
+TEST(Hdf5Io, AppenderWritesEachCompressedChunkOnceAndClosesWithTheRest) {
+  const auto dir = test::scratch_dir();
+  const std::string path = (dir / "c.h5").string();
+  const auto storage = [](H5Writer& w, const char* name) {
+    const Hdf5Api& h = hdf5_api();
+    H5Id ds(h.H5Dopen2(w.file(), name, H5P_DEFAULT));
+    return h.H5Dget_storage_size(ds.get());
+  };
+  {
+    H5Writer w(path);
+    H5Appender<float> app(w, "/rows", {64}, {}, 16);
+    std::vector<float> rec(64);
+    for (int k = 0; k < 15; ++k) {
+      for (int i = 0; i < 64; ++i) rec[static_cast<std::size_t>(i)] = static_cast<float>(k * 64 + i);
+      app.append(rec.data());
+    }
+    w.flush();
+    EXPECT_EQ(storage(w, "/rows"), 0u) << "a partial chunk reached the file";
+    for (int k = 15; k < 20; ++k) {
+      for (int i = 0; i < 64; ++i) rec[static_cast<std::size_t>(i)] = static_cast<float>(k * 64 + i);
+      app.append(rec.data());
+    }
+    w.flush();
+    const auto one_chunk = storage(w, "/rows");
+    EXPECT_GT(one_chunk, 0u) << "the whole first chunk was not written";
+    EXPECT_EQ(app.size(), 20u);
+    app.close();
+    EXPECT_GT(storage(w, "/rows"), one_chunk);
+    EXPECT_THROW(app.append(rec.data()), Error);
+    w.close();
+  }
+  H5Reader r(path);
+  EXPECT_EQ(r.dims("/rows"), (std::vector<hsize_t>{20, 64}));
+  const auto v = r.read<float>("/rows");
+  for (std::size_t i = 0; i < v.size(); ++i) ASSERT_EQ(v[i], static_cast<float>(i)) << i;
 }
 
 TEST(Hdf5Io, ErrorsNameFileAndDataset) {

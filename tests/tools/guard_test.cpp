@@ -3,6 +3,7 @@
 // output, the exit-code table, and a full file system.
 #include "guard.hpp"
 
+#include <cmath>
 #include <gtest/gtest.h>
 #include <sys/mount.h>
 #include <sys/stat.h>
@@ -11,6 +12,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -325,10 +327,13 @@ TEST(KillNine, ProfilePartialIsReadable) {
   EXPECT_TRUE(fs::exists(dir / "p.partial.1.h5")) << r.output;
 }
 
-// kill -9 during piv: the .partial.h5 opens and holds the pairs flushed so far
-// (SHAKELAB_FLUSH_S=0: the file is flushed after every record, so at most the pair
-// being written is lost: per-pair datasets differ by at most one record), and a rerun
-// with the same -o works, moving the killed run's partial aside.
+// kill -9 during piv: the .partial.h5 opens and every record in it is whole, and a
+// rerun with the same -o works, moving the killed run's partial aside.
+// SHAKELAB_FLUSH_S=0 flushes after every pair. H5Appender writes whole chunks of 16
+// pairs only, each once, so the streamed datasets hold the same whole chunks after a
+// flush; a kill inside a flush can leave them one chunk (16 pairs) apart, and a kill
+// between a dataset's new extent and its chunk index leaves its last chunk unwritten,
+// read as the fill value (NaN, frame -1). Neither may show a damaged chunk.
 TEST(KillNine, PivPartialIsReadableAndARerunWorks) {
   const auto dir = test::scratch_dir();
   const int frames = 4000, side = 64;
@@ -355,13 +360,15 @@ TEST(KillNine, PivPartialIsReadableAndARerunWorks) {
     _exit(127);
   }
   for (int i = 0; i < 4000 && !fs::exists(partial); ++i) usleep(5000);
-  // Kill once the partial has grown past its size at creation (a pair flushed), not after
-  // a fixed delay: on a loaded machine the first pair can take longer than any fixed wait.
+  // Kill once the partial has grown 16 KiB past its size at creation (whole chunks of the
+  // seven streamed datasets written: a 16-pair chunk of a 7 x 7 field is ~2-3 KiB
+  // compressed), not after a fixed delay: on a loaded machine the first pairs can take
+  // longer than any fixed wait.
   std::error_code ec;
   const auto created_size = fs::file_size(partial, ec);
   for (int i = 0; i < 4000; ++i) {
     const auto now = fs::file_size(partial, ec);
-    if (!ec && now > created_size) break;
+    if (!ec && now > created_size + 16384) break;
     usleep(5000);
   }
   usleep(100000);
@@ -378,18 +385,21 @@ TEST(KillNine, PivPartialIsReadableAndARerunWorks) {
     EXPECT_LT(u[0], static_cast<hsize_t>(frames - 1)) << "the kill came after the run";
     for (const char* name : {"/piv/v", "/piv/flag", "/piv/frame_a", "/piv/frame_b"}) {
       const auto d = h.dims(name);
-      EXPECT_LE(std::max(d[0], u[0]) - std::min(d[0], u[0]), 1u) << name << ": more than the last pair lost";
+      EXPECT_LE(std::max(d[0], u[0]) - std::min(d[0], u[0]), 16u) << name << ": more than one chunk apart";
     }
-    // The pairs kept are whole: frames in order and the 2 px shift measured (PIV's
-    // sub-pixel error on a clean shift is far below 0.5 px).
-    std::vector<hsize_t> fd;
-    const auto fa = h.read<std::int64_t>("/piv/frame_a", &fd);
+    // The pairs kept are whole: frames in order (a trailing unwritten chunk reads -1)
+    // and the 2 px shift measured (PIV's sub-pixel error on a clean shift is far below
+    // 0.5 px).
+    auto fa = h.read<std::int64_t>("/piv/frame_a");
+    std::size_t unwritten = 0;
+    while (!fa.empty() && fa.back() == -1) fa.pop_back(), ++unwritten;
+    EXPECT_LE(unwritten, 16u) << "more than one chunk of /piv/frame_a unwritten";
     for (std::size_t k = 1; k < fa.size(); ++k) EXPECT_GT(fa[k], fa[k - 1]);
     const auto uu = h.read<float>("/piv/u");
     const auto flag = h.read<std::uint8_t>("/piv/flag");
     std::vector<float> valid;
     for (std::size_t k = 0; k < std::min(uu.size(), flag.size()); ++k)
-      if (flag[k] == 0) valid.push_back(uu[k]);
+      if (flag[k] == 0 && std::isfinite(uu[k])) valid.push_back(uu[k]);
     ASSERT_FALSE(valid.empty());
     std::nth_element(valid.begin(), valid.begin() + valid.size() / 2, valid.end());
     EXPECT_NEAR(valid[valid.size() / 2], 2.0, 0.5);

@@ -6,6 +6,8 @@
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
+#include <limits>
+#include <type_traits>
 #include <vector>
 
 #include <unistd.h>
@@ -318,6 +320,14 @@ double steady_s() {
 }
 }  // namespace
 
+void H5Writer::flush_if_due() {
+  const double now = steady_s();
+  if (last_flush_s_ == 0) last_flush_s_ = now;  // the first call starts the clock
+  if (now - last_flush_s_ < hdf5_flush_interval_s()) return;
+  flush();
+  last_flush_s_ = now;
+}
+
 void H5Writer::close() {
   try {
     h5_check(file_.close(), "H5Fclose");
@@ -343,11 +353,17 @@ SHAKELAB_INSTANTIATE(std::uint64_t)
 // ------------------------------------------------------------------ appender
 template <class T>
 H5Appender<T>::H5Appender(H5Writer& w, const std::string& name, std::vector<hsize_t> record_dims,
-                          const Attrs& attrs, int records_per_chunk)
-    : record_dims_(std::move(record_dims)), where_("'" + name + "' in '" + w.path() + "'"), file_path_(w.path()) {
+                          const Attrs& attrs, int records_per_chunk, std::optional<T> fill)
+    : record_dims_(std::move(record_dims)),
+      records_per_chunk_(static_cast<hsize_t>(std::max(records_per_chunk, 1))),
+      where_("'" + name + "' in '" + w.path() + "'"),
+      file_path_(w.path()) {
   const Hdf5Api& h = hdf5_api();
+  for (auto d : record_dims_) record_size_ *= static_cast<std::size_t>(d);
+  if constexpr (std::is_floating_point_v<T>)
+    if (!fill) fill = std::numeric_limits<T>::quiet_NaN();
   try {
-    std::vector<hsize_t> dims{0}, maxdims{H5S_UNLIMITED}, chunk{static_cast<hsize_t>(records_per_chunk)};
+    std::vector<hsize_t> dims{0}, maxdims{H5S_UNLIMITED}, chunk{records_per_chunk_};
     for (auto d : record_dims_) {
       dims.push_back(d);
       maxdims.push_back(d);
@@ -356,22 +372,41 @@ H5Appender<T>::H5Appender(H5Writer& w, const std::string& name, std::vector<hsiz
     H5Id space(h5_check(h.H5Screate_simple(static_cast<int>(dims.size()), dims.data(), maxdims.data()),
                         "H5Screate_simple"));
     const H5Id plist = compressed_plist(h, chunk);
+    if (fill) h5_check(h.H5Pset_fill_value(plist.get(), h5_type<T>(h), &*fill), "H5Pset_fill_value");
     const H5Id lcpl = make_parents(h);
     ds_ = H5Id(h5_check(
         h.H5Dcreate2(w.file(), name.c_str(), h5_type<T>(h), space.get(), lcpl.get(), plist.get(), H5P_DEFAULT),
         "H5Dcreate2"));
     for (const auto& a : attrs) write_attr(h, ds_.get(), a);
-    last_flush_s_ = steady_s();
   } catch (const Hdf5Exception& e) {
     throw Error("cannot create dataset " + where_ + ": " + hdf5_failure(e, w.path()));
+  }
+  held_.reserve(static_cast<std::size_t>(records_per_chunk_) * record_size_);
+}
+
+template <class T>
+H5Appender<T>::~H5Appender() {
+  try {
+    close();
+  } catch (...) {  // a destructor must not throw; owners call close() to hear of errors
   }
 }
 
 template <class T>
 void H5Appender<T>::append(const T* record) {
+  if (!ds_.valid()) throw Error("cannot append to dataset " + where_ + ": it was closed");
+  held_.insert(held_.end(), record, record + record_size_);
+  ++count_;
+  if (count_ - written_ == records_per_chunk_) write_held();
+}
+
+template <class T>
+void H5Appender<T>::write_held() {
+  const hsize_t n = count_ - written_;
+  if (n == 0) return;
   const Hdf5Api& h = hdf5_api();
   try {
-    std::vector<hsize_t> dims{count_ + 1}, offset{count_}, count{1};
+    std::vector<hsize_t> dims{count_}, offset{written_}, count{n};
     for (auto d : record_dims_) {
       dims.push_back(d);
       offset.push_back(0);
@@ -382,15 +417,22 @@ void H5Appender<T>::append(const T* record) {
     h5_check(h.H5Sselect_hyperslab(fspace.get(), H5S_SELECT_SET, offset.data(), nullptr, count.data(), nullptr),
              "H5Sselect_hyperslab");
     H5Id mspace(h5_check(h.H5Screate_simple(static_cast<int>(count.size()), count.data(), nullptr), "H5Screate_simple"));
-    h5_check(h.H5Dwrite(ds_.get(), h5_type<T>(h), mspace.get(), fspace.get(), H5P_DEFAULT, record), "H5Dwrite");
-    ++count_;
-    const double now = steady_s();
-    if (now - last_flush_s_ >= hdf5_flush_interval_s()) {
-      h5_check(h.H5Fflush(ds_.get(), H5F_SCOPE_GLOBAL), "H5Fflush");
-      last_flush_s_ = now;
-    }
+    h5_check(h.H5Dwrite(ds_.get(), h5_type<T>(h), mspace.get(), fspace.get(), H5P_DEFAULT, held_.data()), "H5Dwrite");
   } catch (const Hdf5Exception& e) {
     throw Error("cannot append to dataset " + where_ + ": " + hdf5_failure(e, file_path_));
+  }
+  written_ = count_;
+  held_.clear();
+}
+
+template <class T>
+void H5Appender<T>::close() {
+  if (!ds_.valid()) return;
+  write_held();
+  try {
+    h5_check(ds_.close(), "H5Dclose");
+  } catch (const Hdf5Exception& e) {
+    throw Error("cannot close dataset " + where_ + ": " + hdf5_failure(e, file_path_));
   }
 }
 

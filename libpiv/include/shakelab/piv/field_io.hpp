@@ -71,10 +71,12 @@ class PivFileWriter {
   const FieldMean& mean() const { return mean_; }
   // Attributes of /piv (piv_attributes(), run statistics); may be called repeatedly.
   void set_attributes(const vision::Attrs& attrs);
-  // The mean field, frame_a/frame_b, time_s. Precondition: pairs() > 0.
+  // Closes the streamed datasets (their last partial chunks written), then writes the
+  // mean field and time_s. Precondition: pairs() > 0.
   void finish();
 
  private:
+  void close_appenders();
   struct Appenders;
   vision::H5Writer& h5_;
   PivUnits units_;

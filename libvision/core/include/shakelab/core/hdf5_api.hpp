@@ -55,7 +55,7 @@
   X(H5Sget_simple_extent_dims) X(H5Sget_simple_extent_npoints) X(H5Sselect_hyperslab)              \
   X(H5Tcopy) X(H5Tset_size) X(H5Tclose) X(H5Tget_class) X(H5Tget_size) X(H5Tis_variable_str)      \
   X(H5Tget_order) X(H5Tget_sign)                                                                   \
-  X(H5Pcreate) X(H5Pclose) X(H5Pset_chunk) X(H5Pset_shuffle) X(H5Pset_deflate)                     \
+  X(H5Pcreate) X(H5Pclose) X(H5Pset_chunk) X(H5Pset_shuffle) X(H5Pset_deflate) X(H5Pset_fill_value)  \
   X(H5Pset_create_intermediate_group) X(H5Pget_layout) X(H5Pget_nfilters) X(H5Pget_filter2)        \
   X(H5Pget_chunk)
 

@@ -10,6 +10,7 @@
 // other HDF5 helper of a process loads it, and a program that touches no HDF5 file
 // never does. Failing to load it is a shakelab::Error naming the library.
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <variant>
 #include <vector>
@@ -73,37 +74,69 @@ class H5Writer {
   // Writes everything buffered to disk (H5Fflush): the file is readable from here on
   // even if the process is killed.
   void flush();
+  // Crash safety (issue 15): flush() when hdf5_flush_interval_s() seconds have passed
+  // since this file was last flushed here, so that after kill -9 a streaming output is
+  // readable with what was written up to that flush. The owner of a record calls it
+  // once the whole record is appended to every dataset it spans (one PIV pair, one
+  // snapshot), so that a flush never falls between the datasets of one record.
+  void flush_if_due();
   void close();
 
  private:
   std::string path_;
   H5Id file_;
+  double last_flush_s_ = 0;  // steady-clock seconds of the last flush_if_due() flush
 };
 
 // A dataset that grows along its first axis, one record at a time (streaming).
+//
+// Crash safety (issues 15, 14): records are kept in memory until a whole chunk
+// (records_per_chunk records) is ready and each compressed chunk is written exactly
+// once. A compressed chunk that was rewritten as it filled changed size, so libhdf5
+// moved it and could hand its old bytes to another dataset's chunk in the same flush
+// while the file's index on disk still pointed there: kill -9 inside that flush left a
+// chunk that does not inflate (CI, stop 23). Written once, no chunk is ever moved.
+// The price: after kill -9 up to records_per_chunk - 1 records more than the last
+// flush are lost, so datasets written record by record together (one PIV pair, one
+// snapshot) take the same records_per_chunk to stay equally long. An appender never
+// flushes; its owner calls H5Writer::flush_if_due() after each whole record.
+// Unwritten records read as `fill` (NaN for floating-point types unless given): the
+// one window libhdf5 leaves (a kill between writing a dataset's new extent and its
+// chunk index, microseconds per chunk) then shows as NaN, not as plausible zeros.
 template <class T>
 class H5Appender {
  public:
   // record_dims: shape of one record (e.g. {width} for profiles, {h, w} for frames).
   H5Appender(H5Writer& w, const std::string& name, std::vector<hsize_t> record_dims,
-             const Attrs& attrs = {}, int records_per_chunk = 16);
+             const Attrs& attrs = {}, int records_per_chunk = 16, std::optional<T> fill = std::nullopt);
+  H5Appender(const H5Appender&) = delete;
+  H5Appender& operator=(const H5Appender&) = delete;
+  // Writes what is still held (a last, partial chunk) and closes the dataset; errors
+  // are swallowed here, so owners call close() themselves before they commit a file.
+  ~H5Appender();
   void append(const T* record);
+  // Records appended so far (written or still held in memory).
   hsize_t size() const { return count_; }
+  // Writes the records still held and closes the dataset; later appends are an error.
+  // Call before the file is closed: a file closed while a dataset is open is only
+  // finished when the dataset closes.
+  void close();
 
  private:
+  void write_held();
   H5Id ds_;
   std::vector<hsize_t> record_dims_;
-  hsize_t count_ = 0;
+  std::size_t record_size_ = 1;  // values per record
+  hsize_t records_per_chunk_ = 1;
+  hsize_t count_ = 0;            // records appended
+  hsize_t written_ = 0;          // records handed to libhdf5
+  std::vector<T> held_;          // records count_ - written_, not yet written
   std::string where_;
   std::string file_path_;
-  double last_flush_s_ = 0;  // steady-clock seconds of the last flush (hdf5_flush_interval_s)
 };
 
-// Crash safety (issue 15): every H5Appender flushes its whole file (H5Fflush) when
-// hdf5_flush_interval_s() seconds have passed since its last flush, so that after
-// kill -9 a streaming output is readable with the records up to the last flush.
-// 2 s by default; the environment variable SHAKELAB_FLUSH_S overrides it (0: after
-// every record, for tests).
+// The interval of H5Writer::flush_if_due(): 2 s by default; the environment variable
+// SHAKELAB_FLUSH_S overrides it (0: at every call, for tests).
 double hdf5_flush_interval_s();
 
 // Reading.
