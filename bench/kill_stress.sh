@@ -13,7 +13,7 @@ set -u
 BUILD=${1:-build/release}; RUNS=${2:-100}
 CLI=$(realpath "$BUILD/shakelab")
 W=$(mktemp -d /tmp/kill_stress.XXXXXX); trap 'rm -rf "$W"' EXIT
-"$CLI" piv-synth -o "$W/m" --width 64 --height 64 --frames 4000 --u 2 --v 0 --h5 "$W/long.h5" > /dev/null
+"$CLI" piv-synth -o "$W/m" --width 64 --height 64 --frames 4000 --u 2 --v 0 --h5 "$W/long.h5" > /dev/null 2>&1
 rm -f "$W"/m_*.png
 sets="-d /piv/u -d /piv/v -d /piv/flag -d /piv/peak_ratio -d /piv/vorticity -d /piv/speed -d /piv/frame_a -d /piv/frame_b"
 bad=0; ok=0; uneven=0; fill=0; maxdiff=0; none=0
