@@ -1,11 +1,13 @@
 // shakelab render run.h5 -o sim.mkv: the camera's view of a simulation, as a movie
 // in any frame-sink format, with a text sidecar giving the camera geometry.
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 
 #include "common.hpp"
 #include "guard.hpp"
 #include "frame_loop.hpp"
+#include "shakelab/sim/particle_symmetry.hpp"
 #include "shakelab/sim/render.hpp"
 #include "shakelab/sim/sim_file.hpp"
 #include "shakelab/vision/frame_sink.hpp"
@@ -34,6 +36,7 @@ void write_camera_sidecar(const std::string& path, const std::string& source, co
     f << "base_row_px = " << c.base_row_px << "   # row of the base surface at rest (z = 0), rows grow down\n";
     f << "shake_hz = " << h.shake_hz << "\ngamma = " << h.gamma << "\n";
     f << "F_glass = " << h.layers(h.n_glass) << "\nF_steel = " << h.layers(h.n_steel) << "\n";
+    f << "cell_depth_d = " << sim::cell_depth_d(h) << "   # front to back, particle diameters (--cell-depth-d)\n";
     if (!f) throw Error("cannot write '" + path + "'");
   }
   out.commit();
@@ -73,7 +76,11 @@ void add_render_command(CLI::App& app) {
     require_disk("--render-width/--render-height/--frames: " + std::to_string(w) + " x " + std::to_string(h) +
                      " px x " + std::to_string(src->selected_count()) + " frames",
                  o->output, movie_bytes_lower_bound(w, h, static_cast<double>(src->selected_count()), 1));
-    auto sink = vision::open_frame_sink(o->output, w, h, src->fps(), provenance_for(*src));
+    // The cell's depth travels with an HDF5 stack, so that symmetry and patterns weigh
+    // its rows by line-of-sight density as they do the simulation file (docs/symmetry.md).
+    vision::Attrs frames_attrs;
+    if (std::isfinite(sim::cell_depth_d(header))) frames_attrs.push_back({"cell_depth_d", sim::cell_depth_d(header)});
+    auto sink = vision::open_frame_sink(o->output, w, h, src->fps(), provenance_for(*src), frames_attrs);
     vision::Image<std::uint8_t> img(w, h);
     const LoopResult r = for_each_frame(*src, {"render", src->selected_count(), "frames", o->in.quiet},
                                         [&](const vision::Frame& f) {

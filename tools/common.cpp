@@ -4,8 +4,11 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <limits>
 
 #include "guard.hpp"
+#include "shakelab/vision/frame_source.hpp"
+#include "shakelab/vision/hdf5_io.hpp"
 #include "shakelab/vision/parse.hpp"
 #include "shakelab/sim/particle_symmetry.hpp"
 #include "shakelab/vision/symmetry.hpp"
@@ -171,12 +174,14 @@ void add_bed_weight_options(CLI::App* cmd, BedWeightOptions& opt, const std::str
   cmd->add_option("--bed-weight", opt.weight,
                   "How " + signals + " weigh a row: coverage (its covered fraction c), line (-ln(1 - c), the "
                   "line-of-sight grain density through the cell's depth), or auto (line for cells at least 2 d "
-                  "deep: a simulation file's recorded depth, a movie's --cell-depth-d; else coverage)")
+                  "deep: the depth a simulation file or a rendered HDF5 stack records, else a movie's --cell-depth-d; "
+                  "else coverage)")
       ->capture_default_str()->check(CLI::IsMember({"auto", "coverage", "line"}));
   cmd->add_option("--cell-depth-d", opt.cell_depth_d,
                   "Depth of the cell (front to back), particle diameters, for --bed-weight auto on a movie: footage "
                   "of a deep cell (the study's Hele-Shaw cell is 5.5 d) should give it, else a movie is weighed by "
-                  "coverage; simulation files: the recorded depth (a value differing by more than 1 % is refused)")
+                  "coverage; a file that records its depth (simulation files, stacks from render -o x.h5): that "
+                  "depth (a value differing by more than 1 % is refused)")
       ->type_name("D")->each([&opt](const std::string&) { opt.cell_depth_given = true; });
 }
 
@@ -192,16 +197,31 @@ BedWeightChoice choose_bed_weight(const BedWeightOptions& opt, const sim::SimHea
     c.cell_depth_d = d;
     c.depth_source = "given";
   }
+  // The depth a file records: a simulation file's box, or the /frames attribute
+  // cell_depth_d that `render -o x.h5` writes onto an HDF5 stack.
+  double recorded = std::numeric_limits<double>::quiet_NaN();
+  std::string recorded_in;
   if (header) {
-    const double recorded = sim::cell_depth_d(*header);
+    recorded = sim::cell_depth_d(*header);
+    recorded_in = "simulation file";
+  } else if (vision::is_hdf5_file(path)) {
+    const vision::H5Reader r(path);
+    if (r.exists("/frames") && r.has_attr("/frames", "cell_depth_d")) {
+      recorded = r.attr_double("/frames", "cell_depth_d");
+      recorded_in = "movie metadata";
+      if (!std::isfinite(recorded) || !(recorded > 0))
+        throw Error("'" + path + "': its /frames attribute cell_depth_d is not a positive depth in particle diameters");
+    }
+  }
+  if (!recorded_in.empty()) {
     if (c.depth_source == "given" && !(std::abs(c.cell_depth_d - recorded) <= 0.01 * recorded)) {
       char rec[32];
       std::snprintf(rec, sizeof rec, "%.6g", recorded);
       throw Error("--cell-depth-d " + opt.cell_depth_d + " disagrees with the cell depth recorded in '" + path +
-                  "', " + rec + " d (more than 1 % apart): leave the option out for a simulation file");
+                  "' (" + recorded_in + "), " + rec + " d (more than 1 % apart): leave the option out");
     }
     c.cell_depth_d = recorded;
-    c.depth_source = std::isfinite(recorded) ? "simulation file" : "";
+    c.depth_source = std::isfinite(recorded) ? recorded_in : "";
   }
   c.line_density = opt.weight == "line" ||
                    (opt.weight == "auto" && vision::bed_line_density_for_depth(c.cell_depth_d));

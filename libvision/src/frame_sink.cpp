@@ -83,16 +83,16 @@ class VideoSink : public FrameSink {
 
 class Hdf5Sink : public FrameSink {
  public:
-  Hdf5Sink(const std::string& path, int w, int h, double fps, const Provenance& prov)
+  Hdf5Sink(const std::string& path, int w, int h, double fps, const Provenance& prov, const Attrs& extra)
       : out_(path), writer_(out_.temp_path().string()) {
     writer_.write_provenance(prov);
+    Attrs attrs{{"units", std::string("grey level")},
+                {"axes", std::string("frame, row (down), column (right)")},
+                {"fps", fps},
+                {"bit_depth", std::int64_t{8}}};
+    attrs.insert(attrs.end(), extra.begin(), extra.end());
     appender_ = std::make_unique<H5Appender<std::uint8_t>>(
-        writer_, "/frames", std::vector<hsize_t>{static_cast<hsize_t>(h), static_cast<hsize_t>(w)},
-        Attrs{{"units", std::string("grey level")},
-              {"axes", std::string("frame, row (down), column (right)")},
-              {"fps", fps},
-              {"bit_depth", std::int64_t{8}}},
-        1);
+        writer_, "/frames", std::vector<hsize_t>{static_cast<hsize_t>(h), static_cast<hsize_t>(w)}, attrs, 1);
   }
   void write(ImageView<std::uint8_t> f) override {
     if (f.stride() == f.width()) {
@@ -197,10 +197,11 @@ class PngSink : public FrameSink {
 }  // namespace
 
 std::unique_ptr<FrameSink> open_frame_sink(const std::string& path, int width, int height,
-                                           double fps, const Provenance& provenance) {
+                                           double fps, const Provenance& provenance,
+                                           const Attrs& frames_attrs) {
   const std::string ext = lower_ext(path);
   if (ext == ".mkv" || ext == ".avi") return std::make_unique<VideoSink>(path, width, height, fps);
-  if (ext == ".h5" || ext == ".hdf5") return std::make_unique<Hdf5Sink>(path, width, height, fps, provenance);
+  if (ext == ".h5" || ext == ".hdf5") return std::make_unique<Hdf5Sink>(path, width, height, fps, provenance, frames_attrs);
   if (ext == ".png" || (!path.empty() && path.back() == '/')) return std::make_unique<PngSink>(path);
   throw Error("output '" + path + "': unknown format; expected .mkv or .avi (FFV1 video), "
               ".h5 (HDF5 stack) or a PNG pattern like frames/f_%05d.png");

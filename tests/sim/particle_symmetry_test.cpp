@@ -12,6 +12,8 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
+
 #include <algorithm>
 #include <cmath>
 #include <sstream>
@@ -307,15 +309,28 @@ TEST(ParticleSymmetryCli, BedWeightIsChosenByDepthAndCanBeForced) {
 // deep cell, analysed in the container frame (--follow-base) with its depth given,
 // is weighed by the line-of-sight density under --bed-weight auto as the simulation
 // file it was rendered from is, and gets the same classes; given 1 d it is weighed
-// by coverage, and without the option too (as before the option existed).
+// by coverage, and without the option too (as before the option existed). Footage
+// here is the rendered stack's pixels and rate without the depth `render` records;
+// the rendered stack itself carries its depth (/frames cell_depth_d), used when the
+// option is left out and checked against it when given.
 TEST(ParticleSymmetryCli, MovieOfADeepCellIsWeighedByItsGivenDepth) {
   const auto dir = st::scratch_dir();
-  const std::string sim = (dir / "wave.h5").string(), movie = (dir / "wave_movie.h5").string();
+  const std::string sim = (dir / "wave.h5").string(), rendered = (dir / "wave_rendered.h5").string(),
+                    movie = (dir / "wave_movie.h5").string();
   auto sc = base_scene(st::GranularPart::kGas, st::GranularPart::kWave, 10);
   sc.wave_length_d = 30;
   st::write_granular_file(sim, sc);
-  auto r = st::run_cli({"render", sim, "--render-width", "416", "-o", movie, "-q"});
+  auto r = st::run_cli({"render", sim, "--render-width", "416", "-o", rendered, "-q"});
   ASSERT_EQ(r.exit_code, 0) << r.output;
+  {
+    const sv::H5Reader in(rendered);
+    EXPECT_DOUBLE_EQ(in.attr_double("/frames", "cell_depth_d"), 5.5);
+    std::vector<hsize_t> dims;
+    const auto px = in.read<std::uint8_t>("/frames", &dims);
+    sv::H5Writer out(movie);
+    out.write("/frames", px.data(), dims, {{"fps", in.attr_double("/frames", "fps")}});
+    out.close();
+  }
   const std::string from_sim = (dir / "sim_sym.h5").string();
   r = st::run_cli({"symmetry", sim, "--render-width", "416", "--column-d", "1", "-o", from_sim, "--no-pictures", "-q"});
   ASSERT_EQ(r.exit_code, 0) << r.output;
@@ -383,6 +398,28 @@ TEST(ParticleSymmetryCli, MovieOfADeepCellIsWeighedByItsGivenDepth) {
   EXPECT_EQ(hn.attr_string("/symmetry", "bed_weight"), "coverage");
   EXPECT_FALSE(hn.has_attr("/symmetry", "cell_depth_d"));
   EXPECT_EQ(hn.read<float>("/symmetry/signals/bed_com_height_px"), ht.read<float>("/symmetry/signals/bed_com_height_px"));
+  // The rendered stack: its recorded depth picks the line weight without the option,
+  // the same signals as the footage given 5.5 d; a depth given against it is refused.
+  const std::string meta = (dir / "meta.h5").string();
+  auto rendered_run = [&](const std::string& out, std::vector<std::string> extra) {
+    std::vector<std::string> args{"symmetry", rendered, "--roi",
+                                  "8,0,400," + std::to_string(sv::H5Reader(rendered).dims("/frames")[1]), "--particle-diameter-px", "10", "--column-d", "1", "--two-sided", "--shake-hz", "20",
+                                  "--follow-base", "-o", out, "--no-pictures", "-q"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return st::run_cli(args);
+  };
+  r = rendered_run(meta, {});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  sv::H5Reader hm(meta);
+  EXPECT_EQ(hm.attr_string("/symmetry", "bed_weight"), "line");
+  EXPECT_DOUBLE_EQ(hm.attr_double("/symmetry", "cell_depth_d"), 5.5);
+  EXPECT_EQ(hm.attr_string("/symmetry", "cell_depth_source"), "movie metadata");
+  EXPECT_EQ(hm.read<float>("/symmetry/signals/bed_com_height_px"), hd.read<float>("/symmetry/signals/bed_com_height_px"));
+  r = rendered_run((dir / "refused.h5").string(), {"--cell-depth-d", "3"});
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("--cell-depth-d 3 disagrees with the cell depth recorded in"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("(movie metadata), 5.5 d"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir / "refused.h5"));
 }
 
 // --cell-depth-d is checked before any frame is read: a value that is not a positive
@@ -420,19 +457,48 @@ TEST(ParticleSymmetryCli, CellDepthIsCheckedAndRecordedByPatterns) {
     EXPECT_DOUBLE_EQ(h5.attr_double("/patterns", "cell_depth_d"), 5.5);
     EXPECT_EQ(h5.attr_string("/patterns", "cell_depth_source"), "simulation file");
   }
+  // The rendered stack records its depth (/frames cell_depth_d): used without the
+  // option and by a given depth within 1 % of it; a depth far from it is refused.
   r = st::run_cli({"render", sim, "--render-width", "416", "-o", movie, "-q"});
   ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto movie_patterns = [&](const std::string& in, std::vector<std::string> extra) {
+    std::vector<std::string> args{"patterns", in, "--particle-diameter-px", "10", "--follow-base", "--shake-hz", "20",
+                                  "-o", out, "--no-pictures", "-q"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return st::run_cli(args);
+  };
+  for (const std::vector<std::string> extra : {std::vector<std::string>{}, {"--cell-depth-d", "5.5"}}) {
+    r = movie_patterns(movie, extra);
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    sv::H5Reader h5(out);
+    EXPECT_EQ(h5.attr_string("/patterns", "bed_weight"), "line");
+    EXPECT_DOUBLE_EQ(h5.attr_double("/patterns", "cell_depth_d"), 5.5);
+    EXPECT_EQ(h5.attr_string("/patterns", "cell_depth_source"), "movie metadata");
+  }
+  r = movie_patterns(movie, {"--cell-depth-d", "1"});
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("--cell-depth-d 1 disagrees"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("(movie metadata), 5.5 d"), std::string::npos) << r.output;
+  // Footage with no recorded depth (the same pixels and rate): the given depth, or
+  // coverage without one.
+  const std::string footage = (dir / "footage.h5").string();
+  {
+    const sv::H5Reader in(movie);
+    std::vector<hsize_t> dims;
+    const auto px = in.read<std::uint8_t>("/frames", &dims);
+    sv::H5Writer w(footage);
+    w.write("/frames", px.data(), dims, {{"fps", in.attr_double("/frames", "fps")}});
+    w.close();
+  }
   for (const std::string depth : {"5.5", "1"}) {
-    r = st::run_cli({"patterns", movie, "--particle-diameter-px", "10", "--follow-base", "--shake-hz", "20",
-                     "--cell-depth-d", depth, "-o", out, "--no-pictures", "-q"});
+    r = movie_patterns(footage, {"--cell-depth-d", depth});
     ASSERT_EQ(r.exit_code, 0) << r.output;
     sv::H5Reader h5(out);
     EXPECT_EQ(h5.attr_string("/patterns", "bed_weight"), depth == "1" ? "coverage" : "line");
     EXPECT_DOUBLE_EQ(h5.attr_double("/patterns", "cell_depth_d"), std::stod(depth));
     EXPECT_EQ(h5.attr_string("/patterns", "cell_depth_source"), "given");
   }
-  r = st::run_cli({"patterns", movie, "--particle-diameter-px", "10", "--follow-base", "--shake-hz", "20", "-o", out,
-                   "--no-pictures", "-q"});
+  r = movie_patterns(footage, {});
   ASSERT_EQ(r.exit_code, 0) << r.output;
   sv::H5Reader h5(out);
   EXPECT_EQ(h5.attr_string("/patterns", "bed_weight"), "coverage");

@@ -26,8 +26,10 @@ class FrameSink {
 
 // Throws shakelab::Error naming the path if the format is unknown or the file
 // cannot be created. fps is stored as the file's rate. `provenance` is written
-// into HDF5 outputs.
+// into HDF5 outputs, and `frames_attrs` onto their /frames (e.g. cell_depth_d for a
+// rendered simulation; other formats have no place for them).
 std::unique_ptr<FrameSink> open_frame_sink(const std::string& path, int width, int height,
-                                           double fps, const Provenance& provenance = {});
+                                           double fps, const Provenance& provenance = {},
+                                           const Attrs& frames_attrs = {});
 
 }  // namespace shakelab::vision
