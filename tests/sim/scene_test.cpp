@@ -29,15 +29,15 @@ TEST(Scene, SampleSceneLoadsWithItsDrive) {
   EXPECT_TRUE(scene_difference(canonical, canonical).empty());
 }
 
-// docs/fidelity.md section 13.4: the F = 5 complete-UW run was made from wave_gas.toml with
-// overrides; the scene written for it must be that same physics (A = 5 d: f = 21.15 Hz).
+// docs/fidelity.md section 17: the F = 5 complete-UW run (f5_a5_bp_1500) was made from
+// wave_gas.toml with overrides, on the default bi-parabola; the scene written for it must be that
+// same physics (A = 5 d: f = 21.15 Hz).
 TEST(Scene, WaveF5SceneIsTheFidelityRun) {
   const std::string dir = std::string(SHAKELAB_SOURCE_DIR) + "/sample_data/scenes/";
   std::string f5, gas;
   const Scene s = load_scene(dir + "wave_f5.toml", {}, &f5);
-  load_scene(dir + "wave_gas.toml",
-             {"drive.shape=sine", "drive.amplitude_d=5", "fill.glass_layers=2.5", "fill.steel_layers=2.5"}, &gas);
-  EXPECT_EQ(s.drive_shape, DriveShape::kSine);
+  load_scene(dir + "wave_gas.toml", {"drive.amplitude_d=5", "fill.glass_layers=2.5", "fill.steel_layers=2.5"}, &gas);
+  EXPECT_EQ(s.drive_shape, DriveShape::kBiparabola);
   EXPECT_EQ(s.amplitude_d, 5.0);
   EXPECT_EQ(s.glass_layers + s.steel_layers, 5.0);
   // f = sqrt(Gamma g / A) / 2 pi with Gamma = 9, A = 5 mm.
