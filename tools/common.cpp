@@ -4,7 +4,9 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <limits>
+#include <optional>
 
 #include "guard.hpp"
 #include "shakelab/vision/frame_source.hpp"
@@ -174,16 +176,40 @@ void add_bed_weight_options(CLI::App* cmd, BedWeightOptions& opt, const std::str
   cmd->add_option("--bed-weight", opt.weight,
                   "How " + signals + " weigh a row: coverage (its covered fraction c), line (-ln(1 - c), the "
                   "line-of-sight grain density through the cell's depth), or auto (line for cells at least 2 d "
-                  "deep: the depth a simulation file or a rendered HDF5 stack records, else a movie's --cell-depth-d; "
-                  "else coverage)")
+                  "deep: the depth a simulation file or a rendered HDF5 stack records, or the cell_depth_d line of a "
+                  "rendered movie's camera sidecar NAME_camera.txt, else a movie's --cell-depth-d; else coverage)")
       ->capture_default_str()->check(CLI::IsMember({"auto", "coverage", "line"}));
   cmd->add_option("--cell-depth-d", opt.cell_depth_d,
                   "Depth of the cell (front to back), particle diameters, for --bed-weight auto on a movie: footage "
                   "of a deep cell (the study's Hele-Shaw cell is 5.5 d) should give it, else a movie is weighed by "
-                  "coverage; a file that records its depth (simulation files, stacks from render -o x.h5): that "
-                  "depth (a value differing by more than 1 % is refused)")
+                  "coverage; a file that records its depth (simulation files, stacks from render -o x.h5, movies with "
+                  "render's camera sidecar): that depth (a value differing by more than 1 % is refused)")
       ->type_name("D")->each([&opt](const std::string&) { opt.cell_depth_given = true; });
 }
+
+namespace {
+// The value of `key = value` in a camera sidecar (`render`'s NAME_camera.txt; text after
+// '#' is a comment), or nothing where the file or the key is absent.
+std::optional<std::string> camera_sidecar_value(const std::string& sidecar, const std::string& key) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(sidecar, ec)) return std::nullopt;
+  std::ifstream f(sidecar);
+  if (!f) throw Error("cannot read '" + sidecar + "' (a camera sidecar written by `shakelab render`)");
+  std::string line;
+  while (std::getline(f, line)) {
+    const auto hash = line.find('#');
+    if (hash != std::string::npos) line.erase(hash);
+    const auto eq = line.find('=');
+    if (eq == std::string::npos) continue;
+    const auto trim = [](std::string t) {
+      const auto b = t.find_first_not_of(" \t\r"), e = t.find_last_not_of(" \t\r");
+      return b == std::string::npos ? std::string() : t.substr(b, e - b + 1);
+    };
+    if (trim(line.substr(0, eq)) == key) return trim(line.substr(eq + 1));
+  }
+  return std::nullopt;
+}
+}  // namespace
 
 BedWeightChoice choose_bed_weight(const BedWeightOptions& opt, const sim::SimHeader* header, const std::string& path) {
   BedWeightChoice c;
@@ -197,10 +223,12 @@ BedWeightChoice choose_bed_weight(const BedWeightOptions& opt, const sim::SimHea
     c.cell_depth_d = d;
     c.depth_source = "given";
   }
-  // The depth a file records: a simulation file's box, or the /frames attribute
-  // cell_depth_d that `render -o x.h5` writes onto an HDF5 stack.
+  // The depth a file records: a simulation file's box, the /frames attribute
+  // cell_depth_d that `render -o x.h5` writes onto an HDF5 stack, or, for a movie in
+  // any other format (.mkv, .avi, PNG frames), the `cell_depth_d = ...` line of the
+  // camera sidecar `render` wrote beside it (NAME_camera.txt).
   double recorded = std::numeric_limits<double>::quiet_NaN();
-  std::string recorded_in;
+  std::string recorded_in, recorded_file = path;
   if (header) {
     recorded = sim::cell_depth_d(*header);
     recorded_in = "simulation file";
@@ -212,13 +240,25 @@ BedWeightChoice choose_bed_weight(const BedWeightOptions& opt, const sim::SimHea
       if (!std::isfinite(recorded) || !(recorded > 0))
         throw Error("'" + path + "': its /frames attribute cell_depth_d is not a positive depth in particle diameters");
     }
+  } else if (!path.empty()) {
+    const std::string sidecar = side_output_path("render", "camera", path);
+    const std::optional<std::string> text = camera_sidecar_value(sidecar, "cell_depth_d");
+    if (text) {
+      char* end = nullptr;
+      recorded = std::strtod(text->c_str(), &end);
+      if (end == text->c_str() || *end != '\0' || !std::isfinite(recorded) || !(recorded > 0))
+        throw Error("'" + sidecar + "' (the camera sidecar of '" + path + "'): cell_depth_d = '" + *text +
+                    "' is not a positive depth in particle diameters; fix or remove the line, or move the file away");
+      recorded_in = "camera sidecar";
+      recorded_file = sidecar;
+    }
   }
   if (!recorded_in.empty()) {
     if (c.depth_source == "given" && !(std::abs(c.cell_depth_d - recorded) <= 0.01 * recorded)) {
       char rec[32];
       std::snprintf(rec, sizeof rec, "%.6g", recorded);
-      throw Error("--cell-depth-d " + opt.cell_depth_d + " disagrees with the cell depth recorded in '" + path +
-                  "' (" + recorded_in + "), " + rec + " d (more than 1 % apart): leave the option out");
+      throw Error("--cell-depth-d " + opt.cell_depth_d + " disagrees with the cell depth recorded in '" +
+                  recorded_file + "' (" + recorded_in + "), " + rec + " d (more than 1 % apart): leave the option out");
     }
     c.cell_depth_d = recorded;
     c.depth_source = std::isfinite(recorded) ? recorded_in : "";

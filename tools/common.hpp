@@ -48,14 +48,16 @@ struct BedWeightOptions {
 struct BedWeightChoice {
   bool line_density = false;
   double cell_depth_d = std::nan("");  // the depth auto decides by; NaN = unknown
-  std::string depth_source;            // "given", "simulation file" or "" (unknown)
+  std::string depth_source;  // "given", "simulation file", "movie metadata", "camera sidecar" or "" (unknown)
 };
 void add_bed_weight_options(CLI::App* cmd, BedWeightOptions& opt, const std::string& signals);
 // header: the simulation file's, null for a movie. auto takes line where the cell is
 // at least vision::kLineDensityMinDepthD diameters deep: a simulation file's recorded
-// depth, a movie's --cell-depth-d; coverage for a movie without one. Throws naming
+// depth, a rendered movie's (an HDF5 stack's /frames cell_depth_d, else the
+// cell_depth_d line of the camera sidecar NAME_camera.txt beside the movie), a
+// movie's --cell-depth-d; coverage for a movie without one. Throws naming
 // --cell-depth-d for a value that is not a positive finite number, or that differs
-// from a simulation file's depth by more than 1 %.
+// from a recorded depth by more than 1 %, and naming the sidecar for a bad depth in it.
 BedWeightChoice choose_bed_weight(const BedWeightOptions& opt, const sim::SimHeader* header, const std::string& path);
 // bed_weight (and cell_depth_d, cell_depth_source where the depth is known) on group g.
 void write_bed_weight_attrs(vision::H5Writer& h5, const std::string& g, const BedWeightChoice& c);

@@ -16,6 +16,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <fstream>
 #include <sstream>
 
 #include "granular_scenes.hpp"
@@ -467,7 +468,7 @@ TEST(ParticleSymmetryCli, CellDepthIsCheckedAndRecordedByPatterns) {
     args.insert(args.end(), extra.begin(), extra.end());
     return st::run_cli(args);
   };
-  for (const std::vector<std::string> extra : {std::vector<std::string>{}, {"--cell-depth-d", "5.5"}}) {
+  for (const auto& extra : std::vector<std::vector<std::string>>{{}, {"--cell-depth-d", "5.5"}}) {
     r = movie_patterns(movie, extra);
     ASSERT_EQ(r.exit_code, 0) << r.output;
     sv::H5Reader h5(out);
@@ -499,6 +500,62 @@ TEST(ParticleSymmetryCli, CellDepthIsCheckedAndRecordedByPatterns) {
     EXPECT_EQ(h5.attr_string("/patterns", "cell_depth_source"), "given");
   }
   r = movie_patterns(footage, {});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  sv::H5Reader h5(out);
+  EXPECT_EQ(h5.attr_string("/patterns", "bed_weight"), "coverage");
+  EXPECT_FALSE(h5.has_attr("/patterns", "cell_depth_d"));
+}
+
+// A movie in a format without attributes (.mkv) takes its depth from the camera sidecar
+// `render` writes beside it (NAME_camera.txt, line cell_depth_d); a depth far from it is
+// refused naming the sidecar, a sidecar whose depth is not a number is refused naming
+// it, and without the sidecar the movie's depth is unknown (coverage).
+TEST(ParticleSymmetryCli, AnMkvMovieTakesItsDepthFromItsCameraSidecar) {
+  const auto dir = st::scratch_dir();
+  const std::string sim = (dir / "bounce.h5").string(), movie = (dir / "bounce.mkv").string(),
+                    sidecar = (dir / "bounce_camera.txt").string(), out = (dir / "out.h5").string();
+  st::write_granular_file(sim, base_scene(st::GranularPart::kBounce, st::GranularPart::kBounce, 0));
+  auto r = st::run_cli({"render", sim, "--render-width", "416", "-o", movie, "-q"});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  ASSERT_TRUE(std::filesystem::exists(sidecar));
+  const auto run = [&](std::vector<std::string> extra) {
+    std::vector<std::string> args{"patterns", movie, "--particle-diameter-px", "10", "--follow-base", "--shake-hz", "20",
+                                  "-o", out, "--no-pictures", "-q"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return st::run_cli(args);
+  };
+  for (const auto& extra : std::vector<std::vector<std::string>>{{}, {"--cell-depth-d", "5.5"}}) {
+    r = run(extra);
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    sv::H5Reader h5(out);
+    EXPECT_EQ(h5.attr_string("/patterns", "bed_weight"), "line");
+    EXPECT_DOUBLE_EQ(h5.attr_double("/patterns", "cell_depth_d"), 5.5);
+    EXPECT_EQ(h5.attr_string("/patterns", "cell_depth_source"), "camera sidecar");
+  }
+  r = run({"--cell-depth-d", "1"});
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("--cell-depth-d 1 disagrees"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find(sidecar + "' (camera sidecar), 5.5 d"), std::string::npos) << r.output;
+  // A damaged depth line: refused, naming the sidecar and the value; no output left.
+  std::filesystem::remove(out);
+  {
+    std::ifstream in(sidecar);
+    std::stringstream text;
+    text << in.rdbuf();
+    std::string s = text.str();
+    const auto at = s.find("cell_depth_d = ");
+    ASSERT_NE(at, std::string::npos) << s;
+    s.replace(at, s.find('\n', at) - at, "cell_depth_d = five");
+    std::ofstream(sidecar) << s;
+  }
+  r = run({});
+  EXPECT_NE(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find(sidecar), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("'five'"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(out));
+  // No sidecar: the depth is unknown, so auto is coverage.
+  std::filesystem::remove(sidecar);
+  r = run({});
   ASSERT_EQ(r.exit_code, 0) << r.output;
   sv::H5Reader h5(out);
   EXPECT_EQ(h5.attr_string("/patterns", "bed_weight"), "coverage");
