@@ -209,18 +209,24 @@ std::optional<std::string> camera_sidecar_value(const std::string& sidecar, cons
   }
   return std::nullopt;
 }
+
+// A depth in particle diameters as text: a positive finite number, else nothing.
+std::optional<double> positive_depth(const std::string& t) {
+  char* end = nullptr;
+  const double d = std::strtod(t.c_str(), &end);
+  if (end == t.c_str() || *end != '\0' || !std::isfinite(d) || !(d > 0)) return std::nullopt;
+  return d;
+}
 }  // namespace
 
 BedWeightChoice choose_bed_weight(const BedWeightOptions& opt, const sim::SimHeader* header, const std::string& path) {
   BedWeightChoice c;
   if (opt.cell_depth_given || !opt.cell_depth_d.empty()) {
-    const std::string& t = opt.cell_depth_d;
-    char* end = nullptr;
-    const double d = std::strtod(t.c_str(), &end);
-    if (end == t.c_str() || *end != '\0' || !std::isfinite(d) || !(d > 0))
-      throw Error("--cell-depth-d '" + t + "': expected the cell's depth in particle diameters, a positive finite "
-                  "number (e.g. 5.5)");
-    c.cell_depth_d = d;
+    const auto d = positive_depth(opt.cell_depth_d);
+    if (!d)
+      throw Error("--cell-depth-d '" + opt.cell_depth_d + "': expected the cell's depth in particle diameters, a "
+                  "positive finite number (e.g. 5.5)");
+    c.cell_depth_d = *d;
     c.depth_source = "given";
   }
   // The depth a file records: a simulation file's box, the /frames attribute
@@ -229,26 +235,31 @@ BedWeightChoice choose_bed_weight(const BedWeightOptions& opt, const sim::SimHea
   // camera sidecar `render` wrote beside it (NAME_camera.txt).
   double recorded = std::numeric_limits<double>::quiet_NaN();
   std::string recorded_in, recorded_file = path;
+  std::string stack_file, stack_dataset;  // "x.h5" or "x.h5:/dataset": the stack that is read
+  vision::split_hdf5_path(path, stack_file, stack_dataset);
+  if (stack_dataset.empty()) stack_dataset = "/frames";
   if (header) {
     recorded = sim::cell_depth_d(*header);
     recorded_in = "simulation file";
-  } else if (vision::is_hdf5_file(path)) {
-    const vision::H5Reader r(path);
-    if (r.exists("/frames") && r.has_attr("/frames", "cell_depth_d")) {
-      recorded = r.attr_double("/frames", "cell_depth_d");
+  } else if (vision::is_hdf5_file(stack_file)) {
+    const vision::H5Reader r(stack_file);
+    if (r.exists(stack_dataset) && r.has_attr(stack_dataset, "cell_depth_d")) {
+      recorded = r.attr_double(stack_dataset, "cell_depth_d");
       recorded_in = "movie metadata";
+      recorded_file = stack_file;
       if (!std::isfinite(recorded) || !(recorded > 0))
-        throw Error("'" + path + "': its /frames attribute cell_depth_d is not a positive depth in particle diameters");
+        throw Error("'" + stack_file + "': its " + stack_dataset +
+                    " attribute cell_depth_d is not a positive depth in particle diameters");
     }
   } else if (!path.empty()) {
     const std::string sidecar = side_output_path("render", "camera", path);
     const std::optional<std::string> text = camera_sidecar_value(sidecar, "cell_depth_d");
     if (text) {
-      char* end = nullptr;
-      recorded = std::strtod(text->c_str(), &end);
-      if (end == text->c_str() || *end != '\0' || !std::isfinite(recorded) || !(recorded > 0))
+      const auto d = positive_depth(*text);
+      if (!d)
         throw Error("'" + sidecar + "' (the camera sidecar of '" + path + "'): cell_depth_d = '" + *text +
                     "' is not a positive depth in particle diameters; fix or remove the line, or move the file away");
+      recorded = *d;
       recorded_in = "camera sidecar";
       recorded_file = sidecar;
     }

@@ -601,6 +601,8 @@ class PrefetchSource : public FrameSource {
   std::thread worker_;
 };
 
+}  // namespace
+
 void split_hdf5_path(const std::string& path, std::string& file, std::string& dataset) {
   // "file.h5:/dataset" (the colon must be followed by '/').
   const auto pos = path.rfind(":/");
@@ -612,8 +614,6 @@ void split_hdf5_path(const std::string& path, std::string& file, std::string& da
     dataset.clear();
   }
 }
-
-}  // namespace
 
 std::unique_ptr<FrameSource> open_movie(const std::string& path, const SourceOptions& options) {
   if (path.find('%') != std::string::npos && !fs::exists(path))

@@ -476,6 +476,14 @@ TEST(ParticleSymmetryCli, CellDepthIsCheckedAndRecordedByPatterns) {
     EXPECT_DOUBLE_EQ(h5.attr_double("/patterns", "cell_depth_d"), 5.5);
     EXPECT_EQ(h5.attr_string("/patterns", "cell_depth_source"), "movie metadata");
   }
+  // The same stack named with its dataset ("x.h5:/frames") keeps its recorded depth.
+  r = movie_patterns(movie + ":/frames", {});
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  {
+    sv::H5Reader h5(out);
+    EXPECT_EQ(h5.attr_string("/patterns", "bed_weight"), "line");
+    EXPECT_EQ(h5.attr_string("/patterns", "cell_depth_source"), "movie metadata");
+  }
   r = movie_patterns(movie, {"--cell-depth-d", "1"});
   EXPECT_EQ(r.exit_code, 1) << r.output;
   EXPECT_NE(r.output.find("--cell-depth-d 1 disagrees"), std::string::npos) << r.output;

@@ -78,5 +78,8 @@ std::unique_ptr<FrameSource> prefetch(std::unique_ptr<FrameSource> source, int d
 
 // True if the path names an HDF5 file (by signature, not extension).
 bool is_hdf5_file(const std::string& path);
+// An HDF5 input "file.h5:/dataset" split into its file and dataset ("/dataset"); a
+// path with no ":/" (or that exists as named) is all file, with an empty dataset.
+void split_hdf5_path(const std::string& path, std::string& file, std::string& dataset);
 
 }  // namespace shakelab::vision
