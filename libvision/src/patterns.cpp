@@ -94,6 +94,7 @@ ColumnProfileAccumulator::ColumnProfileAccumulator(const ProfileAccumulatorOptio
   acc_.bin_px = opt_.bin_px;
   const std::size_t nc = static_cast<std::size_t>(acc_.columns), nb = static_cast<std::size_t>(acc_.bins);
   acc_.fraction.assign(nc * nb, 0.0);
+  if (opt_.line_density) line_sum_.assign(nc * nb, 0.0);
   frame_profile_.assign(nc * nb, 0.0);
   // Per-bin counts of frames in which the bin was inside the analysed rows (the
   // profile's top bins leave the frame when the base is low).
@@ -153,21 +154,44 @@ void ColumnProfileAccumulator::accumulate(int width, int height, const Count& co
   }
   for (int b = 0; b < nb; ++b)
     if (rows_in_bin[b] > 0) weight_frames_[b] += 1;
-  // The dense layer of this frame: the lowest bin where the solid fraction averaged
-  // over one diameter of height reaches layer_fraction.
+  // The dense layer of this frame: there is one where the solid fraction averaged
+  // over one diameter of height reaches layer_fraction; its bottom is the lowest such
+  // window, or with line_density the lowest window whose line density reaches
+  // kLayerEdgeFraction of the densest window's.
   const int win = std::max(1, static_cast<int>(std::lround(opt_.diameter_px / acc_.bin_px)));
   const int gap_bins = static_cast<int>(std::ceil(opt_.min_gap_d * opt_.diameter_px / acc_.bin_px - 1e-9));
+  std::vector<double> line(opt_.line_density ? static_cast<std::size_t>(nb) : 0, 0.0);
   for (int c = 0; c < nc; ++c) {
     const double w = acc_.edges[c].second - acc_.edges[c].first;
     double* p = &frame_profile_[static_cast<std::size_t>(c) * nb];
     for (int b = 0; b < nb; ++b) p[b] = rows_in_bin[b] > 0 ? p[b] / (w * rows_in_bin[b]) : 0.0;
     for (int b = 0; b < nb; ++b)
       if (rows_in_bin[b] > 0) acc_.fraction[static_cast<std::size_t>(c) * nb + b] += p[b];
-    int bottom = -1;
-    for (int b = 0; b + win <= nb && bottom < 0; ++b) {
+    auto window_mean = [&](const double* v, int b) {
       double s = 0;
-      for (int k = 0; k < win; ++k) s += p[b + k];
-      if (s / win >= opt_.layer_fraction) bottom = b;
+      for (int k = 0; k < win; ++k) s += v[b + k];
+      return s / win;
+    };
+    int bottom = -1;
+    for (int b = 0; b + win <= nb && bottom < 0; ++b)
+      if (window_mean(p, b) >= opt_.layer_fraction) bottom = b;
+    if (opt_.line_density) {
+      // -ln(1 - c) per bin: grain cross-sections along the line of sight for grains
+      // overlapping at random through the depth; a fully covered bin says only "at
+      // least ln(2 W)" for its W pixels (c capped half a pixel below full, the rule of
+      // the symmetry's bed weight).
+      for (int b = 0; b < nb; ++b) {
+        const double px = w * rows_in_bin[b];
+        line[b] = px > 0 ? -std::log1p(-std::min(p[b], 1.0 - 0.5 / px)) : 0.0;
+        if (px > 0) line_sum_[static_cast<std::size_t>(c) * nb + b] += line[b];
+      }
+      if (bottom >= 0) {
+        double densest = 0;
+        for (int b = 0; b + win <= nb; ++b) densest = std::max(densest, window_mean(line.data(), b));
+        bottom = -1;
+        for (int b = 0; b + win <= nb && bottom < 0; ++b)
+          if (window_mean(line.data(), b) >= kLayerEdgeFraction * densest) bottom = b;
+      }
     }
     if (bottom >= 0) {
       ++dense_[c];
@@ -188,6 +212,12 @@ ColumnProfiles ColumnProfileAccumulator::result() const {
   for (std::size_t c = 0; c < nc; ++c)
     for (std::size_t b = 0; b < nb; ++b)
       r.fraction[c * nb + b] = weight_frames_[b] > 0 ? acc_.fraction[c * nb + b] / weight_frames_[b] : 0.0;
+  if (opt_.line_density) {
+    r.line_density.assign(nc * nb, 0.0);
+    for (std::size_t c = 0; c < nc; ++c)
+      for (std::size_t b = 0; b < nb; ++b)
+        r.line_density[c * nb + b] = weight_frames_[b] > 0 ? line_sum_[c * nb + b] / weight_frames_[b] : 0.0;
+  }
   r.floating.assign(nc, 0.0);
   r.dense_frames.assign(nc, 0.0);
   r.com_mean_px.assign(nc, 0.0);
@@ -574,12 +604,19 @@ PatternResult label_patterns(const SymmetryResult& sym, const ColumnSignals& sig
       if (f[b] > f[pk]) pk = b;
     p.peak_fraction = f[pk];
     p.peak_height_px = (pk + 0.5) * prof.bin_px;
+    // The inversion on the line density where there is one (a deep cell: its ratios
+    // are ratios of volume fraction, coverage's are not), else on the solid fraction.
     // The lowest half diameter is left out: spheres touching a plane fill little of
     // it in any dense state (a wall layer), which is not a dilute layer.
+    const bool by_line = prof.line_density.size() == prof.fraction.size() && !prof.line_density.empty();
+    const double* g = by_line ? &prof.line_density[static_cast<std::size_t>(c) * nb] : f;
+    int gk = 0;
+    for (int b = 1; b < nb; ++b)
+      if (g[b] > g[gk]) gk = b;
     const int b0 = static_cast<int>(std::ceil(0.5 * o.diameter_px / prof.bin_px - 1e-9));
-    double lo = f[pk];
-    for (int b = b0; b < pk; ++b) lo = std::min(lo, f[b]);
-    p.inversion = f[pk] > 0 ? 1 - lo / f[pk] : 0;
+    double lo = g[gk];
+    for (int b = b0; b < gk; ++b) lo = std::min(lo, g[b]);
+    p.inversion = g[gk] > 0 ? 1 - lo / g[gk] : 0;
     p.floating = prof.floating.empty() ? 0 : prof.floating[c];
     p.com_sd_px = prof.com_sd_px.empty() ? 0 : prof.com_sd_px[c];
     p.dense_frames = prof.dense_frames.empty() ? 0 : prof.dense_frames[c];
@@ -708,6 +745,8 @@ ProfileAccumulatorOptions profile_options(const PatternAnalysisOptions& o) {
   p.column_px = o.symmetry.column_px;
   p.region = o.symmetry.region;
   p.diameter_px = o.patterns.diameter_px;
+  // The Leidenfrost measures weigh the picture as the temporal classes' bed signals do.
+  p.line_density = p.line_density || o.symmetry.bed_line_density;
   return p;
 }
 // The temporal classes come from the same granular-bed analysis as `symmetry`

@@ -50,7 +50,10 @@ void write_patterns(H5Writer& h5, const PatternResult& r, const ColumnProfiles& 
   h5.write(g + "/confidence", conf, unit("0..1", "smallest normalised margin of the deciding rules"));
   h5.write(g + "/peak_fraction", peak, unit("solid fraction", "maximum of the time-mean container-frame profile"));
   h5.write(g + "/peak_height_px", peak_h, unit("px", "height of that maximum above the base"));
-  h5.write(g + "/inversion", inv, unit("1", "1 - (minimum of the profile between 0.5 d and the peak) / peak"));
+  h5.write(g + "/inversion", inv,
+           unit("1", prof.line_density.empty()
+                         ? "1 - (minimum of the profile between 0.5 d and the peak) / peak"
+                         : "1 - (minimum of the line-density profile between 0.5 d and its peak) / peak"));
   h5.write(g + "/floating", flt, unit("fraction of frames", "dense layer's bottom at least min_gap_d above the base"));
   h5.write(g + "/dense_frames", dfr, unit("fraction of frames", "frames in which the column had a dense layer"));
   h5.write(g + "/com_sd_px", sd, unit("px", "s.d. over time of the solid centre of mass above the base"));
@@ -64,6 +67,16 @@ void write_patterns(H5Writer& h5, const PatternResult& r, const ColumnProfiles& 
     h5.write(g + "/profile", fr.data(), {static_cast<hsize_t>(prof.columns), static_cast<hsize_t>(prof.bins)},
              {{"units", std::string("solid fraction")}, {"axes", std::string("column, height bin (0 at the base)")},
               {"bin_px", prof.bin_px}});
+    if (!prof.line_density.empty()) {
+      std::vector<float> ld(prof.line_density.begin(), prof.line_density.end());
+      h5.write(g + "/line_density_profile", ld.data(),
+               {static_cast<hsize_t>(prof.columns), static_cast<hsize_t>(prof.bins)},
+               {{"units", std::string("grain cross-sections per line of sight")},
+                {"definition", std::string("time mean of -ln(1 - c) per bin (c: covered fraction, capped half a "
+                                           "pixel below full): the depth-aware Leidenfrost measures use it")},
+                {"axes", std::string("column, height bin (0 at the base)")},
+                {"bin_px", prof.bin_px}});
+    }
   }
   // Segments.
   const std::size_t ns = r.segments.size();

@@ -617,6 +617,102 @@ TEST(PatternsProfiles, InlineThresholdEqualsBinaryFrames) {
   EXPECT_EQ(ra.frames_with_base, 60);
 }
 
+// The picture of a deep cell: spheres placed at random through a cell D deep project
+// to a Boolean model of disks, n = phi D / (pi d^3 / 6) centres per unit area, covering
+// c = 1 - exp(-1.5 phi D / d) of a row (docs/fidelity.md 12.1). Each frame draws new
+// centres: a dilute gas (phi_gas) from the base up to split_d, a denser slab (phi_top)
+// from split_d to top_d; the base is still, at the bottom.
+struct DeepCellFrames {
+  double phi_gas = 0, phi_top = 0, split_d = 0, top_d = 0;
+};
+constexpr double kDeepD = 10;     // px per diameter: disks smooth enough for coverage
+constexpr double kDeepDepthD = 5.5;  // the study's cell depth
+
+Outcome run_deep_cell(const DeepCellFrames& cell, bool line_density) {
+  const int w = 200, h = 300;           // 20 d x 30 d
+  const double base_row = h - 10.0;     // the base's top surface
+  sv::PatternAnalysisOptions a;
+  a.symmetry.fps = 1000;
+  a.symmetry.shake_hz = 50;             // 20 frames per period
+  a.symmetry.column_px = 20;            // 2 d columns, as the CLI's default
+  a.symmetry.bed_line_density = line_density;
+  a.patterns.diameter_px = kDeepD;
+  sv::PatternAnalyzer an(a, w, h);
+  std::mt19937_64 rng(shakelab::test::test_seed(31));
+  std::uniform_real_distribution<double> u(0, 1);
+  sv::Image<std::uint16_t> f(w, h);
+  const double per_px2 = 6 / kPi * kDeepDepthD / (kDeepD * kDeepD);  // centres per px^2 per unit phi
+  const double r2 = 0.25 * kDeepD * kDeepD;
+  for (int i = 0; i < 240; ++i) {  // 12 periods
+    std::fill(f.data(), f.data() + f.size(), std::uint16_t{0});
+    for (int y = static_cast<int>(base_row); y < h; ++y)
+      for (int x = 0; x < w; ++x) f.data()[static_cast<std::size_t>(y) * w + x] = 255;  // the base
+    auto draw = [&](double phi, double z0_d, double z1_d) {
+      // Centres over the frame's width plus a radius either side (no thin edges).
+      const double x0 = -0.5 * kDeepD, x1 = w + 0.5 * kDeepD, z0 = z0_d * kDeepD, z1 = z1_d * kDeepD;
+      std::poisson_distribution<int> count(phi * per_px2 * (x1 - x0) * (z1 - z0));
+      for (int k = count(rng); k > 0; --k) {
+        const double cx = x0 + (x1 - x0) * u(rng), cy = base_row - (z0 + (z1 - z0) * u(rng));
+        for (int y = std::max(0, static_cast<int>(cy - kDeepD)); y < std::min(static_cast<int>(base_row),
+                                                                              static_cast<int>(cy + kDeepD)); ++y)
+          for (int x = std::max(0, static_cast<int>(cx - kDeepD)); x < std::min(w, static_cast<int>(cx + kDeepD)); ++x)
+            if ((x + 0.5 - cx) * (x + 0.5 - cx) + (y + 0.5 - cy) * (y + 0.5 - cy) <= r2)
+              f.data()[static_cast<std::size_t>(y) * w + x] = 255;
+      }
+    };
+    draw(cell.phi_gas, 0, cell.split_d);
+    draw(cell.phi_top, cell.split_d, cell.top_d);
+    an.add(f.view(), 8, base_row);
+  }
+  Outcome r;
+  r.result = an.finish({}, &r.symmetry);
+  return r;
+}
+
+double mean_of(const sv::PatternResult& r, double sv::ColumnPattern::*m) {
+  double s = 0;
+  for (const auto& c : r.columns) s += c.*m;
+  return r.columns.empty() ? 0 : s / static_cast<double>(r.columns.size());
+}
+
+// A Leidenfrost layer (phi 0.33, 8-14 d) over a gas of phi 0.06, seen through 5.5 d:
+// by coverage the gas covers 1 - exp(-0.495) = 0.39 and the layer 0.93, an inversion
+// of 0.58, below the LS rule's 0.7; the line density -ln(1 - c) gives the volume
+// fractions' 1 - 0.06 / 0.33 = 0.82 (plus the per-frame estimate's upward bias in the
+// layer's fluctuating bins, hence up to 0.9) and an LS.
+TEST(PatternsProfiles, DeepCellLayerOverGasIsLSByLineDensityNotByCoverage) {
+  const DeepCellFrames ls{0.06, 0.33, 8, 14};
+  const Outcome by_cover = run_deep_cell(ls, false), by_line = run_deep_cell(ls, true);
+  if (std::getenv("SHAKELAB_VERBOSE")) std::printf("%s%s", dump(by_cover).c_str(), dump(by_line).c_str());
+  const double inv_cover = mean_of(by_cover.result, &sv::ColumnPattern::inversion);
+  const double inv_line = mean_of(by_line.result, &sv::ColumnPattern::inversion);
+  std::printf("inversion: coverage %.3f (Boolean model 0.58), line density %.3f (volume fractions 0.82); "
+              "floating %.2f / %.2f\n", inv_cover, inv_line,
+              mean_of(by_cover.result, &sv::ColumnPattern::floating), mean_of(by_line.result, &sv::ColumnPattern::floating));
+  EXPECT_NEAR(inv_cover, 0.58, 0.06);
+  EXPECT_GE(inv_line, 0.76);
+  EXPECT_LE(inv_line, 0.90);
+  EXPECT_GE(mean_of(by_line.result, &sv::ColumnPattern::floating), 0.9);
+  for (const auto& c : by_line.result.columns) EXPECT_EQ(c.label, PatternLabel::kLeidenfrost) << dump(by_line);
+  for (const auto& c : by_cover.result.columns) EXPECT_NE(c.label, PatternLabel::kLeidenfrost) << dump(by_cover);
+  EXPECT_EQ(by_line.result.name, "LS") << dump(by_line);
+}
+
+// The same two densities the other way up (a dense bed on the base, a gas above it):
+// no inversion by either weight, and never an LS. Its layer floats in a few frames
+// only (measured 0.13 by line density: where the first diameter, half empty at the
+// base as under resting spheres, falls below half the frame's densest window), far
+// below the LS rule's 0.75.
+TEST(PatternsProfiles, DeepCellBedUnderGasIsNotLSByEitherWeight) {
+  const DeepCellFrames bed_under_gas{0.33, 0.06, 6, 14};
+  for (bool line : {false, true}) {
+    const Outcome r = run_deep_cell(bed_under_gas, line);
+    EXPECT_LT(mean_of(r.result, &sv::ColumnPattern::inversion), 0.3) << (line ? "line" : "coverage") << "\n" << dump(r);
+    EXPECT_LT(mean_of(r.result, &sv::ColumnPattern::floating), 0.25) << (line ? "line" : "coverage") << "\n" << dump(r);
+    for (const auto& c : r.result.columns) EXPECT_NE(c.label, PatternLabel::kLeidenfrost) << dump(r);
+  }
+}
+
 TEST(PatternsOptions, ValidateNamesTheField) {
   sv::PatternOptions o;
   o.dense_fraction = 1.5;

@@ -61,8 +61,13 @@ struct ColumnProfiles {
   double bin_px = 0;              // bin height
   std::vector<std::pair<int, int>> edges;  // column [begin, end) px
   std::vector<double> fraction;   // [column * bins + bin]: mean solid fraction (0..1)
-  // Fraction of frames in which the column's dense layer (see layer_fraction of the
-  // accumulator) had its bottom at least min_gap_d above the base.
+  // With ProfileAccumulatorOptions::line_density: [column * bins + bin], the time
+  // mean of each frame's line-of-sight density -ln(1 - c) (grain cross-sections a
+  // line of sight crosses; proportional to the volume fraction for grains placed at
+  // random through the depth). Empty otherwise.
+  std::vector<double> line_density;
+  // Fraction of frames in which the column's dense layer (see layer_fraction and
+  // line_density of the accumulator) had its bottom at least min_gap_d above the base.
   std::vector<double> floating;
   // Fraction of frames in which the column had a dense layer at all.
   std::vector<double> dense_frames;
@@ -82,13 +87,31 @@ struct ProfileAccumulatorOptions {
   // projects to ~0.9, one gas grain in a 2 d x 1 d window to 0.39).
   double layer_fraction = 0.5;
   double min_gap_d = 1.0;         // its bottom this far above the base: floating
-  // PatternAnalyzer: two species on a grey background (steel darker, glass lighter,
+  // Depth-aware Leidenfrost measures for a cell grains can lie behind one another in
+  // (SymmetryOptions::bed_line_density; PatternAnalyzer copies it from there). The
+  // picture of a deep cell saturates: through the study's 5.5 d a gas of volume
+  // fraction 0.08 already covers half a window, and a layer of 0.33 covers 0.93, so
+  // coverage makes a gas "dense" and flattens the density inversion (docs/fidelity.md
+  // 12.1, 20). On: each frame's bins are turned into the line-of-sight density
+  // -ln(1 - c) (c capped half a pixel below full, as the symmetry's bed weight), whose
+  // ratios are ratios of volume fraction; a frame's dense layer still needs a 1 d
+  // window reaching layer_fraction in coverage, but its bottom is the lowest 1 d
+  // window whose line density reaches kLayerEdgeFraction of the frame's densest window (the
+  // layer's half-density edge), and the inversion is taken on the time-mean line
+  // density. Off (default): coverage throughout, as a thin cell shows it.
+  bool line_density = false;  // PatternAnalyzer: two species on a grey background (steel darker, glass lighter,
   // as the renderer draws them): a pixel is solid when it differs from the
   // background level (the histogram's mode) by more than the Otsu level of the
   // folded histogram |v - mode|. Off: the symmetry's threshold options.
   bool two_sided = false;
   void validate() const;          // throws shakelab::Error naming the field
 };
+
+// With line_density: a frame's dense layer starts at the lowest 1 d window whose
+// line-of-sight density reaches this fraction of the frame's densest 1 d window (the
+// half-density edge of the layer; in coverage the thin-cell default layer_fraction
+// 0.5 likewise sits about half-way up to a packed layer's ~0.9).
+inline constexpr double kLayerEdgeFraction = 0.5;
 
 // Gathers ColumnProfiles from binary frames (255 = solid) and the row of the base's
 // top surface in each frame (continuous, rows of the frame; NaN or outside the
@@ -108,7 +131,7 @@ class ColumnProfileAccumulator {
   ProfileAccumulatorOptions opt_;
   int width_, height_;
   ColumnProfiles acc_;
-  std::vector<double> com_sum_, com_sq_, com_frames_, weight_frames_;
+  std::vector<double> com_sum_, com_sq_, com_frames_, weight_frames_, line_sum_;
   std::vector<std::int64_t> floating_, dense_;
   std::vector<double> frame_profile_;
 };
@@ -170,7 +193,10 @@ struct ColumnPattern {
   TemporalClass temporal = TemporalClass::kUndetermined;
   double peak_fraction = 0;        // max of the mean profile
   double peak_height_px = 0;       // its height above the base
-  double inversion = 0;            // 1 - min below the peak (above 0.5 d) / peak
+  // 1 - min below the peak (above 0.5 d) / peak, of the time-mean line density
+  // where the profiles have one (ProfileAccumulatorOptions::line_density), else of
+  // the time-mean solid fraction.
+  double inversion = 0;
   double floating = 0;             // share of frames with a floating dense layer
   double dense_frames = 0;         // share of frames with a dense layer at all
   double com_sd_px = 0;            // container-frame s.d. of the centre of mass
