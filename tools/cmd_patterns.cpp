@@ -330,9 +330,10 @@ void add_patterns_command(CLI::App& app) {
   cmd->add_option("--plot", o->plot, "Picture PNG (default: OUTPUT with .png)");
   cmd->add_flag("--no-pictures", o->no_pictures, "Write only the HDF5 file");
   add_binarize_options(cmd, o->a.symmetry.binarize, o->method);
-  add_bed_weight_options(cmd, o->bed_weight, "the temporal classes' bed signals");
+  add_bed_weight_options(cmd, o->bed_weight,
+                         "the temporal classes' bed signals and the Leidenfrost measures (inversion, floating layer)");
   cmd->add_option("--dense-fraction", p.dense_fraction, "Peak mean solid fraction for a dense column")->capture_default_str();
-  cmd->add_option("--inversion-depth", p.inversion_depth, "LS: 1 - min below peak / peak")->capture_default_str();
+  cmd->add_option("--inversion-depth", p.inversion_depth, "LS: 1 - min below peak / peak of the time-mean profile (of -ln(1 - c) with the line bed weight)")->capture_default_str();
   cmd->add_option("--floating-fraction", p.floating_fraction, "LS: share of frames floating")->capture_default_str();
   cmd->add_option("--solid-motion-d", p.solid_motion_d, "Centre-of-mass s.d. (d) below which dense period-1 is solid")
       ->capture_default_str();
@@ -342,7 +343,8 @@ void add_patterns_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--roll-fraction", p.roll_fraction, "Rolls: extremum at least this fraction of the largest")
       ->capture_default_str();
-  cmd->add_option("--layer-fraction", o->a.profile.layer_fraction, "Per frame: solid fraction over 1 d of height that makes a dense layer")
+  cmd->add_option("--layer-fraction", o->a.profile.layer_fraction, "Per frame: solid fraction over 1 d of height that makes a dense layer (with the line bed weight its bottom is "
+                  "the lowest 1 d window at half the frame's densest line density)")
       ->capture_default_str();
   cmd->add_flag("--two-sided", o->a.profile.two_sided,
                 "Profiles: solid = darker or lighter than the background (two species; automatic for simulation files)");

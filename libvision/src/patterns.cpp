@@ -303,6 +303,17 @@ RollResult find_rolls(const MeanFlow& f, const PatternOptions& o, double shake_h
     return r;
   }
   r.rms_speed_px_s = std::sqrt(s2 / nv);
+  for (int ix = 0; ix < nx; ++ix) {
+    double sum = 0;
+    int k = 0;
+    for (int iz = 0; iz < nz; ++iz)
+      if (ok(ix, iz)) {
+        sum += double(at(f.vx, ix, iz)) * at(f.vx, ix, iz) + double(at(f.vz, ix, iz)) * at(f.vz, ix, iz);
+        ++k;
+      }
+    r.column_x_px.push_back(f.x_px[ix]);
+    r.column_speed_px_s.push_back(k ? std::sqrt(sum / k) : 0.0);
+  }
   // Column means over height: Omega(x) has one sign across each roll; D(x), the
   // column-mean divergence, is what noise leaves (a steady mean flow of rolls is
   // nearly divergence-free), so its rms is the noise level of Omega.
@@ -341,6 +352,7 @@ RollResult find_rolls(const MeanFlow& f, const PatternOptions& o, double shake_h
   }
   // A roll's extremum must stand out of the largest one and of the noise (3 x rms D).
   const double thr = std::max(o.roll_fraction * peak, 3 * std::sqrt(d2 / nx));
+  r.significant_hz = thr;
   struct Run {
     int a, b, sign;
     double ext;
@@ -523,6 +535,19 @@ std::vector<PatternSegment> make_segments(std::vector<ColumnPattern>& cols, int 
   return s;
 }
 
+// Whether the mean flow moves the column at x: the nearest grid column's speed is at
+// least `fraction` of the fastest column's (and there are rolls).
+bool moving_layer(const RollResult& rolls, double x, double fraction) {
+  if (rolls.rolls.empty() || rolls.column_x_px.empty()) return false;
+  std::size_t k = 0;
+  double fastest = 0;
+  for (std::size_t i = 0; i < rolls.column_x_px.size(); ++i) {
+    fastest = std::max(fastest, rolls.column_speed_px_s[i]);
+    if (std::fabs(rolls.column_x_px[i] - x) < std::fabs(rolls.column_x_px[k] - x)) k = i;
+  }
+  return fastest > 0 && rolls.column_speed_px_s[k] >= fraction * fastest;
+}
+
 const char* run_name(PatternLabel l) {
   switch (l) {
     case PatternLabel::kGas: return "Gas";
@@ -650,16 +675,18 @@ PatternResult label_patterns(const SymmetryResult& sym, const ColumnSignals& sig
       } else {
         p.reason = "dense, but symmetry could not tell the column's period";
       }
-      // Convection: a dense column inside a roll's extent (an LS keeps its label:
-      // rolls beside an LS are "partial convection"; a dilute gas with a mean flow
-      // stays a gas).
-      if (r.rolls.determined && p.label != L::kLeidenfrost && p.label != L::kUndetermined &&
-          p.label != L::kGas) {
+      // Convection: a dense column inside a roll's extent; a floating layer (LS by its
+      // profile) only where the mean flow moves it (RollResult::column_speed_px_s):
+      // the study's convection rolls turn the density-inverted bed over, its
+      // Leidenfrost state is still (rolls beside a still LS are "partial convection").
+      // A dilute gas with a mean flow stays a gas.
+      if (r.rolls.determined && p.label != L::kUndetermined && p.label != L::kGas) {
         const double x = 0.5 * (p.begin_px + p.end_px);
+        const bool still = p.label == L::kLeidenfrost && !moving_layer(r.rolls, x, o.roll_fraction);
         double best = 0;
         for (const auto& roll : r.rolls.rolls) best = std::max(best, std::fabs(roll.vorticity_hz));
         for (const auto& roll : r.rolls.rolls)
-          if (x >= roll.begin_px && x < roll.end_px) {
+          if (!still && x >= roll.begin_px && x < roll.end_px) {
             p.label = L::kConvection;
             p.confidence = best > 0 ? margin(std::fabs(roll.vorticity_hz) / best, o.roll_fraction,
                                              1 - o.roll_fraction)

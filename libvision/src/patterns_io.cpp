@@ -120,6 +120,14 @@ void write_patterns(H5Writer& h5, const PatternResult& r, const ColumnProfiles& 
   h5.write(g + "/rolls/z_px", rz, unit("px", "roll centre height above the base's rest position (z up)"));
   h5.write(g + "/rolls/begin_px", rb, unit("px"));
   h5.write(g + "/rolls/end_px", re, unit("px"));
+  {
+    const std::vector<float> cx(r.rolls.column_x_px.begin(), r.rolls.column_x_px.end()),
+        cs(r.rolls.column_speed_px_s.begin(), r.rolls.column_speed_px_s.end());
+    h5.write(g + "/rolls/column_x_px", cx, unit("px", "columns of the velocity field's grid"));
+    h5.write(g + "/rolls/column_speed_px_s", cs,
+             unit("px/s", "rms speed of the mean flow over each grid column's valid cells (a floating layer is "
+                          "convection where it is at least roll_fraction x the fastest column's)"));
+  }
   h5.write(g + "/rolls/vorticity_hz", rw, unit("1/s", "column-mean vorticity at the centre, > 0 counter-clockwise (x right, z up)"));
   h5.write(g + "/rolls/strength_px2_s", rs, unit("px^2/s", "circulation over the roll's extent"));
   h5.write(g + "/rolls/sense", rsense, unit("code", "+1 counter-clockwise, -1 clockwise (as seen by the camera)"));
@@ -127,7 +135,8 @@ void write_patterns(H5Writer& h5, const PatternResult& r, const ColumnProfiles& 
                               {"determined", std::int64_t{r.rolls.determined}},
                               {"reason", r.rolls.reason},
                               {"divergence_ratio", r.rolls.divergence_ratio},
-                              {"rms_speed_px_s", r.rolls.rms_speed_px_s}});
+                              {"rms_speed_px_s", r.rolls.rms_speed_px_s},
+                              {"significant_vorticity_hz", r.rolls.significant_hz}});
   h5.write_string(g + "/name", r.name);
   h5.write_string(g + "/summary", summary);
   std::string reasons;

@@ -544,6 +544,23 @@ TEST(Patterns, TwoRollsBesideAFloatingLayerArePartialConvection) {
   }
 }
 
+// Four rolls turning the whole floating layer over: its columns are LS by their
+// profile, but the study's convection rolls turn the density-inverted bed over, so a
+// floating column the mean flow moves (at least roll_fraction x the fastest column's
+// speed: jets and centres alike) is convection, and the run is `convection (4 rolls)`,
+// not `LS`. (TwoRollsBesideAFloatingLayerArePartialConvection: where the field is
+// still, the layer stays LS.)
+TEST(Patterns, RollsTurningAFloatingLayerOverAreConvection) {
+  const auto b = bed({{BedState::kFloating, 0, 320}});
+  const Outcome r = run(b, analysis(b), rolls(4, 0, 320, 60, kD * 27.3));
+  EXPECT_EQ(r.result.name, "convection (4 rolls)") << dump(r);
+  ASSERT_EQ(r.result.rolls.rolls.size(), 4u);
+  ASSERT_EQ(r.result.rolls.column_speed_px_s.size(), 40u);  // the field's grid columns
+  int convecting = 0;
+  for (const auto& c : r.result.columns) convecting += c.label == PatternLabel::kConvection;
+  EXPECT_EQ(convecting, static_cast<int>(r.result.columns.size())) << dump(r);
+}
+
 // Failure modes: every column undetermined with the reason.
 void expect_undetermined(const Outcome& r, const std::string& why) {
   EXPECT_FALSE(r.result.determined) << dump(r);

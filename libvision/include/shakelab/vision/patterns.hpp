@@ -163,6 +163,15 @@ struct RollResult {
   double divergence_ratio = 0;  // rms divergence / rms vorticity over valid cells
   double rms_speed_px_s = 0;    // rms speed of the mean field
   std::vector<Roll> rolls;      // left to right
+  // The level a roll's column-vorticity extremum had to reach: max(roll_fraction x
+  // the largest |Omega|, 3 x rms column-mean divergence), 1/s.
+  double significant_hz = 0;
+  // Per column of the field's grid: x and the rms speed of the mean flow over its
+  // valid cells, px/s. Where rolls were counted, a floating layer (LS by its profile)
+  // is convection in columns at least roll_fraction x the fastest column's speed: the
+  // study's convection rolls turn the density-inverted bed over (their jets as well as
+  // their centres move), its Leidenfrost state is a still floating layer.
+  std::vector<double> column_x_px, column_speed_px_s;
 };
 
 struct PatternOptions {
