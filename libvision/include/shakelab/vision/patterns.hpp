@@ -96,10 +96,11 @@ struct ProfileAccumulatorOptions {
   // -ln(1 - c) (c capped half a pixel below full, as the symmetry's bed weight), whose
   // ratios are ratios of volume fraction; a frame's dense layer still needs a 1 d
   // window reaching layer_fraction in coverage, but its bottom is the lowest 1 d
-  // window whose line density reaches kLayerEdgeFraction of the frame's densest window (the
-  // layer's half-density edge), and the inversion is taken on the time-mean line
-  // density. Off (default): coverage throughout, as a thin cell shows it.
-  bool line_density = false;  // PatternAnalyzer: two species on a grey background (steel darker, glass lighter,
+  // window whose line density reaches kLayerEdgeFraction of the frame's densest
+  // window (the layer's half-density edge), and the inversion is taken on the
+  // time-mean line density. Off (default): coverage throughout, as a thin cell shows it.
+  bool line_density = false;
+  // PatternAnalyzer: two species on a grey background (steel darker, glass lighter,
   // as the renderer draws them): a pixel is solid when it differs from the
   // background level (the histogram's mode) by more than the Otsu level of the
   // folded histogram |v - mode|. Off: the symmetry's threshold options.
