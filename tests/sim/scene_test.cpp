@@ -64,6 +64,21 @@ TEST(Scene, WaveGas200dSceneIsTheFidelityRun) {
   EXPECT_TRUE(scene_difference(gas, l200).empty()) << scene_difference(gas, l200);
 }
 
+// The complete Leidenfrost state of docs/fidelity.md section 20 (`patterns`: LS over 98 %
+// after 400 periods) is leidenfrost.toml's bed on the acceleration-matched drive at A = 1 d.
+TEST(Scene, LeidenfrostCompleteSceneIsTheFidelityRun) {
+  const std::string dir = std::string(SHAKELAB_SOURCE_DIR) + "/sample_data/scenes/";
+  std::string complete, ls;
+  const Scene s = load_scene(dir + "leidenfrost_complete.toml", {}, &complete);
+  load_scene(dir + "leidenfrost.toml", {"drive.amplitude_d=1", "drive.match=acceleration"}, &ls);
+  EXPECT_EQ(s.drive_shape, DriveShape::kBiparabola);
+  EXPECT_EQ(s.amplitude_d, 1.0);
+  EXPECT_EQ(s.drive_match, DriveMatch::kAcceleration);
+  EXPECT_NEAR(s.shake_hz(), 111.47, 0.01);
+  EXPECT_EQ(s.periods, 400);
+  EXPECT_TRUE(scene_difference(ls, complete).empty()) << scene_difference(ls, complete);
+}
+
 TEST(Scene, OverridesApplyAndShowInTheDifference) {
   std::string a, b;
   parse_scene("[drive]\ngamma = 9.0\n", "a.toml", {}, &a);
