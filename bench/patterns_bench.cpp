@@ -13,6 +13,9 @@
 //   patterns: decode (prefetch thread) + PatternAnalyzer::add (the symmetry analysis,
 //             binarize, container-frame profiles) + the mean image (as the command
 //             draws it) + finish() with a 2-roll mean velocity field
+//   patterns, line-density profiles: the same with the depth-aware Leidenfrost
+//             measures of deep cells (ProfileAccumulatorOptions::line_density:
+//             -ln(1 - c) per column and height bin per frame; docs/patterns.md)
 #include <chrono>
 #include <ctime>
 #include <cstdio>
@@ -81,7 +84,7 @@ Timing run_symmetry(const std::string& movie, std::string* summary) {
   return {seconds_since(t0), cpu_seconds() - c0};
 }
 
-Timing run_patterns(const std::string& movie, const sv::SyntheticBed& bed, std::string* summary) {
+Timing run_patterns(const std::string& movie, const sv::SyntheticBed& bed, bool line_profiles, std::string* summary) {
   const auto t0 = Clock::now();
   const double c0 = cpu_seconds();
   auto src = sv::prefetch(sv::open_movie(movie));
@@ -90,6 +93,7 @@ Timing run_patterns(const std::string& movie, const sv::SyntheticBed& bed, std::
   o.symmetry.shake_hz = 27.3;
   o.symmetry.column_px = 10;
   o.patterns.diameter_px = 10;
+  o.profile.line_density = line_profiles;
   sv::PatternAnalyzer a(o, src->width(), src->height());
   cv::Mat sum(src->height(), src->width(), CV_32F, cv::Scalar(0));  // float: enough for a picture
   sv::Frame f;
@@ -159,22 +163,28 @@ int main(int argc, char** argv) {
   bo.amplitude_px = 30;
   bo.base_rest_row = 960;
   const sv::SyntheticBed truth(bo);
-  Timing bp, bs, bq;
-  std::string summary, psummary;
+  Timing bp, bs, bq, bl;
+  std::string summary, psummary, lsummary;
   for (int k = 0; k < repeats; ++k) {
     const Timing p = run_profile(movie, dir + "/profile.h5");
     const Timing q = run_symmetry(movie, &summary);
-    const Timing t = run_patterns(movie, truth, &psummary);
+    const Timing t = run_patterns(movie, truth, false, &psummary);
+    const Timing l = run_patterns(movie, truth, true, &lsummary);
     bp = {std::min(bp.wall_s, p.wall_s), std::min(bp.cpu_s, p.cpu_s)};
     bs = {std::min(bs.wall_s, q.wall_s), std::min(bs.cpu_s, q.cpu_s)};
     bq = {std::min(bq.wall_s, t.wall_s), std::min(bq.cpu_s, t.cpu_s)};
+    bl = {std::min(bl.wall_s, l.wall_s), std::min(bl.cpu_s, l.cpu_s)};
   }
-  for (auto [name, t] : {std::pair{"profile ", bp}, std::pair{"symmetry", bs}, std::pair{"patterns", bq}})
+  for (auto [name, t] : {std::pair{"profile ", bp}, std::pair{"symmetry", bs}, std::pair{"patterns", bq},
+                         std::pair{"patterns, line-density profiles", bl}})
     std::printf("%s: %6.2f ms wall/frame, %6.2f ms CPU/frame (best of %d)\n", name, 1e3 * t.wall_s / frames,
                 1e3 * t.cpu_s / frames, repeats);
   std::printf("patterns / symmetry: wall %.2f, CPU %.2f (goal <= 1.5); patterns / profile: wall %.2f, CPU %.2f\n",
               bq.wall_s / bs.wall_s, bq.cpu_s / bs.cpu_s, bq.wall_s / bp.wall_s, bq.cpu_s / bp.cpu_s);
-  std::printf("symmetry: %s\npatterns: %s\n", summary.c_str(), psummary.c_str());
+  std::printf("line-density profiles / coverage profiles (patterns): wall %.3f, CPU %.3f\n", bl.wall_s / bq.wall_s,
+              bl.cpu_s / bq.cpu_s);
+  std::printf("symmetry: %s\npatterns: %s\npatterns, line-density profiles: %s\n", summary.c_str(), psummary.c_str(),
+              lsummary.c_str());
   std::filesystem::remove_all(dir);
   return 0;
 }
