@@ -341,7 +341,8 @@ void add_patterns_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--max-divergence-ratio", p.max_divergence_ratio, "Rolls: rms div / rms vorticity above this: noise")
       ->capture_default_str();
-  cmd->add_option("--roll-fraction", p.roll_fraction, "Rolls: extremum at least this fraction of the largest")
+  cmd->add_option("--roll-fraction", p.roll_fraction, "Rolls: extremum at least this fraction of the largest; a floating layer is convection where the "
+                  "mean flow is at least this fraction of its fastest column's speed, else LS")
       ->capture_default_str();
   cmd->add_option("--layer-fraction", o->a.profile.layer_fraction, "Per frame: solid fraction over 1 d of height that makes a dense layer (with the line bed weight its bottom is "
                   "the lowest 1 d window at half the frame's densest line density)")
