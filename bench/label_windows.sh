@@ -9,8 +9,12 @@
 # per window: period, `patterns`' run name, LS columns / columns, rolls. Build first:
 #   cmake --build --preset release --target shakelab
 set -e
+if [ $# -lt 7 ]; then
+  echo "usage: bench/label_windows.sh OUTDIR NAME SCENE CHECKPOINT START K S [--set K=V ...]" >&2; exit 2
+fi
+here=$(cd "$(dirname "$0")" && pwd)
 out=$1; name=$2; scene=$3; ckpt=$4; start=$5; k_max=$6; step=$7; shift 7
-bin=${SHAKELAB:-$(cd "$(dirname "$0")/.." && pwd)/build/release/shakelab}
+bin=${SHAKELAB:-$here/../build/release/shakelab}
 mkdir -p "$out"
 prev=$ckpt
 k=1
@@ -22,8 +26,7 @@ while [ "$k" -le "$k_max" ]; do
     --frames-fps "${FPS:-2000}" "$@" >> "$leg.log" 2>&1
   run=$("$bin" patterns "$leg.frames.h5" -o "$leg.patterns.h5" 2> "$leg.patterns.err")
   ls=$(h5dump -d /patterns/label -y -w 0 "$leg.patterns.h5" |
-    mawk '/DATA \{/ && !done { on = 1; next } on && /\}/ { on = 0; done = 1 } on' | tr ',' '\n' | tr -d ' ' |
-    mawk 'NF { n++; if ($1 == 4) ls++ } END { printf "%d/%d", ls, n }')
+    mawk -f "$here/h5_values.awk" | mawk '{ n++; if ($1 == 4) ls++ } END { printf "%d/%d", ls, n }')
   rolls=$(h5ls "$leg.patterns.h5/patterns/rolls/x_px" | sed -n 's/.*{\([0-9]*\)}.*/\1/p')
   printf '%s\t%s\tLS %s\trolls %s\n' "$p" "$(printf '%s' "$run" | cut -d: -f1)" "$ls" "$rolls"
   rm -f "$leg.frames.h5" "$leg.frames.ckpt.h5"  # the frames are large; the checkpoint stays

@@ -8,6 +8,8 @@
 # inversion and floating share over the dense columns, and the probe's Leidenfrost columns
 # (the [L.] string of its 10 d columns; '-' where no probe output is found).
 set -e
+if [ $# -lt 3 ]; then echo "usage: bench/relabel_cases.sh SHAKELAB OUTDIR CASE.frames.h5 ..." >&2; exit 2; fi
+here=$(cd "$(dirname "$0")" && pwd)
 bin=$1; out=$2; shift 2
 mkdir -p "$out"
 printf 'case\tname\tcolumns\tLS\tinversion\tfloating\tprobe\n'
@@ -17,7 +19,7 @@ for f in "$@"; do
   "$bin" patterns "$f" -o "$out/$name.patterns.h5" > "$out/$name.patterns.txt" 2> "$out/$name.patterns.err" || {
     printf '%s\tFAILED (%s)\n' "$name" "$out/$name.patterns.err"; continue; }
   run=$(head -n 1 "$out/$name.patterns.txt")
-  ds() { h5dump -d "/patterns/$1" -y -w 0 "$out/$name.patterns.h5" | mawk '/DATA \{/ && !done { on = 1; next } on && /\}/ { on = 0; done = 1 } on' | tr ',' '\n' | tr -d ' ' | grep -v '^$'; }
+  ds() { h5dump -d "/patterns/$1" -y -w 0 "$out/$name.patterns.h5" | mawk -f "$here/h5_values.awk"; }
   stats=$(paste <(ds label) <(ds inversion) <(ds floating) <(ds peak_fraction) 2>/dev/null |
     mawk '{ n++; if ($1 == 4) ls++; if ($4 >= 0.3) { d++; inv += $2; fl += $3 } }
           END { printf "%d\t%d\t%.2f\t%.2f", n, ls, d ? inv / d : 0, d ? fl / d : 0 }')
