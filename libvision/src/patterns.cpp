@@ -95,6 +95,10 @@ ColumnProfileAccumulator::ColumnProfileAccumulator(const ProfileAccumulatorOptio
   const std::size_t nc = static_cast<std::size_t>(acc_.columns), nb = static_cast<std::size_t>(acc_.bins);
   acc_.fraction.assign(nc * nb, 0.0);
   if (opt_.line_density) line_sum_.assign(nc * nb, 0.0);
+  if (phase_resolved()) {
+    phase_cover_sum_.assign(static_cast<std::size_t>(kProfilePhaseBins) * nc * nb, 0.0);
+    phase_weight_.assign(static_cast<std::size_t>(kProfilePhaseBins) * nb, 0.0);
+  }
   frame_profile_.assign(nc * nb, 0.0);
   // Per-bin counts of frames in which the bin was inside the analysed rows (the
   // profile's top bins leave the frame when the base is low).
@@ -129,7 +133,7 @@ void ColumnProfileAccumulator::accumulate(int width, int height, const Count& co
   if (width != width_ || height != height_)
     throw Error("ColumnProfileAccumulator: frame " + std::to_string(width) + "x" + std::to_string(height) +
                 ", expected " + std::to_string(width_) + "x" + std::to_string(height_));
-  ++acc_.frames;
+  const std::int64_t frame_index = acc_.frames++;
   // The base is in view when its top surface lies inside the analysed rows.
   if (!std::isfinite(base_row_px) || base_row_px <= opt_.region.row_begin || base_row_px > opt_.region.row_end)
     return;
@@ -154,6 +158,15 @@ void ColumnProfileAccumulator::accumulate(int width, int height, const Count& co
   }
   for (int b = 0; b < nb; ++b)
     if (rows_in_bin[b] > 0) weight_frames_[b] += 1;
+  // This frame's phase bin over two drive periods (the phase of frame 0 is arbitrary:
+  // only the bins' separation matters).
+  int phase = 0;
+  if (phase_resolved()) {
+    const double cycles = std::fmod(static_cast<double>(frame_index) / opt_.frames_per_period, 2.0);
+    phase = std::min(kProfilePhaseBins - 1, static_cast<int>(cycles / 2.0 * kProfilePhaseBins));
+    for (int b = 0; b < nb; ++b)
+      if (rows_in_bin[b] > 0) phase_weight_[static_cast<std::size_t>(phase) * nb + b] += 1;
+  }
   // The dense layer of this frame: there is one where the solid fraction averaged
   // over one diameter of height reaches layer_fraction; its bottom is the lowest such
   // window, or with line_density the lowest window whose line density reaches
@@ -167,6 +180,9 @@ void ColumnProfileAccumulator::accumulate(int width, int height, const Count& co
     for (int b = 0; b < nb; ++b) p[b] = rows_in_bin[b] > 0 ? p[b] / (w * rows_in_bin[b]) : 0.0;
     for (int b = 0; b < nb; ++b)
       if (rows_in_bin[b] > 0) acc_.fraction[static_cast<std::size_t>(c) * nb + b] += p[b];
+    if (phase_resolved())
+      for (int b = 0; b < nb; ++b)
+        if (rows_in_bin[b] > 0) phase_cover_sum_[(static_cast<std::size_t>(phase) * nc + c) * nb + b] += p[b];
     auto window_mean = [&](const double* v, int b) {
       double s = 0;
       for (int k = 0; k < win; ++k) s += v[b + k];
@@ -217,6 +233,38 @@ ColumnProfiles ColumnProfileAccumulator::result() const {
     for (std::size_t c = 0; c < nc; ++c)
       for (std::size_t b = 0; b < nb; ++b)
         r.line_density[c * nb + b] = weight_frames_[b] > 0 ? line_sum_[c * nb + b] / weight_frames_[b] : 0.0;
+  }
+  if (phase_resolved()) {
+    const int win = std::max(1, static_cast<int>(std::lround(opt_.diameter_px / acc_.bin_px)));
+    // Coverage is averaged within each phase bin before it is turned into a line
+    // density: -ln(1 - c) of a single frame's small bin is biased up where c
+    // fluctuates (Jensen; +40-65 % for a 2 d x 0.5 d bin), that of the mean coverage
+    // of a stationary Boolean model is not.
+    r.phase_peak_line_density.assign(nc, 0.0);
+    std::vector<double> mean(nb);
+    for (std::size_t c = 0; c < nc; ++c) {
+      const double full = 1.0 - 0.5 / ((r.edges[c].second - r.edges[c].first) * r.bin_px);  // half a pixel
+      double sum = 0;
+      int phases = 0;
+      for (std::size_t k = 0; k < static_cast<std::size_t>(kProfilePhaseBins); ++k) {
+        bool any = false;
+        for (std::size_t b = 0; b < nb; ++b) {
+          const double w = phase_weight_[k * nb + b];
+          mean[b] = w > 0 ? -std::log1p(-std::min(full, phase_cover_sum_[(k * nc + c) * nb + b] / w)) : 0.0;
+          any = any || w > 0;
+        }
+        if (!any) continue;
+        double densest = 0;
+        for (std::size_t b = 0; b + win <= nb; ++b) {
+          double s = 0;
+          for (int j = 0; j < win; ++j) s += mean[b + j];
+          densest = std::max(densest, s / win);
+        }
+        sum += densest;
+        ++phases;
+      }
+      r.phase_peak_line_density[c] = phases > 0 ? sum / phases : 0.0;
+    }
   }
   r.floating.assign(nc, 0.0);
   r.dense_frames.assign(nc, 0.0);
@@ -774,6 +822,7 @@ ProfileAccumulatorOptions profile_options(const PatternAnalysisOptions& o) {
   p.diameter_px = o.patterns.diameter_px;
   // The Leidenfrost measures weigh the picture as the temporal classes' bed signals do.
   p.line_density = p.line_density || o.symmetry.bed_line_density;
+  if (o.symmetry.fps > 0 && o.symmetry.shake_hz > 0) p.frames_per_period = o.symmetry.fps / o.symmetry.shake_hz;
   return p;
 }
 // The temporal classes come from the same granular-bed analysis as `symmetry`

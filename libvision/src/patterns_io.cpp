@@ -77,6 +77,13 @@ void write_patterns(H5Writer& h5, const PatternResult& r, const ColumnProfiles& 
                 {"axes", std::string("column, height bin (0 at the base)")},
                 {"bin_px", prof.bin_px}});
     }
+    if (!prof.phase_peak_line_density.empty()) {
+      std::vector<float> pp(prof.phase_peak_line_density.begin(), prof.phase_peak_line_density.end());
+      const std::string def = "densest 1 d window of the line-density profile resolved by drive phase (" +
+                              std::to_string(kProfilePhaseBins) + " bins over two periods), averaged over the phase bins";
+      h5.write(g + "/phase_peak_line_density", pp,
+               {{"units", std::string("grain cross-sections per line of sight")}, {"definition", def}});
+    }
   }
   // Segments.
   const std::size_t ns = r.segments.size();

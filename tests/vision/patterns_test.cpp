@@ -645,6 +645,34 @@ struct DeepCellFrames {
 constexpr double kDeepD = 10;     // px per diameter: disks smooth enough for coverage
 constexpr double kDeepDepthD = 5.5;  // the study's cell depth
 
+// Draws the Boolean model's disks for a slab of volume fraction phi from z0_d to z1_d
+// above base_row (new centres on every call, over the frame's width plus a radius
+// either side: no thin edges).
+void draw_deep_slab(sv::Image<std::uint16_t>& f, std::mt19937_64& rng, double base_row, double phi, double z0_d,
+                    double z1_d) {
+  std::uniform_real_distribution<double> u(0, 1);
+  const int w = f.width();
+  const double per_px2 = 6 / kPi * kDeepDepthD / (kDeepD * kDeepD);  // centres per px^2 per unit phi
+  const double r2 = 0.25 * kDeepD * kDeepD;
+  const double x0 = -0.5 * kDeepD, x1 = w + 0.5 * kDeepD, z0 = z0_d * kDeepD, z1 = z1_d * kDeepD;
+  std::poisson_distribution<int> count(phi * per_px2 * (x1 - x0) * (z1 - z0));
+  for (int k = count(rng); k > 0; --k) {
+    const double cx = x0 + (x1 - x0) * u(rng), cy = base_row - (z0 + (z1 - z0) * u(rng));
+    for (int y = std::max(0, static_cast<int>(cy - kDeepD)); y < std::min(static_cast<int>(base_row),
+                                                                          static_cast<int>(cy + kDeepD)); ++y)
+      for (int x = std::max(0, static_cast<int>(cx - kDeepD)); x < std::min(w, static_cast<int>(cx + kDeepD)); ++x)
+        if ((x + 0.5 - cx) * (x + 0.5 - cx) + (y + 0.5 - cy) * (y + 0.5 - cy) <= r2)
+          f.data()[static_cast<std::size_t>(y) * w + x] = 255;
+  }
+}
+
+// A blank deep-cell frame: the base (solid) below base_row.
+void clear_deep_frame(sv::Image<std::uint16_t>& f, double base_row) {
+  std::fill(f.data(), f.data() + f.size(), std::uint16_t{0});
+  for (int y = static_cast<int>(base_row); y < f.height(); ++y)
+    for (int x = 0; x < f.width(); ++x) f.data()[static_cast<std::size_t>(y) * f.width() + x] = 255;
+}
+
 Outcome run_deep_cell(const DeepCellFrames& cell, bool line_density) {
   const int w = 200, h = 300;           // 20 d x 30 d
   const double base_row = h - 10.0;     // the base's top surface
@@ -656,29 +684,11 @@ Outcome run_deep_cell(const DeepCellFrames& cell, bool line_density) {
   a.patterns.diameter_px = kDeepD;
   sv::PatternAnalyzer an(a, w, h);
   std::mt19937_64 rng(shakelab::test::test_seed(31));
-  std::uniform_real_distribution<double> u(0, 1);
   sv::Image<std::uint16_t> f(w, h);
-  const double per_px2 = 6 / kPi * kDeepDepthD / (kDeepD * kDeepD);  // centres per px^2 per unit phi
-  const double r2 = 0.25 * kDeepD * kDeepD;
   for (int i = 0; i < 240; ++i) {  // 12 periods
-    std::fill(f.data(), f.data() + f.size(), std::uint16_t{0});
-    for (int y = static_cast<int>(base_row); y < h; ++y)
-      for (int x = 0; x < w; ++x) f.data()[static_cast<std::size_t>(y) * w + x] = 255;  // the base
-    auto draw = [&](double phi, double z0_d, double z1_d) {
-      // Centres over the frame's width plus a radius either side (no thin edges).
-      const double x0 = -0.5 * kDeepD, x1 = w + 0.5 * kDeepD, z0 = z0_d * kDeepD, z1 = z1_d * kDeepD;
-      std::poisson_distribution<int> count(phi * per_px2 * (x1 - x0) * (z1 - z0));
-      for (int k = count(rng); k > 0; --k) {
-        const double cx = x0 + (x1 - x0) * u(rng), cy = base_row - (z0 + (z1 - z0) * u(rng));
-        for (int y = std::max(0, static_cast<int>(cy - kDeepD)); y < std::min(static_cast<int>(base_row),
-                                                                              static_cast<int>(cy + kDeepD)); ++y)
-          for (int x = std::max(0, static_cast<int>(cx - kDeepD)); x < std::min(w, static_cast<int>(cx + kDeepD)); ++x)
-            if ((x + 0.5 - cx) * (x + 0.5 - cx) + (y + 0.5 - cy) * (y + 0.5 - cy) <= r2)
-              f.data()[static_cast<std::size_t>(y) * w + x] = 255;
-      }
-    };
-    draw(cell.phi_gas, 0, cell.split_d);
-    draw(cell.phi_top, cell.split_d, cell.top_d);
+    clear_deep_frame(f, base_row);
+    draw_deep_slab(f, rng, base_row, cell.phi_gas, 0, cell.split_d);
+    draw_deep_slab(f, rng, base_row, cell.phi_top, cell.split_d, cell.top_d);
     an.add(f.view(), 8, base_row);
   }
   Outcome r;
@@ -728,6 +738,61 @@ TEST(PatternsProfiles, DeepCellBedUnderGasIsNotLSByEitherWeight) {
     EXPECT_LT(mean_of(r.result, &sv::ColumnPattern::floating), 0.25) << (line ? "line" : "coverage") << "\n" << dump(r);
     for (const auto& c : r.result.columns) EXPECT_NE(c.label, PatternLabel::kLeidenfrost) << dump(r);
   }
+}
+
+// The phase-resolved peak line density keeps a flying bed's density. A slab of phi 0.33,
+// 4 d thick, leaves the base and lands once per period (its bottom at 8 d x 4 s (1 - s)
+// at phase s: up to 8 d): at each of the 16 phases over two periods it is a slab of
+// line density 1.5 phi D / d = 2.72 (0.9-1.15 of it: the edges of a slab that moves
+// 1.6 d per phase bin at take-off; measured 1.03-1.09), while the time-mean coverage
+// profile, smeared over the flight, gives the line density of a dilute layer (below
+// half of it). A gas of phi 0.05 spread over 0-12 d stays near its own 0.41: the phase
+// bins' means of 30 frames scatter by about 10 % per 1 d window, and the maximum over
+// about 12 independent windows lies some 2 s.d. up (measured 1.26-1.32; bound at
+// 4.5 s.d.).
+TEST(PatternsProfiles, PhasePeakLineDensityKeepsAFlyingBedDenseAndAGasDilute) {
+  const int w = 200, h = 300;
+  const double base_row = h - 10.0;
+  const double fpp = 20;  // frames per period
+  sv::ProfileAccumulatorOptions po;
+  po.column_px = 20;
+  po.diameter_px = kDeepD;
+  po.line_density = true;
+  po.frames_per_period = fpp;
+  sv::ColumnProfileAccumulator bed(po, w, h), gas(po, w, h);
+  std::mt19937_64 rng(shakelab::test::test_seed(37));
+  sv::Image<std::uint16_t> f(w, h);
+  for (int i = 0; i < 480; ++i) {  // 24 periods
+    const double s = std::fmod(i / fpp, 1.0), z0 = 8 * 4 * s * (1 - s);
+    clear_deep_frame(f, base_row);
+    draw_deep_slab(f, rng, base_row, 0.33, z0, z0 + 4);
+    bed.add(f.view(), -1, 127, base_row);  // solid: 255
+    clear_deep_frame(f, base_row);
+    draw_deep_slab(f, rng, base_row, 0.05, 0, 12);
+    gas.add(f.view(), -1, 127, base_row);
+  }
+  const double slab = 1.5 * 0.33 * kDeepDepthD, dilute = 1.5 * 0.05 * kDeepDepthD;
+  const sv::ColumnProfiles rb = bed.result(), rg = gas.result();
+  ASSERT_EQ(rb.phase_peak_line_density.size(), static_cast<std::size_t>(rb.columns));
+  for (int c = 0; c < rb.columns; ++c) {
+    double peak_cover = 0;
+    for (int b = 0; b < rb.bins; ++b)
+      peak_cover = std::max(peak_cover, rb.fraction[static_cast<std::size_t>(c) * rb.bins + b]);
+    const double time_mean_peak = -std::log1p(-peak_cover);
+    const double pb = rb.phase_peak_line_density[c], pg = rg.phase_peak_line_density[c];
+    std::printf("column %d: bed phase peak %.2f (slab %.2f), time-mean peak %.2f; gas phase peak %.3f (%.3f)\n", c,
+                pb, slab, time_mean_peak, pg, dilute);
+    EXPECT_GE(pb, 0.9 * slab);
+    EXPECT_LE(pb, 1.15 * slab);
+    EXPECT_LT(time_mean_peak, 0.5 * pb);  // what a time-mean test would see: smeared
+    EXPECT_GE(pg, 0.95 * dilute);
+    EXPECT_LE(pg, 1.45 * dilute);
+  }
+  // Off without the drive's period.
+  po.frames_per_period = 0;
+  sv::ColumnProfileAccumulator off(po, w, h);
+  off.add(f.view(), -1, 127, base_row);
+  EXPECT_TRUE(off.result().phase_peak_line_density.empty());
 }
 
 TEST(PatternsOptions, ValidateNamesTheField) {

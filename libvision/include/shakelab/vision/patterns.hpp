@@ -66,6 +66,15 @@ struct ColumnProfiles {
   // line of sight crosses; proportional to the volume fraction for grains placed at
   // random through the depth). Empty otherwise.
   std::vector<double> line_density;
+  // With line_density and frames_per_period: [column], the densest 1 d window of the
+  // line density -ln(1 - c) of the coverage c averaged by drive phase over two periods
+  // (kProfilePhaseBins bins, so a period-2 bed is resolved too), averaged over the
+  // phase bins: the density of the
+  // column's densest layer where it is at each phase. A bed that flies is dense in
+  // every phase bin although its time-mean profile is smeared over its flight; a
+  // dilute gas stays dilute, with less of the upward bias of a per-frame maximum.
+  // Empty otherwise.
+  std::vector<double> phase_peak_line_density;
   // Fraction of frames in which the column's dense layer (see layer_fraction and
   // line_density of the accumulator) had its bottom at least min_gap_d above the base.
   std::vector<double> floating;
@@ -100,6 +109,10 @@ struct ProfileAccumulatorOptions {
   // window (the layer's half-density edge), and the inversion is taken on the
   // time-mean line density. Off (default): coverage throughout, as a thin cell shows it.
   bool line_density = false;
+  // Frames per drive period (fps / drive frequency; PatternAnalyzer sets it): with
+  // line_density, the profiles are also kept by drive phase for
+  // ColumnProfiles::phase_peak_line_density. 0: not.
+  double frames_per_period = 0;
   // PatternAnalyzer: two species on a grey background (steel darker, glass lighter,
   // as the renderer draws them): a pixel is solid when it differs from the
   // background level (the histogram's mode) by more than the Otsu level of the
@@ -113,6 +126,9 @@ struct ProfileAccumulatorOptions {
 // half-density edge of the layer; in coverage the thin-cell default layer_fraction
 // 0.5 likewise sits about half-way up to a packed layer's ~0.9).
 inline constexpr double kLayerEdgeFraction = 0.5;
+// Phase bins over two drive periods for ColumnProfiles::phase_peak_line_density:
+// 16 resolve a flight of a fraction of a period at the study's 20-50 frames per period.
+inline constexpr int kProfilePhaseBins = 16;
 
 // Gathers ColumnProfiles from binary frames (255 = solid) and the row of the base's
 // top surface in each frame (continuous, rows of the frame; NaN or outside the
@@ -127,12 +143,15 @@ class ColumnProfileAccumulator {
   ColumnProfiles result() const;
 
  private:
+  bool phase_resolved() const { return opt_.line_density && opt_.frames_per_period > 0; }
   template <class Count>
   void accumulate(int width, int height, const Count& count, double base_row_px);
   ProfileAccumulatorOptions opt_;
   int width_, height_;
   ColumnProfiles acc_;
   std::vector<double> com_sum_, com_sq_, com_frames_, weight_frames_, line_sum_;
+  // [(phase * columns + column) * bins + bin] and [phase * bins + bin]
+  std::vector<double> phase_cover_sum_, phase_weight_;
   std::vector<std::int64_t> floating_, dense_;
   std::vector<double> frame_profile_;
 };
