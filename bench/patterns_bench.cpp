@@ -15,7 +15,8 @@
 //             draws it) + finish() with a 2-roll mean velocity field
 //   patterns, line-density profiles: the same with the depth-aware Leidenfrost
 //             measures of deep cells (ProfileAccumulatorOptions::line_density:
-//             -ln(1 - c) per column and height bin per frame; docs/patterns.md)
+//             -ln(1 - c) per column and height bin per frame, and the coverage by
+//             drive phase for the phase-resolved peak density; docs/patterns.md)
 #include <chrono>
 #include <ctime>
 #include <cstdio>
