@@ -235,7 +235,8 @@ ColumnProfiles ColumnProfileAccumulator::result() const {
         r.line_density[c * nb + b] = weight_frames_[b] > 0 ? line_sum_[c * nb + b] / weight_frames_[b] : 0.0;
   }
   if (phase_resolved()) {
-    const int win = std::max(1, static_cast<int>(std::lround(opt_.diameter_px / acc_.bin_px)));
+    const std::size_t win =
+        static_cast<std::size_t>(std::max(1, static_cast<int>(std::lround(opt_.diameter_px / acc_.bin_px))));
     // Coverage is averaged within each phase bin before it is turned into a line
     // density: -ln(1 - c) of a single frame's small bin is biased up where c
     // fluctuates (Jensen; +40-65 % for a 2 d x 0.5 d bin), that of the mean coverage
@@ -257,8 +258,8 @@ ColumnProfiles ColumnProfileAccumulator::result() const {
         double densest = 0;
         for (std::size_t b = 0; b + win <= nb; ++b) {
           double s = 0;
-          for (int j = 0; j < win; ++j) s += mean[b + j];
-          densest = std::max(densest, s / win);
+          for (std::size_t j = 0; j < win; ++j) s += mean[b + j];
+          densest = std::max(densest, s / static_cast<double>(win));
         }
         sum += densest;
         ++phases;

@@ -457,6 +457,17 @@ TEST(ParticleSymmetryCli, CellDepthIsCheckedAndRecordedByPatterns) {
     EXPECT_EQ(h5.attr_string("/patterns", "bed_weight"), "line");
     EXPECT_DOUBLE_EQ(h5.attr_double("/patterns", "cell_depth_d"), 5.5);
     EXPECT_EQ(h5.attr_string("/patterns", "cell_depth_source"), "simulation file");
+    // The depth-aware profiles the line weight brings: the line-density profile of the
+    // coverage profile's shape, and one phase-resolved peak density per column, both
+    // finite and non-negative (a bouncing bed: some density in every column).
+    ASSERT_TRUE(h5.exists("/patterns/line_density_profile"));
+    EXPECT_EQ(h5.dims("/patterns/line_density_profile"), h5.dims("/patterns/profile"));
+    const auto peak = h5.read<float>("/patterns/phase_peak_line_density");
+    ASSERT_EQ(peak.size(), h5.dims("/patterns/profile")[0]);
+    for (float v : peak) {
+      EXPECT_TRUE(std::isfinite(v));
+      EXPECT_GT(v, 0.f);
+    }
   }
   // The rendered stack records its depth (/frames cell_depth_d): used without the
   // option and by a given depth within 1 % of it; a depth far from it is refused.
@@ -512,6 +523,8 @@ TEST(ParticleSymmetryCli, CellDepthIsCheckedAndRecordedByPatterns) {
   sv::H5Reader h5(out);
   EXPECT_EQ(h5.attr_string("/patterns", "bed_weight"), "coverage");
   EXPECT_FALSE(h5.has_attr("/patterns", "cell_depth_d"));
+  EXPECT_FALSE(h5.exists("/patterns/line_density_profile"));  // coverage: no depth-aware profiles
+  EXPECT_FALSE(h5.exists("/patterns/phase_peak_line_density"));
 }
 
 // A movie in a format without attributes (.mkv) takes its depth from the camera sidecar
@@ -568,4 +581,6 @@ TEST(ParticleSymmetryCli, AnMkvMovieTakesItsDepthFromItsCameraSidecar) {
   sv::H5Reader h5(out);
   EXPECT_EQ(h5.attr_string("/patterns", "bed_weight"), "coverage");
   EXPECT_FALSE(h5.has_attr("/patterns", "cell_depth_d"));
+  EXPECT_FALSE(h5.exists("/patterns/line_density_profile"));  // coverage: no depth-aware profiles
+  EXPECT_FALSE(h5.exists("/patterns/phase_peak_line_density"));
 }

@@ -69,10 +69,10 @@ struct ColumnProfiles {
   // With line_density and frames_per_period: [column], the densest 1 d window of the
   // line density -ln(1 - c) of the coverage c averaged by drive phase over two periods
   // (kProfilePhaseBins bins, so a period-2 bed is resolved too), averaged over the
-  // phase bins: the density of the
-  // column's densest layer where it is at each phase. A bed that flies is dense in
-  // every phase bin although its time-mean profile is smeared over its flight; a
-  // dilute gas stays dilute, with less of the upward bias of a per-frame maximum.
+  // phase bins: the density of the column's densest layer where it is at each phase.
+  // A bed that flies is dense in every phase bin although its time-mean profile is
+  // smeared over its flight; a dilute gas stays dilute, with less of the upward bias
+  // of a per-frame maximum. A diagnostic (no label uses it; docs/fidelity.md 21.2).
   // Empty otherwise.
   std::vector<double> phase_peak_line_density;
   // Fraction of frames in which the column's dense layer (see layer_fraction and
