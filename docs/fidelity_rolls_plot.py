@@ -55,13 +55,16 @@ runs = [
     ("bp acceleration, A = 1 d, 3 000 periods (sec. 19)", [6, 6, 4], [6, 6, 4]),
     # probe: the whole 4 500-7 500-period mean flow; patterns: every one of 30 windows (sec. 20.1)
     ("bp acceleration, A = 1 d, 4 500–7 500 periods, 30 windows (sec. 20.1)", [6, 4, 4], [6, 4, 4]),
-    # other seeds: `patterns` only, ten windows at 3 100-4 000 periods (sec. 21.1)
+    # other seeds: `patterns` only, ten windows at 3 100-4 000 periods, majority count (sec. 21.1)
     ("bp acceleration, A = 1 d, seed 2, 10 windows (sec. 21.1)", [NAN] * 3, [4, 4, 4]),
     ("bp acceleration, A = 1 d, seed 3, 10 windows (sec. 21.1)", [NAN] * 3, [4, 2, 4]),
+    ("bp acceleration, A = 1 d, seed 4, 10 windows (sec. 21.1)", [NAN] * 3, [2, 4, 2]),
+    ("bp acceleration, A = 1 d, seed 5, 10 windows (sec. 21.1)", [NAN] * 3, [6, 4, 4]),
 ]
 styles = [("tab:blue", "o", "-"), ("tab:orange", "s", "--"), ("tab:green", "^", "-"), ("tab:red", "D", "--"),
           ("tab:purple", "v", ":"), ("tab:brown", "P", "-."), ("tab:pink", "X", ":"), ("tab:gray", "h", "-."),
-          ("tab:olive", "*", "-"), ("tab:cyan", "d", "-"), ("navy", "<", "--"), ("darkgoldenrod", ">", ":")]
+          ("tab:olive", "*", "-"), ("tab:cyan", "d", "-"), ("navy", "<", "--"), ("darkgoldenrod", ">", ":"),
+          ("teal", "p", "--"), ("maroon", "8", ":")]
 
 fig, axes = plt.subplots(1, 2, figsize=(10, 5.4), sharey=True)
 pos = [0, 1, 2]  # the three steel fractions, evenly spaced
@@ -69,7 +72,7 @@ for ax, which, title in ((axes[0], 1, PANELS[0]), (axes[1], 2, PANELS[1])):
     ax.plot(pos, study, color="black", lw=2.5, marker="*", ms=12, label="study (L = 100 d)")
     for k, (run, (c, m, ls)) in enumerate(zip(runs, styles)):
         # a small horizontal offset so that equal counts stay visible
-        x = [p + 0.028 * (k - 5.5) for p in pos]
+        x = [p + 0.025 * (k - 6.5) for p in pos]
         ax.plot(x, run[which], color=c, marker=m, ls=ls, label=run[0])
     ax.set_xticks(pos)
     ax.set_xticklabels([f"{s} %" for s in steel_pct])
