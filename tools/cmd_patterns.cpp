@@ -73,12 +73,10 @@ cv::Scalar label_color(vision::PatternLabel l) {
 
 // Time-mean image with labelled bands, boundaries, rolls and a legend, above the
 // container-frame profile of the middle column of each segment.
-// cell_depth_d: where the profiles keep line-of-sight densities (deep cells), the panel
-// shows what the LS test decides on, as the volume fraction phi = 2 lambda d / (3 D) of
-// the Boolean model (c = 1 - exp(-1.5 phi D / d)); else the covered fraction.
+// Where the profiles keep line-of-sight densities (deep cells), the panel shows what the
+// LS test decides on, the time mean of each frame's -ln(1 - c); else the covered fraction.
 void write_picture(const std::string& path, const cv::Mat& mean8, const vision::PatternResult& r,
-                   const vision::ColumnProfiles& prof, double rest_row, double d, double cell_depth_d,
-                   const std::string& summary) {
+                   const vision::ColumnProfiles& prof, double rest_row, double d, const std::string& summary) {
   // Narrow frames are enlarged (whole pixels) so that legend and caption fit.
   const int k = std::max(1, (900 + mean8.cols - 1) / mean8.cols);
   cv::Mat img;
@@ -117,41 +115,34 @@ void write_picture(const std::string& path, const cv::Mat& mean8, const vision::
     cv::putText(legend, vision::to_string(l), {x + 18, 21}, cv::FONT_HERSHEY_SIMPLEX, 0.4, {30, 30, 30}, 1, cv::LINE_AA);
     x += 26 + 9 * int(std::string(vision::to_string(l)).size());
   }
-  // Deep cells: what the LS test decides on. With a known depth, as the volume fraction
-  // of the Boolean model; without one (--bed-weight line on a movie without a depth),
-  // the line density itself.
+  // Deep cells: what the LS test decides on. Not drawn as a volume fraction: as one,
+  // 2 lambda d / (3 D) by the Boolean model, a single frame's -ln(1 - c) of a small bin
+  // reads ~30 % high where c fluctuates (docs/fidelity.md 21.2); its ratios, which the
+  // inversion takes, are less affected.
   const bool by_line = !prof.line_density.empty();
-  const bool by_volume = by_line && cell_depth_d > 0;
-  const double scale = by_volume ? 2.0 / (3.0 * cell_depth_d) : 1.0;
   const std::vector<double>& values = by_line ? prof.line_density : prof.fraction;
-  char depth[32];
-  std::snprintf(depth, sizeof depth, "%.3g", cell_depth_d);
   LinePlot lp;
-  lp.title = by_volume ? "Time-mean volume fraction (Boolean model through " + std::string(depth) +
-                             " d), middle of each segment"
-             : by_line ? "Time-mean line-of-sight density -ln(1 - c), middle of each segment"
-                       : "Time-mean solid fraction above the base, middle of each segment";
-  lp.x_label = by_volume ? "volume fraction (2/3 x line density / depth in d)"
-               : by_line ? "line-of-sight density (grain cross-sections per line of sight)"
-                         : "solid fraction";
+  lp.title = by_line ? "Time-mean line-of-sight density -ln(1 - c) above the base, middle of each segment"
+                     : "Time-mean solid fraction above the base, middle of each segment";
+  lp.x_label = by_line ? "line-of-sight density (grain cross-sections per line of sight)" : "solid fraction";
   lp.y_label = "height above the base (d)";
   lp.width_px = std::max(640, img.cols);
-  if (by_volume)
-    lp.x_limits = std::make_pair(0.0, 0.7);  // random close packing 0.64
-  else if (!by_line)
-    lp.x_limits = std::make_pair(0.0, 1.0);
+  double densest = 0;  // the densest bin drawn
   for (const auto& s : r.segments) {
     if (s.last_column - s.first_column + 1 < 3) continue;
     const int c = (s.first_column + s.last_column) / 2;
     Series ser;
     for (int b = 0; b < prof.bins; ++b) {
-      ser.x.push_back(scale * values[static_cast<std::size_t>(c) * prof.bins + b]);
+      ser.x.push_back(values[static_cast<std::size_t>(c) * prof.bins + b]);
+      densest = std::max(densest, ser.x.back());
       ser.y.push_back((b + 0.5) * prof.bin_px / d);
     }
     ser.label = std::string(vision::to_string(s.label)) + " at x = " + std::to_string(int(0.5 * (s.begin_px + s.end_px) / d)) + " d";
     ser.color = label_color(s.label);
     lp.series.push_back(ser);
   }
+  // Coverage on its full range; the line density from 0 with room beside the densest layer.
+  lp.x_limits = std::make_pair(0.0, by_line && densest > 0 ? 1.1 * densest : 1.0);
   std::string text = summary;
   for (std::size_t p; (p = text.find("\xE2\x80\x93")) != std::string::npos;) text.replace(p, 3, "-");
   // Wrapped at ", " to the picture's width (Hershey simplex 0.45: ~8.5 px a character).
@@ -316,8 +307,7 @@ void run_patterns(PatternsOpts o) {
   if (!plot.empty()) {
     cv::Mat mean8;
     sum.convertTo(mean8, CV_8U, 255.0 / (max_level * an.frames()));
-    write_picture(plot, mean8, r, prof, base.rest, o.a.patterns.diameter_px,
-                  bed_weight.line_density ? bed_weight.cell_depth_d : std::nan(""), summary);
+    write_picture(plot, mean8, r, prof, base.rest, o.a.patterns.diameter_px, summary);
   }
   commit_or_keep(out, {an.frames(), loop.complete}, "patterns", "frames");
   for (const auto& w : r.reasons) std::fprintf(stderr, "patterns: %s\n", w.c_str());

@@ -239,7 +239,7 @@ ColumnProfiles ColumnProfileAccumulator::result() const {
         static_cast<std::size_t>(std::max(1, static_cast<int>(std::lround(opt_.diameter_px / acc_.bin_px))));
     // Coverage is averaged within each phase bin before it is turned into a line
     // density: -ln(1 - c) of a single frame's small bin is biased up where c
-    // fluctuates (Jensen; +40-65 % for a 2 d x 0.5 d bin), that of the mean coverage
+    // fluctuates (Jensen; ~+30 % for a 2 d x 0.5 d bin), that of the mean coverage
     // of a stationary Boolean model is not.
     r.phase_peak_line_density.assign(nc, 0.0);
     std::vector<double> mean(nb);

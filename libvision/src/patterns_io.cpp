@@ -79,8 +79,9 @@ void write_patterns(H5Writer& h5, const PatternResult& r, const ColumnProfiles& 
     }
     if (!prof.phase_peak_line_density.empty()) {
       std::vector<float> pp(prof.phase_peak_line_density.begin(), prof.phase_peak_line_density.end());
-      const std::string def = "densest 1 d window of the line-density profile resolved by drive phase (" +
-                              std::to_string(kProfilePhaseBins) + " bins over two periods), averaged over the phase bins";
+      const std::string def = "-ln(1 - c) of the coverage averaged in " + std::to_string(kProfilePhaseBins) +
+                              " drive-phase bins over two periods: its densest 1 d window, averaged over the phase "
+                              "bins (the density of the column's densest layer where it is at each phase)";
       h5.write(g + "/phase_peak_line_density", pp,
                {{"units", std::string("grain cross-sections per line of sight")}, {"definition", def}});
     }
