@@ -24,6 +24,19 @@ void require(bool ok, const std::string& field, double value, const std::string&
 // Margin of v over threshold t on the scale s, clipped to [0, 1].
 double margin(double v, double t, double s) { return std::clamp((v - t) / s, 0.0, 1.0); }
 
+// Mean of v[b .. b + win) (the profiles' 1 d windows), and the largest such mean over a
+// profile of nb bins (0 when the profile is shorter than a window).
+double window_mean(const double* v, int b, int win) {
+  double s = 0;
+  for (int k = 0; k < win; ++k) s += v[b + k];
+  return s / win;
+}
+double densest_window(const double* v, int nb, int win) {
+  double densest = 0;
+  for (int b = 0; b + win <= nb; ++b) densest = std::max(densest, window_mean(v, b, win));
+  return densest;
+}
+
 }  // namespace
 
 const char* to_string(PatternLabel l) {
@@ -110,6 +123,10 @@ ColumnProfileAccumulator::ColumnProfileAccumulator(const ProfileAccumulatorOptio
   dense_.assign(nc, 0);
 }
 
+int ColumnProfileAccumulator::window_bins() const {
+  return std::max(1, static_cast<int>(std::lround(opt_.diameter_px / acc_.bin_px)));
+}
+
 void ColumnProfileAccumulator::add(ImageView<std::uint8_t> binary, double base_row_px) {
   accumulate(binary.width(), binary.height(), [&](int y, int x0, int x1) {
     const std::uint8_t* row = binary.row(y);
@@ -171,7 +188,7 @@ void ColumnProfileAccumulator::accumulate(int width, int height, const Count& co
   // over one diameter of height reaches layer_fraction; its bottom is the lowest such
   // window, or with line_density the lowest window whose line density reaches
   // kLayerEdgeFraction of the densest window's.
-  const int win = std::max(1, static_cast<int>(std::lround(opt_.diameter_px / acc_.bin_px)));
+  const int win = window_bins();
   const int gap_bins = static_cast<int>(std::ceil(opt_.min_gap_d * opt_.diameter_px / acc_.bin_px - 1e-9));
   std::vector<double> line(opt_.line_density ? static_cast<std::size_t>(nb) : 0, 0.0);
   for (int c = 0; c < nc; ++c) {
@@ -183,14 +200,9 @@ void ColumnProfileAccumulator::accumulate(int width, int height, const Count& co
     if (phase_resolved())
       for (int b = 0; b < nb; ++b)
         if (rows_in_bin[b] > 0) phase_cover_sum_[(static_cast<std::size_t>(phase) * nc + c) * nb + b] += p[b];
-    auto window_mean = [&](const double* v, int b) {
-      double s = 0;
-      for (int k = 0; k < win; ++k) s += v[b + k];
-      return s / win;
-    };
     int bottom = -1;
     for (int b = 0; b + win <= nb && bottom < 0; ++b)
-      if (window_mean(p, b) >= opt_.layer_fraction) bottom = b;
+      if (window_mean(p, b, win) >= opt_.layer_fraction) bottom = b;
     if (opt_.line_density) {
       // -ln(1 - c) per bin: grain cross-sections along the line of sight for grains
       // overlapping at random through the depth; a fully covered bin says only "at
@@ -202,11 +214,10 @@ void ColumnProfileAccumulator::accumulate(int width, int height, const Count& co
         if (px > 0) line_sum_[static_cast<std::size_t>(c) * nb + b] += line[b];
       }
       if (bottom >= 0) {
-        double densest = 0;
-        for (int b = 0; b + win <= nb; ++b) densest = std::max(densest, window_mean(line.data(), b));
+        const double densest = densest_window(line.data(), nb, win);
         bottom = -1;
         for (int b = 0; b + win <= nb && bottom < 0; ++b)
-          if (window_mean(line.data(), b) >= kLayerEdgeFraction * densest) bottom = b;
+          if (window_mean(line.data(), b, win) >= kLayerEdgeFraction * densest) bottom = b;
       }
     }
     if (bottom >= 0) {
@@ -235,8 +246,7 @@ ColumnProfiles ColumnProfileAccumulator::result() const {
         r.line_density[c * nb + b] = weight_frames_[b] > 0 ? line_sum_[c * nb + b] / weight_frames_[b] : 0.0;
   }
   if (phase_resolved()) {
-    const std::size_t win =
-        static_cast<std::size_t>(std::max(1, static_cast<int>(std::lround(opt_.diameter_px / acc_.bin_px))));
+    const int win = window_bins();
     // Coverage is averaged within each phase bin before it is turned into a line
     // density: -ln(1 - c) of a single frame's small bin is biased up where c
     // fluctuates (Jensen; ~+30 % for a 2 d x 0.5 d bin), that of the mean coverage
@@ -255,13 +265,7 @@ ColumnProfiles ColumnProfileAccumulator::result() const {
           any = any || w > 0;
         }
         if (!any) continue;
-        double densest = 0;
-        for (std::size_t b = 0; b + win <= nb; ++b) {
-          double s = 0;
-          for (std::size_t j = 0; j < win; ++j) s += mean[b + j];
-          densest = std::max(densest, s / static_cast<double>(win));
-        }
-        sum += densest;
+        sum += densest_window(mean.data(), r.bins, win);
         ++phases;
       }
       r.phase_peak_line_density[c] = phases > 0 ? sum / phases : 0.0;

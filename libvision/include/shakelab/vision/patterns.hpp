@@ -144,6 +144,8 @@ class ColumnProfileAccumulator {
 
  private:
   bool phase_resolved() const { return opt_.line_density && opt_.frames_per_period > 0; }
+  // Height bins in one particle diameter: the window of a dense layer.
+  int window_bins() const;
   template <class Count>
   void accumulate(int width, int height, const Count& count, double base_row_px);
   ProfileAccumulatorOptions opt_;
