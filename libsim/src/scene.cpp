@@ -4,6 +4,7 @@
 #include <cmath>
 #include <fstream>
 #include <map>
+#include <numeric>
 #include <random>
 #include <sstream>
 #include <toml++/toml.h>
@@ -347,9 +348,10 @@ Scene parse_scene(const std::string& toml_text, const std::string& source,
   if (init == "mixed") s.initial = InitialState::kMixed;
   else if (init == "steel_on_top") s.initial = InitialState::kSteelOnTop;
   else if (init == "glass_on_top") s.initial = InitialState::kGlassOnTop;
+  else if (init == "side_by_side") s.initial = InitialState::kSideBySide;
   else
     throw Error(where + ": key 'fill.initial' = \"" + init +
-                "\": expected \"mixed\", \"steel_on_top\" or \"glass_on_top\"");
+                "\": expected \"mixed\", \"steel_on_top\", \"glass_on_top\" or \"side_by_side\"");
   s.settle_s = get_d(tbl, "fill.settle_s");
   s.initial_speed_m_s = get_d(tbl, "fill.initial_speed_m_s");
   s.periods = get_i(tbl, "run.periods");
@@ -506,6 +508,14 @@ FillResult fill_and_settle(const Scene& scene, const std::function<bool()>& stop
     species[static_cast<std::size_t>(i)] = steel_first ? (i < ns ? 1 : 0) : (i < ng ? 0 : 1);
   }
   if (scene.initial == InitialState::kMixed) std::shuffle(species.begin(), species.end(), rng);
+  if (scene.initial == InitialState::kSideBySide) {
+    // The ng sites nearest the left wall take the glass (all heights of those columns), so
+    // each species stands on its own share of the base at about the same rest height.
+    std::vector<std::size_t> by_x(static_cast<std::size_t>(n));
+    std::iota(by_x.begin(), by_x.end(), std::size_t{0});
+    std::stable_sort(by_x.begin(), by_x.end(), [&sites](std::size_t a, std::size_t b) { return sites[a].x < sites[b].x; });
+    for (std::size_t k = 0; k < by_x.size(); ++k) species[by_x[k]] = static_cast<int>(k) < ng ? 0 : 1;
+  }
   std::normal_distribution<double> gauss(0.0, scene.initial_speed_m_s / std::sqrt(3.0));
   Simulation sim(cfg);
   for (int i = 0; i < n; ++i) {

@@ -1,6 +1,7 @@
 // The bi-parabolic drive, sweeps, initial states, fields and the periodic-y box.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -160,6 +161,34 @@ TEST(Fill, InitialStatesAndFields) {
   for (double v : fa.solid_fraction()) total += v * 2e-3 * 2e-3 * s.depth_d * 1e-3;
   // Every particle is counted once: the solid volume adds up to N v_p (round-off).
   EXPECT_NEAR(total, sim.size() * kPi * 1e-9 / 6, 1e-15);
+}
+
+TEST(Fill, SideBySideStartsHorizontallySegregated) {
+  Scene s;
+  s.length_d = 40;
+  s.settle_s = 0;
+  s.initial = InitialState::kSideBySide;
+  const FillResult f = fill_and_settle(s);
+  double x_max_glass = 0, x_min_steel = 1, z_glass = 0, z_steel = 0;
+  int ng = 0, ns = 0;
+  for (const auto& p : f.particles) {
+    if (p.species == 0) x_max_glass = std::max(x_max_glass, p.r.x), z_glass += p.r.z, ++ng;
+    else x_min_steel = std::min(x_min_steel, p.r.x), z_steel += p.r.z, ++ns;
+  }
+  ASSERT_EQ(ng, s.n_glass());
+  ASSERT_EQ(ns, s.n_steel());
+  // Glass holds the lattice columns next to the left wall, steel the rest: at most the one
+  // column on the boundary (spacing 1.05 d) holds both.
+  EXPECT_LE(x_max_glass, x_min_steel + 1e-12);
+  Simulation sim(s.system());
+  for (const auto& p : f.particles) sim.add_particle(p.r, p.v, p.w, p.species);
+  sim.start(0);
+  const Observation o = observe(sim, 0);
+  // Equal fills side by side: one shared 1 d bin at most, so delta_x near 1, and the two
+  // species stand at the same mean height (within one lattice spacing, 1.05 mm).
+  EXPECT_GT(o.delta_x, 0.9);
+  EXPECT_LT(o.delta_z, 0.2);
+  EXPECT_NEAR(z_glass / ng, z_steel / ns, 1.05e-3);
 }
 
 TEST(Physics, PeriodicYBedNeverOverlaps) {

@@ -100,6 +100,20 @@ TEST(Scene, UnknownKeyIsAnErrorNamingIt) {
   }
 }
 
+TEST(Scene, InitialStateIsReadAndAnUnknownOneIsAnErrorListingTheChoices) {
+  EXPECT_EQ(parse_scene("", "s.toml", {"fill.initial=side_by_side"}).initial, InitialState::kSideBySide);
+  EXPECT_EQ(parse_scene("", "s.toml", {"fill.initial=glass_on_top"}).initial, InitialState::kGlassOnTop);
+  try {
+    parse_scene("[fill]\ninitial = \"left_right\"\n", "init.toml");
+    FAIL() << "accepted an unknown initial state";
+  } catch (const Error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("fill.initial"), std::string::npos) << m;
+    EXPECT_NE(m.find("left_right"), std::string::npos) << m;
+    EXPECT_NE(m.find("side_by_side"), std::string::npos) << m;
+  }
+}
+
 // collisions.front_back.* follow collisions.wall unless given (the study states one
 // law for every wall); given, they apply to the front/back walls only, and scenes
 // stored before the keys existed still match their resumed runs.

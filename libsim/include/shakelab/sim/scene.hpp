@@ -13,7 +13,11 @@
 
 namespace shakelab::sim {
 
-enum class InitialState { kMixed, kSteelOnTop, kGlassOnTop };
+// How the species are placed on the starting lattice: at random, in two horizontal
+// layers, or side by side (glass next to the left wall x = 0, steel next to the right,
+// each from the base up): the horizontally segregated state, to ask whether a state is
+// held once reached, apart from whether the shaking reaches it.
+enum class InitialState { kMixed, kSteelOnTop, kGlassOnTop, kSideBySide };
 
 struct PairParams {
   double e_n = 0.95, e_t = 0.95, mu = 0.1;
