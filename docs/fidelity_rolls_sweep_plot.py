@@ -45,12 +45,12 @@ def mean(values):
     return sum(values) / len(values)
 
 
+ticks = sorted(set(FIXED) | set(SWEEP))  # steel fractions, evenly spaced on the axis
+pos = {f: i for i, f in enumerate(ticks)}
 fig, axes = plt.subplots(1, 2, figsize=(10, 4.4))
 for (data, label, color, marker, dx) in ((FIXED, "fixed Γ = 50 from a settled bed", "tab:blue", "o", -0.06),
                                          (SWEEP, "after the up-sweep Γ = 9 → 50", "tab:red", "s", 0.06)):
     fr = sorted(data)
-    x = list(range(len(fr)))
-    pos = {f: i for i, f in enumerate(sorted(set(FIXED) | set(SWEEP)))}
     xs = [pos[f] + dx for f in fr]
     all_windows = [[w for run in data[f] for w in run] for f in fr]
     axes[0].plot(xs, [mean(w) for w in all_windows], color=color, marker=marker, ms=8, label=label + " (mean)")
@@ -59,8 +59,6 @@ for (data, label, color, marker, dx) in ((FIXED, "fixed Γ = 50 from a settled b
                      ms=4, mfc="none", color=color, alpha=0.7)
     axes[1].plot(xs, [100 * mean([1 if v > 0 else 0 for v in w]) for w in all_windows], color=color,
                  marker=marker, ms=8, label=label)
-ticks = sorted(set(FIXED) | set(SWEEP))
-pos = {f: i for i, f in enumerate(ticks)}
 axes[0].plot([pos[f] for f in STUDY], list(STUDY.values()), color="black", marker="*", ms=13, lw=2,
              label="study (one run per fraction)")
 for ax in axes:

@@ -169,7 +169,8 @@ TEST(Fill, SideBySideStartsHorizontallySegregated) {
   s.settle_s = 0;
   s.initial = InitialState::kSideBySide;
   const FillResult f = fill_and_settle(s);
-  double x_max_glass = 0, x_min_steel = 1, z_glass = 0, z_steel = 0;
+  const double d = s.diameter_m;
+  double x_max_glass = 0, x_min_steel = s.length_d * d, z_glass = 0, z_steel = 0;
   int ng = 0, ns = 0;
   for (const auto& p : f.particles) {
     if (p.species == 0) x_max_glass = std::max(x_max_glass, p.r.x), z_glass += p.r.z, ++ng;
@@ -185,10 +186,10 @@ TEST(Fill, SideBySideStartsHorizontallySegregated) {
   sim.start(0);
   const Observation o = observe(sim, 0);
   // Equal fills side by side: one shared 1 d bin at most, so delta_x near 1, and the two
-  // species stand at the same mean height (within one lattice spacing, 1.05 mm).
+  // species stand at the same mean height (within one lattice spacing, 1.05 d).
   EXPECT_GT(o.delta_x, 0.9);
   EXPECT_LT(o.delta_z, 0.2);
-  EXPECT_NEAR(z_glass / ng, z_steel / ns, 1.05e-3);
+  EXPECT_NEAR(z_glass / ng, z_steel / ns, 1.05 * d);
 }
 
 TEST(Physics, PeriodicYBedNeverOverlaps) {
