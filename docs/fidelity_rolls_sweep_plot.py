@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """Rolls against steel fraction at F = 6, Gamma = 50, A = 1 d (bi-parabola matched in
 acceleration), from a settled bed at fixed Gamma (docs/fidelity.md sections 20.1, 21.1) and
-after the study's up-sweep Gamma = 9 -> 50 at 2 Hz/s (section 22.2), beside the study's 6 / 4 / 2.
+after the study's up-sweep Gamma = 9 -> 50 at 2 and 1 Hz/s (section 22.2), beside the study's 6 / 4 / 2.
 
 Docs figure only (python3-matplotlib). Each list is one run: `shakelab patterns`' roll count in
 each of its 12-period windows of rendered frames (bench/label_windows.sh, 2000 frames/s), typed
@@ -38,6 +38,12 @@ SWEEP = {
     5: [[0] * 8 + [6, 0], [0] * 10, [0] * 10, [0, 0] + [4] * 8, [0] * 10],
     10: [[0] * 5],
 }
+# the same up-sweep at 1 Hz/s (Gamma = 50 after ~5 100 periods): windows at 6 300, 6 500, ..., 7 500
+SLOW = {
+    1: [[0] * 4 + [4, 4, 2], [0] * 7, [4] * 7, [0] * 4 + [4] * 3, [0] + [4] * 6],
+    2: [[0] * 7, [0] * 4 + [4] * 3],
+    5: [[0] * 7, [0] * 7, [0] * 7],
+}
 STUDY = {1: 6, 2: 4, 5: 2}
 
 
@@ -48,8 +54,9 @@ def mean(values):
 ticks = sorted(set(FIXED) | set(SWEEP))  # steel fractions, evenly spaced on the axis
 pos = {f: i for i, f in enumerate(ticks)}
 fig, axes = plt.subplots(1, 2, figsize=(10, 4.4))
-for (data, label, color, marker, dx) in ((FIXED, "fixed Γ = 50 from a settled bed", "tab:blue", "o", -0.06),
-                                         (SWEEP, "after the up-sweep Γ = 9 → 50", "tab:red", "s", 0.06)):
+for (data, label, color, marker, dx) in ((FIXED, "fixed Γ = 50 from a settled bed", "tab:blue", "o", -0.08),
+                                         (SWEEP, "after the up-sweep Γ = 9 → 50 at 2 Hz/s", "tab:red", "s", 0.0),
+                                         (SLOW, "after the up-sweep at 1 Hz/s", "tab:purple", "^", 0.08)):
     fr = sorted(data)
     xs = [pos[f] + dx for f in fr]
     all_windows = [[w for run in data[f] for w in run] for f in fr]
